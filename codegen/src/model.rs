@@ -1,0 +1,614 @@
+//! The model file format (`models/*.ron`) and its validation (SPEC.md §3).
+//!
+//! A file is first deserialized into the `*Spec` types (serde + ron, unknown
+//! fields denied), then [`Model::from_spec`] checks it and resolves names into
+//! indices. Every error names the file, the line:column where there is one, the
+//! field, and what was expected.
+
+use std::collections::{HashMap, HashSet};
+use std::fmt;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::span::{Position, SpanTree, Step};
+
+/// An angle in a model file: `Rad(1.2)` or `Deg(30.0)`; stored in radians.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum Angle {
+    Rad(f64),
+    Deg(f64),
+}
+
+impl Angle {
+    pub fn radians(self) -> f64 {
+        match self {
+            Angle::Rad(r) => r,
+            Angle::Deg(d) => d.to_radians(),
+        }
+    }
+}
+
+impl Default for Angle {
+    fn default() -> Self {
+        Angle::Rad(0.0)
+    }
+}
+
+/// The root of the tree: a floating planar base (`q = [x, y, θ, …]`) or a
+/// body welded to the world at a pose (`q = [q1, …]`).
+#[derive(Clone, Debug, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub enum RootSpec {
+    #[default]
+    Floating,
+    Fixed {
+        x: f64,
+        y: f64,
+        #[serde(default)]
+        angle: Angle,
+    },
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsSpec {
+    pub lower: Angle,
+    pub upper: Angle,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MotorSpec {
+    /// Speed limit, rad/s (symmetric).
+    pub max_speed: f64,
+    /// Torque limit, N·m (symmetric).
+    pub max_torque: f64,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ServoSpec {
+    /// Position gain Kp, N·m/rad.
+    pub kp: f64,
+    /// Velocity gain Kd, N·m·s/rad.
+    pub kd: f64,
+}
+
+/// The joint that attaches a body to its parent.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum JointSpec {
+    Revolute {
+        /// Coordinate name of the relative angle.
+        name: String,
+        parent: String,
+        /// Joint position in the parent's frame, m.
+        at: (f64, f64),
+        limits: LimitsSpec,
+        motor: MotorSpec,
+        servo: ServoSpec,
+    },
+    Fixed {
+        parent: String,
+        at: (f64, f64),
+        /// Angle of the child frame relative to the parent frame.
+        #[serde(default)]
+        angle: Angle,
+    },
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    pub name: String,
+    /// kg
+    pub mass: f64,
+    /// Planar inertia about the centre of mass, kg·m².
+    pub inertia: f64,
+    /// Centre of mass in the body's frame, m.
+    pub com: (f64, f64),
+    /// Absent for the root body.
+    #[serde(default)]
+    pub joint: Option<JointSpec>,
+}
+
+/// What a named point is for.
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+pub enum PointRole {
+    /// A leg tip: may touch the ground.
+    Tip,
+    /// Must never go below the ground (a crash if it does).
+    Protected,
+    /// Only reported.
+    Marker,
+}
+
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PointSpec {
+    pub name: String,
+    pub body: String,
+    /// Position in the body's frame, m.
+    pub at: (f64, f64),
+    pub role: PointRole,
+}
+
+/// A model file as written.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, rename = "Model")]
+pub struct ModelSpec {
+    pub name: String,
+    /// Gravity along −y, m/s².
+    #[serde(default = "default_gravity")]
+    pub gravity: f64,
+    #[serde(default)]
+    pub root: RootSpec,
+    pub bodies: Vec<BodySpec>,
+    #[serde(default)]
+    pub points: Vec<PointSpec>,
+}
+
+fn default_gravity() -> f64 {
+    9.81
+}
+
+/// What went wrong in a model file.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ErrorKind {
+    #[error("{0}")]
+    Syntax(String),
+    #[error("cannot read the file: {0}")]
+    Io(String),
+    #[error("expected a finite number, found {0}")]
+    NonFinite(f64),
+    #[error("expected a positive number, found {0}")]
+    NotPositive(f64),
+    #[error("the lower limit {lower} rad is above the upper limit {upper} rad")]
+    LimitOrder { lower: f64, upper: f64 },
+    #[error("unknown body `{0}`; expected the name of a body in `bodies`")]
+    UnknownBody(String),
+    #[error("duplicate name `{0}`; names of bodies and points, and of joints, must be unique")]
+    Duplicate(String),
+    #[error("`{0}` is reserved; choose another name")]
+    Reserved(String),
+    #[error("no root body; expected exactly one body without `joint`")]
+    NoRoot,
+    #[error("second root body `{0}`; expected exactly one body without `joint` (first: `{1}`)")]
+    TwoRoots(String, String),
+    #[error("body `{0}` is on a cycle of parents and never reaches the root")]
+    Cycle(String),
+    #[error("a body cannot be its own parent")]
+    OwnParent,
+    #[error("expected a non-empty name made of letters, digits and `_`, found `{0}`")]
+    BadName(String),
+}
+
+/// A model-file error, with where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelError {
+    pub file: String,
+    pub position: Option<Position>,
+    /// The field, as a path such as `bodies[3].mass`.
+    pub field: String,
+    pub kind: ErrorKind,
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(p) = self.position {
+            write!(f, ":{}:{}", p.line, p.column)?;
+        }
+        if self.field.is_empty() {
+            write!(f, ": {}", self.kind)
+        } else {
+            write!(f, ": `{}`: {}", self.field, self.kind)
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+/// How a body hangs from its parent.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Attachment {
+    /// The root body; its pose is the floating base or fixed in the world.
+    Root,
+    /// Relative angle `q[coordinate]`.
+    Revolute {
+        parent: usize,
+        at: [f64; 2],
+        coordinate: usize,
+    },
+    Fixed {
+        parent: usize,
+        at: [f64; 2],
+        angle: f64,
+    },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    pub name: String,
+    pub mass: f64,
+    pub inertia: f64,
+    pub com: [f64; 2],
+    pub attachment: Attachment,
+}
+
+/// A revolute joint's data, in coordinate order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// The body it moves (the child).
+    pub body: usize,
+    pub lower: f64,
+    pub upper: f64,
+    pub max_speed: f64,
+    pub max_torque: f64,
+    pub kp: f64,
+    pub kd: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    pub name: String,
+    pub body: usize,
+    pub at: [f64; 2],
+    pub role: PointRole,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Root {
+    Floating,
+    Fixed { x: f64, y: f64, angle: f64 },
+}
+
+/// A validated model: names resolved, bodies in file order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    pub name: String,
+    pub gravity: f64,
+    pub root: Root,
+    pub bodies: Vec<Body>,
+    pub joints: Vec<Joint>,
+    pub points: Vec<Point>,
+    /// Body indices with every parent before its children.
+    pub topological_order: Vec<usize>,
+}
+
+/// Names used by the floating base and the URDF export.
+pub const BASE_COORDINATES: [&str; 3] = ["x", "y", "theta"];
+pub const RESERVED_LINKS: [&str; 3] = ["world", "base_x", "base_y"];
+
+impl Model {
+    /// Degrees of freedom.
+    pub fn dof(&self) -> usize {
+        self.base_dof() + self.joints.len()
+    }
+
+    /// 3 for a floating base, 0 for a fixed one.
+    pub fn base_dof(&self) -> usize {
+        match self.root {
+            Root::Floating => 3,
+            Root::Fixed { .. } => 0,
+        }
+    }
+
+    /// Coordinate names in order: `x, y, theta` (floating), then the joints.
+    pub fn coordinate_names(&self) -> Vec<String> {
+        let base = BASE_COORDINATES.iter().take(self.base_dof());
+        base.map(|s| s.to_string())
+            .chain(self.joints.iter().map(|j| j.name.clone()))
+            .collect()
+    }
+
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+
+    pub fn root_body(&self) -> usize {
+        self.topological_order[0]
+    }
+
+    /// Reads, parses and validates a model file.
+    pub fn load(path: &Path) -> Result<Model, ModelError> {
+        let file = path.display().to_string();
+        let src = std::fs::read_to_string(path).map_err(|e| ModelError {
+            file: file.clone(),
+            position: None,
+            field: String::new(),
+            kind: ErrorKind::Io(e.to_string()),
+        })?;
+        Model::parse(&src, &file)
+    }
+
+    /// Parses and validates model text; `file` names it in errors.
+    pub fn parse(src: &str, file: &str) -> Result<Model, ModelError> {
+        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let spec: ModelSpec = options.from_str(src).map_err(|e| ModelError {
+            file: file.to_string(),
+            position: Some(Position {
+                line: e.span.start.line,
+                column: e.span.start.col,
+            }),
+            field: String::new(),
+            kind: ErrorKind::Syntax(e.code.to_string()),
+        })?;
+        Model::from_spec(&spec).map_err(|(path, kind)| {
+            let position = SpanTree::scan(src).locate(&path);
+            ModelError {
+                file: file.to_string(),
+                position,
+                field: path_string(&path),
+                kind,
+            }
+        })
+    }
+
+    /// Validates a spec; an error carries the path of the offending field.
+    pub fn from_spec(spec: &ModelSpec) -> Result<Model, (Vec<Step>, ErrorKind)> {
+        Validator::default().run(spec)
+    }
+}
+
+fn path_string(path: &[Step]) -> String {
+    let mut s = String::new();
+    for step in path {
+        match step {
+            Step::Field(f) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(f);
+            }
+            Step::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+type Fail = (Vec<Step>, ErrorKind);
+
+#[derive(Default)]
+struct Validator;
+
+fn at(path: &[Step], more: &[Step]) -> Vec<Step> {
+    path.iter().chain(more).cloned().collect()
+}
+
+fn finite(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err((path, ErrorKind::NonFinite(v)))
+    }
+}
+
+fn positive(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    let v = finite(path.clone(), v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err((path, ErrorKind::NotPositive(v)))
+    }
+}
+
+fn pair(path: Vec<Step>, v: (f64, f64)) -> Result<[f64; 2], Fail> {
+    Ok([finite(path.clone(), v.0)?, finite(path, v.1)?])
+}
+
+fn identifier(path: Vec<Step>, name: &str) -> Result<(), Fail> {
+    let ok = !name.is_empty()
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && !name.starts_with(|c: char| c.is_ascii_digit());
+    if ok {
+        Ok(())
+    } else {
+        Err((path, ErrorKind::BadName(name.to_string())))
+    }
+}
+
+impl Validator {
+    fn run(&self, spec: &ModelSpec) -> Result<Model, Fail> {
+        let gravity = finite(vec![Step::Field("gravity")], spec.gravity)?;
+        let root = match &spec.root {
+            RootSpec::Floating => Root::Floating,
+            RootSpec::Fixed { x, y, angle } => {
+                let p = vec![Step::Field("root")];
+                Root::Fixed {
+                    x: finite(at(&p, &[Step::Field("x")]), *x)?,
+                    y: finite(at(&p, &[Step::Field("y")]), *y)?,
+                    angle: finite(at(&p, &[Step::Field("angle")]), angle.radians())?,
+                }
+            }
+        };
+        identifier(vec![Step::Field("name")], &spec.name)?;
+
+        // Names: bodies and points share the URDF link namespace.
+        let mut link_names: HashSet<&str> = HashSet::new();
+        let mut body_index: HashMap<&str, usize> = HashMap::new();
+        for (i, b) in spec.bodies.iter().enumerate() {
+            let p = vec![Step::Field("bodies"), Step::Index(i), Step::Field("name")];
+            identifier(p.clone(), &b.name)?;
+            if RESERVED_LINKS.contains(&b.name.as_str()) {
+                return Err((p, ErrorKind::Reserved(b.name.clone())));
+            }
+            if !link_names.insert(&b.name) {
+                return Err((p, ErrorKind::Duplicate(b.name.clone())));
+            }
+            body_index.insert(&b.name, i);
+        }
+
+        let base_dof = if root == Root::Floating { 3 } else { 0 };
+        let mut bodies = Vec::new();
+        let mut joints = Vec::new();
+        let mut joint_names: HashSet<&str> = HashSet::new();
+        let mut root_body: Option<usize> = None;
+        for (i, b) in spec.bodies.iter().enumerate() {
+            let p = vec![Step::Field("bodies"), Step::Index(i)];
+            let mass = positive(at(&p, &[Step::Field("mass")]), b.mass)?;
+            let inertia = positive(at(&p, &[Step::Field("inertia")]), b.inertia)?;
+            let com = pair(at(&p, &[Step::Field("com")]), b.com)?;
+            let jp = at(&p, &[Step::Field("joint")]);
+            let parent_of = |parent: &str| -> Result<usize, Fail> {
+                let pp = at(&jp, &[Step::Field("parent")]);
+                let idx = *body_index
+                    .get(parent)
+                    .ok_or_else(|| (pp.clone(), ErrorKind::UnknownBody(parent.to_string())))?;
+                if idx == i {
+                    return Err((pp, ErrorKind::OwnParent));
+                }
+                Ok(idx)
+            };
+            let attachment = match &b.joint {
+                None => {
+                    if let Some(r) = root_body {
+                        return Err((
+                            at(&p, &[Step::Field("name")]),
+                            ErrorKind::TwoRoots(b.name.clone(), spec.bodies[r].name.clone()),
+                        ));
+                    }
+                    root_body = Some(i);
+                    Attachment::Root
+                }
+                Some(JointSpec::Fixed {
+                    parent,
+                    at: pos,
+                    angle,
+                }) => Attachment::Fixed {
+                    parent: parent_of(parent)?,
+                    at: pair(at(&jp, &[Step::Field("at")]), *pos)?,
+                    angle: finite(at(&jp, &[Step::Field("angle")]), angle.radians())?,
+                },
+                Some(JointSpec::Revolute {
+                    name,
+                    parent,
+                    at: pos,
+                    limits,
+                    motor,
+                    servo,
+                }) => {
+                    let np = at(&jp, &[Step::Field("name")]);
+                    identifier(np.clone(), name)?;
+                    if BASE_COORDINATES.contains(&name.as_str()) && base_dof == 3 {
+                        return Err((np, ErrorKind::Reserved(name.clone())));
+                    }
+                    if !joint_names.insert(name) {
+                        return Err((np, ErrorKind::Duplicate(name.clone())));
+                    }
+                    let parent = parent_of(parent)?;
+                    let at_xy = pair(at(&jp, &[Step::Field("at")]), *pos)?;
+                    let lp = at(&jp, &[Step::Field("limits")]);
+                    let lower = finite(at(&lp, &[Step::Field("lower")]), limits.lower.radians())?;
+                    let upper = finite(at(&lp, &[Step::Field("upper")]), limits.upper.radians())?;
+                    if lower > upper {
+                        return Err((lp, ErrorKind::LimitOrder { lower, upper }));
+                    }
+                    let mp = at(&jp, &[Step::Field("motor")]);
+                    let sp = at(&jp, &[Step::Field("servo")]);
+                    joints.push(Joint {
+                        name: name.clone(),
+                        body: i,
+                        lower,
+                        upper,
+                        max_speed: positive(at(&mp, &[Step::Field("max_speed")]), motor.max_speed)?,
+                        max_torque: positive(
+                            at(&mp, &[Step::Field("max_torque")]),
+                            motor.max_torque,
+                        )?,
+                        kp: positive(at(&sp, &[Step::Field("kp")]), servo.kp)?,
+                        kd: positive(at(&sp, &[Step::Field("kd")]), servo.kd)?,
+                    });
+                    Attachment::Revolute {
+                        parent,
+                        at: at_xy,
+                        coordinate: base_dof + joints.len() - 1,
+                    }
+                }
+            };
+            bodies.push(Body {
+                name: b.name.clone(),
+                mass,
+                inertia,
+                com,
+                attachment,
+            });
+        }
+        let Some(root_body) = root_body else {
+            return Err((vec![Step::Field("bodies")], ErrorKind::NoRoot));
+        };
+        let topological_order = Self::order(&bodies, root_body)?;
+
+        let mut points = Vec::new();
+        for (i, pt) in spec.points.iter().enumerate() {
+            let p = vec![Step::Field("points"), Step::Index(i)];
+            let np = at(&p, &[Step::Field("name")]);
+            identifier(np.clone(), &pt.name)?;
+            if RESERVED_LINKS.contains(&pt.name.as_str()) {
+                return Err((np, ErrorKind::Reserved(pt.name.clone())));
+            }
+            if pt.name == "com" {
+                return Err((np, ErrorKind::Reserved(pt.name.clone())));
+            }
+            if !link_names.insert(&pt.name) {
+                return Err((np, ErrorKind::Duplicate(pt.name.clone())));
+            }
+            let body = *body_index.get(pt.body.as_str()).ok_or_else(|| {
+                (
+                    at(&p, &[Step::Field("body")]),
+                    ErrorKind::UnknownBody(pt.body.clone()),
+                )
+            })?;
+            points.push(Point {
+                name: pt.name.clone(),
+                body,
+                at: pair(at(&p, &[Step::Field("at")]), pt.at)?,
+                role: pt.role,
+            });
+        }
+
+        Ok(Model {
+            name: spec.name.clone(),
+            gravity,
+            root,
+            bodies,
+            joints,
+            points,
+            topological_order,
+        })
+    }
+
+    /// Parents before children; a body that never reaches the root is on a cycle.
+    fn order(bodies: &[Body], root: usize) -> Result<Vec<usize>, Fail> {
+        let parent = |b: &Body| match b.attachment {
+            Attachment::Root => None,
+            Attachment::Revolute { parent, .. } | Attachment::Fixed { parent, .. } => Some(parent),
+        };
+        let mut order = vec![root];
+        let mut placed = vec![false; bodies.len()];
+        placed[root] = true;
+        let mut changed = true;
+        while changed {
+            changed = false;
+            for (i, b) in bodies.iter().enumerate() {
+                if !placed[i] && parent(b).is_some_and(|p| placed[p]) {
+                    placed[i] = true;
+                    order.push(i);
+                    changed = true;
+                }
+            }
+        }
+        if let Some(i) = placed.iter().position(|p| !p) {
+            let path = vec![
+                Step::Field("bodies"),
+                Step::Index(i),
+                Step::Field("joint"),
+                Step::Field("parent"),
+            ];
+            return Err((path, ErrorKind::Cycle(bodies[i].name.clone())));
+        }
+        Ok(order)
+    }
+}

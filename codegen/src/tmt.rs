@@ -1,0 +1,385 @@
+//! The TMT quantities of a model as expressions (paper §2.2, Eq. 2; SPEC.md §4).
+//!
+//! Variables: `q[i]` is variable `i`, `q̇[i]` is variable `dof + i`. Every
+//! quantity is a [`Function`] of `q` (and `q̇`), evaluated by the emitter
+//! ([`crate::emit`]) and by the interpreter ([`crate::interp`]) alike.
+
+use crate::expr::{Graph, Id, OperationCount, Rate};
+use crate::model::{Attachment, Model, Root};
+
+/// Which inputs a function takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Inputs {
+    Q,
+    QAndQd,
+}
+
+/// The shape of one returned value; entries are stored row-major.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    Scalar,
+    /// A column vector of this length.
+    Vector(usize),
+    /// Rows × columns.
+    Matrix(usize, usize),
+    /// `[f64; k]`, one per body.
+    Scalars(usize),
+    /// `[SVector<f64, r>; k]`.
+    Vectors(usize, usize),
+    /// `[SMatrix<f64, r, c>; k]`.
+    Matrices(usize, usize, usize),
+}
+
+impl Shape {
+    pub fn len(self) -> usize {
+        match self {
+            Shape::Scalar => 1,
+            Shape::Vector(r) | Shape::Scalars(r) => r,
+            Shape::Matrix(r, c) | Shape::Vectors(r, c) => r * c,
+            Shape::Matrices(k, r, c) => k * r * c,
+        }
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One generated function: a name, its inputs, and the expressions it returns.
+#[derive(Clone, Debug)]
+pub struct Function {
+    pub name: String,
+    /// Doc comment, citing the paper where it applies.
+    pub doc: String,
+    pub inputs: Inputs,
+    pub shape: Shape,
+    /// `shape.len()` expressions, row-major (body-major for per-body lists).
+    pub outputs: Vec<Id>,
+}
+
+/// All quantities of a model.
+pub struct Tmt {
+    pub graph: Graph,
+    pub dof: usize,
+    pub bodies: usize,
+    pub functions: Vec<Function>,
+}
+
+impl Tmt {
+    pub fn function(&self, name: &str) -> Option<&Function> {
+        self.functions.iter().find(|f| f.name == name)
+    }
+
+    pub fn operation_count(&self, f: &Function) -> OperationCount {
+        self.graph.operation_count(&f.outputs)
+    }
+}
+
+/// Per-body kinematics as expressions.
+struct BodyKinematics {
+    angle: Vec<Id>,
+    origin: Vec<[Id; 2]>,
+    sin: Vec<Id>,
+    cos: Vec<Id>,
+}
+
+/// `r + R(φ) a`, with R the rotation by φ (sin, cos given).
+fn transform(g: &mut Graph, origin: [Id; 2], s: Id, c: Id, a: [f64; 2]) -> [Id; 2] {
+    let (ax, ay) = (g.constant(a[0]), g.constant(a[1]));
+    let (cax, say) = (g.mul(c, ax), g.mul(s, ay));
+    let (sax, cay) = (g.mul(s, ax), g.mul(c, ay));
+    let dx = g.sub(cax, say);
+    let dy = g.add(sax, cay);
+    [g.add(origin[0], dx), g.add(origin[1], dy)]
+}
+
+fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
+    let n = model.bodies.len();
+    let zero = g.constant(0.0);
+    let mut k = BodyKinematics {
+        angle: vec![zero; n],
+        origin: vec![[zero, zero]; n],
+        sin: vec![zero; n],
+        cos: vec![zero; n],
+    };
+    for &b in &model.topological_order {
+        let (angle, origin) = match model.bodies[b].attachment {
+            Attachment::Root => match model.root {
+                Root::Floating => (g.var(2), [g.var(0), g.var(1)]),
+                Root::Fixed { x, y, angle } => {
+                    (g.constant(angle), [g.constant(x), g.constant(y)])
+                }
+            },
+            Attachment::Revolute {
+                parent,
+                at,
+                coordinate,
+            } => {
+                let qi = g.var(coordinate as u32);
+                let o = transform(g, k.origin[parent], k.sin[parent], k.cos[parent], at);
+                (g.add(k.angle[parent], qi), o)
+            }
+            Attachment::Fixed { parent, at, angle } => {
+                let a = g.constant(angle);
+                let o = transform(g, k.origin[parent], k.sin[parent], k.cos[parent], at);
+                (g.add(k.angle[parent], a), o)
+            }
+        };
+        k.angle[b] = angle;
+        k.origin[b] = origin;
+        // The sin and cos of each absolute angle: built once, shared by all users.
+        k.sin[b] = g.sin(angle);
+        k.cos[b] = g.cos(angle);
+    }
+    k
+}
+
+impl Tmt {
+    /// Builds every quantity of `model`.
+    pub fn build(model: &Model) -> Tmt {
+        let dof = model.dof();
+        let rates = (0..dof)
+            .map(|i| Rate::Var((dof + i) as u32))
+            .chain((0..dof).map(|_| Rate::Zero))
+            .collect();
+        let mut g = Graph::new(rates);
+        let k = kinematics(model, &mut g);
+        let nb = model.bodies.len();
+        let mut functions = Vec::new();
+
+        // T(q): [x, y, φ] of each body's centre of mass.
+        let mut t: Vec<[Id; 3]> = Vec::with_capacity(nb);
+        for (b, body) in model.bodies.iter().enumerate() {
+            let c = transform(&mut g, k.origin[b], k.sin[b], k.cos[b], body.com);
+            t.push([c[0], c[1], k.angle[b]]);
+        }
+        let t_flat: Vec<Id> = t.iter().flatten().copied().collect();
+        functions.push(Function {
+            name: "body_poses".into(),
+            doc: "T(q): per body, the centre of mass [x, y] and the absolute angle φ (paper Eq. 2).".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Vectors(nb, 3),
+            outputs: t_flat.clone(),
+        });
+
+        // T̄ = ∂T/∂q.
+        let t_bar: Vec<Vec<Id>> = t_flat
+            .iter()
+            .map(|&e| (0..dof).map(|j| g.partial(e, j as u32)).collect())
+            .collect();
+        functions.push(Function {
+            name: "body_jacobians".into(),
+            doc: "T̄ = ∂T/∂q: per body, the 3 × dof Jacobian of [x, y, φ] (paper Eq. 2).".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Matrices(nb, 3, dof),
+            outputs: t_bar.iter().flatten().copied().collect(),
+        });
+
+        // Velocities Ṫ = T̄ q̇ and the convective term g = (∂(T̄ q̇)/∂q) q̇.
+        let t_dot: Vec<Id> = t_flat.iter().map(|&e| g.time_derivative(e)).collect();
+        let conv: Vec<Id> = t_dot.iter().map(|&e| g.time_derivative(e)).collect();
+        functions.push(Function {
+            name: "body_convective".into(),
+            doc: "g = (∂(T̄ q̇)/∂q) q̇: per body, the accelerations of [x, y, φ] with q̈ = 0 (paper Eq. 2).".into(),
+            inputs: Inputs::QAndQd,
+            shape: Shape::Vectors(nb, 3),
+            outputs: conv.clone(),
+        });
+        functions.push(Function {
+            name: "body_angles".into(),
+            doc: "Absolute angle φ of each body, rad.".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Scalars(nb),
+            outputs: k.angle.clone(),
+        });
+
+        // M̄ = T̄ᵀ M T̄ with M = diag(m₁, m₁, I₁, …).
+        let inertia: Vec<f64> = model
+            .bodies
+            .iter()
+            .flat_map(|b| [b.mass, b.mass, b.inertia])
+            .collect();
+        let mut m_bar = vec![g.constant(0.0); dof * dof];
+        for i in 0..dof {
+            for j in i..dof {
+                let terms: Vec<Id> = (0..3 * nb)
+                    .map(|r| {
+                        let w = g.constant(inertia[r]);
+                        let p = g.mul(t_bar[r][i], t_bar[r][j]);
+                        g.mul(w, p)
+                    })
+                    .collect();
+                let e = g.sum(terms);
+                m_bar[i * dof + j] = e;
+                m_bar[j * dof + i] = e;
+            }
+        }
+        functions.push(Function {
+            name: "mass_matrix".into(),
+            doc: "M̄ = T̄ᵀ M T̄, the dof × dof mass matrix (paper Eq. 2).".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Matrix(dof, dof),
+            outputs: m_bar,
+        });
+
+        // d_EOM = T̄ᵀ (f − M g), f the gravity forces; M̄ q̈ = d_EOM + Q_nc.
+        let mut force = Vec::with_capacity(3 * nb);
+        for (r, &c) in conv.iter().enumerate() {
+            let w = g.constant(inertia[r]);
+            let mg = g.mul(w, c);
+            let f = if r % 3 == 1 {
+                g.constant(-inertia[r] * model.gravity)
+            } else {
+                g.constant(0.0)
+            };
+            force.push(g.sub(f, mg));
+        }
+        let d_eom: Vec<Id> = (0..dof)
+            .map(|j| {
+                let col: Vec<Id> = t_bar.iter().map(|row| row[j]).collect();
+                g.dot(&col, &force)
+            })
+            .collect();
+        functions.push(Function {
+            name: "d_eom".into(),
+            doc: "d_EOM = T̄ᵀ (f − M g), gravity and convective forces: M̄ q̈ = d_EOM + Q_nc (paper Eq. 1, 2).".into(),
+            inputs: Inputs::QAndQd,
+            shape: Shape::Vector(dof),
+            outputs: d_eom,
+        });
+
+        // Named points and the centre of mass.
+        let mut point_exprs: Vec<(String, String, [Id; 2])> = model
+            .points
+            .iter()
+            .map(|p| {
+                let b = p.body;
+                let r = transform(&mut g, k.origin[b], k.sin[b], k.cos[b], p.at);
+                let doc = format!("point `{}` on body `{}`", p.name, model.bodies[b].name);
+                (p.name.clone(), doc, r)
+            })
+            .collect();
+        let total = model.total_mass();
+        let com: [Id; 2] = [0, 1].map(|axis| {
+            let terms: Vec<Id> = model
+                .bodies
+                .iter()
+                .enumerate()
+                .map(|(b, body)| {
+                    let w = g.constant(body.mass / total);
+                    g.mul(w, t[b][axis])
+                })
+                .collect();
+            g.sum(terms)
+        });
+        point_exprs.push(("com".into(), "the centre of mass".into(), com));
+        for (name, what, r) in &point_exprs {
+            functions.push(Function {
+                name: format!("{name}_position"),
+                doc: format!("Position r_p(q) of {what}, [x, y] in m."),
+                inputs: Inputs::Q,
+                shape: Shape::Vector(2),
+                outputs: r.to_vec(),
+            });
+            let jac: Vec<Id> = r
+                .iter()
+                .flat_map(|&e| (0..dof).map(|j| (e, j)).collect::<Vec<_>>())
+                .map(|(e, j)| g.partial(e, j as u32))
+                .collect();
+            functions.push(Function {
+                name: format!("{name}_jacobian"),
+                doc: format!("Jacobian J_p = ∂r_p/∂q of {what}, 2 × dof."),
+                inputs: Inputs::Q,
+                shape: Shape::Matrix(2, dof),
+                outputs: jac,
+            });
+            let jdot: Vec<Id> = r
+                .iter()
+                .map(|&e| {
+                    let v = g.time_derivative(e);
+                    g.time_derivative(v)
+                })
+                .collect();
+            functions.push(Function {
+                name: format!("{name}_jdot_qd"),
+                doc: format!("Convective term J̇_p q̇ = (∂(J_p q̇)/∂q) q̇ of {what}, m/s²."),
+                inputs: Inputs::QAndQd,
+                shape: Shape::Vector(2),
+                outputs: jdot,
+            });
+        }
+
+        // Momenta as rows of q̇.
+        let qd_var = |j: usize| (dof + j) as u32;
+        let mut p_lin = [g.constant(0.0), g.constant(0.0)];
+        let mut l_ang = g.constant(0.0);
+        let mut ke = g.constant(0.0);
+        let mut pe = g.constant(0.0);
+        for (b, body) in model.bodies.iter().enumerate() {
+            let m = g.constant(body.mass);
+            let i = g.constant(body.inertia);
+            let (vx, vy, w) = (t_dot[3 * b], t_dot[3 * b + 1], t_dot[3 * b + 2]);
+            let (mvx, mvy) = (g.mul(m, vx), g.mul(m, vy));
+            p_lin = [g.add(p_lin[0], mvx), g.add(p_lin[1], mvy)];
+            // (c_b − c) × m v_b + I ω
+            let rx = g.sub(t[b][0], com[0]);
+            let ry = g.sub(t[b][1], com[1]);
+            let (a1, a2) = (g.mul(rx, mvy), g.mul(ry, mvx));
+            let cross = g.sub(a1, a2);
+            let iw = g.mul(i, w);
+            let lb = g.add(cross, iw);
+            l_ang = g.add(l_ang, lb);
+            // ½ (m v² + I ω²)
+            let (v2x, v2y) = (g.mul(mvx, vx), g.mul(mvy, vy));
+            let iw2 = g.mul(iw, w);
+            let e = g.sum([v2x, v2y, iw2]);
+            let half = g.constant(0.5);
+            let e = g.mul(half, e);
+            ke = g.add(ke, e);
+            let mgy = g.constant(body.mass * model.gravity);
+            let p = g.mul(mgy, t[b][1]);
+            pe = g.add(pe, p);
+        }
+        let lin_rows: Vec<Id> = p_lin
+            .iter()
+            .flat_map(|&e| (0..dof).map(move |j| (e, j)))
+            .map(|(e, j)| g.partial(e, qd_var(j)))
+            .collect();
+        functions.push(Function {
+            name: "linear_momentum_rows".into(),
+            doc: "Total linear momentum as rows of q̇: p = A q̇, A 2 × dof (kg·m/s per unit q̇).".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Matrix(2, dof),
+            outputs: lin_rows,
+        });
+        let ang_row: Vec<Id> = (0..dof).map(|j| g.partial(l_ang, qd_var(j))).collect();
+        functions.push(Function {
+            name: "angular_momentum_row".into(),
+            doc: "Angular momentum about the centre of mass as a row of q̇: L = a q̇, a 1 × dof.".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Matrix(1, dof),
+            outputs: ang_row,
+        });
+        functions.push(Function {
+            name: "kinetic_energy".into(),
+            doc: "Kinetic energy ½ q̇ᵀ M̄ q̇, J.".into(),
+            inputs: Inputs::QAndQd,
+            shape: Shape::Scalar,
+            outputs: vec![ke],
+        });
+        functions.push(Function {
+            name: "potential_energy".into(),
+            doc: "Potential energy Σ m g y (zero at y = 0), J.".into(),
+            inputs: Inputs::Q,
+            shape: Shape::Scalar,
+            outputs: vec![pe],
+        });
+
+        Tmt {
+            graph: g,
+            dof,
+            bodies: nb,
+            functions,
+        }
+    }
+}

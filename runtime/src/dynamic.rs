@@ -1,0 +1,89 @@
+//! A size-erased view of a model, for tools that pick a model at run time
+//! (the CLI, cross-checks against the interpreter). Per-step algorithms use
+//! the fixed-size [`Model`] trait instead.
+
+use nalgebra::{DMatrix, DVector, SVector, Vector2};
+
+use crate::model::Model;
+
+/// Model quantities with run-time sizes. `q` and `qd` have `dof()` entries.
+pub trait DynModel: Send + Sync {
+    fn name(&self) -> String;
+    fn coordinates(&self) -> Vec<String>;
+    fn point_names(&self) -> Vec<String>;
+    fn dof(&self) -> usize {
+        self.coordinates().len()
+    }
+    fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64>;
+    fn d_eom(&self, q: &[f64], qd: &[f64]) -> DVector<f64>;
+    fn point_position(&self, point: usize, q: &[f64]) -> Vector2<f64>;
+    fn point_jacobian(&self, point: usize, q: &[f64]) -> DMatrix<f64>;
+    fn point_jdot_qd(&self, point: usize, q: &[f64], qd: &[f64]) -> Vector2<f64>;
+    fn com_position(&self, q: &[f64]) -> Vector2<f64>;
+    fn com_jacobian(&self, q: &[f64]) -> DMatrix<f64>;
+    fn com_jdot_qd(&self, q: &[f64], qd: &[f64]) -> Vector2<f64>;
+    fn linear_momentum_rows(&self, q: &[f64]) -> DMatrix<f64>;
+    fn angular_momentum_row(&self, q: &[f64]) -> DMatrix<f64>;
+    fn kinetic_energy(&self, q: &[f64], qd: &[f64]) -> f64;
+    fn potential_energy(&self, q: &[f64]) -> f64;
+}
+
+/// Wraps a generated `Model<N>` as a [`DynModel`].
+pub struct Erased<M, const N: usize>(pub M);
+
+fn fixed<const N: usize>(v: &[f64]) -> SVector<f64, N> {
+    assert_eq!(v.len(), N, "expected {N} values, got {}", v.len());
+    SVector::from_column_slice(v)
+}
+
+fn dynamic<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(R, C, m.as_slice())
+}
+
+impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
+    fn name(&self) -> String {
+        self.0.info().name.to_string()
+    }
+    fn coordinates(&self) -> Vec<String> {
+        self.0.info().coordinates.iter().map(|s| s.to_string()).collect()
+    }
+    fn point_names(&self) -> Vec<String> {
+        self.0.info().points.iter().map(|p| p.name.to_string()).collect()
+    }
+    fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
+        dynamic(&self.0.mass_matrix(&fixed(q)))
+    }
+    fn d_eom(&self, q: &[f64], qd: &[f64]) -> DVector<f64> {
+        DVector::from_column_slice(self.0.d_eom(&fixed(q), &fixed(qd)).as_slice())
+    }
+    fn point_position(&self, point: usize, q: &[f64]) -> Vector2<f64> {
+        self.0.point_position(point, &fixed(q))
+    }
+    fn point_jacobian(&self, point: usize, q: &[f64]) -> DMatrix<f64> {
+        dynamic(&self.0.point_jacobian(point, &fixed(q)))
+    }
+    fn point_jdot_qd(&self, point: usize, q: &[f64], qd: &[f64]) -> Vector2<f64> {
+        self.0.point_jdot_qd(point, &fixed(q), &fixed(qd))
+    }
+    fn com_position(&self, q: &[f64]) -> Vector2<f64> {
+        self.0.com_position(&fixed(q))
+    }
+    fn com_jacobian(&self, q: &[f64]) -> DMatrix<f64> {
+        dynamic(&self.0.com_jacobian(&fixed(q)))
+    }
+    fn com_jdot_qd(&self, q: &[f64], qd: &[f64]) -> Vector2<f64> {
+        self.0.com_jdot_qd(&fixed(q), &fixed(qd))
+    }
+    fn linear_momentum_rows(&self, q: &[f64]) -> DMatrix<f64> {
+        dynamic(&self.0.linear_momentum_rows(&fixed(q)))
+    }
+    fn angular_momentum_row(&self, q: &[f64]) -> DMatrix<f64> {
+        dynamic(&self.0.angular_momentum_row(&fixed(q)))
+    }
+    fn kinetic_energy(&self, q: &[f64], qd: &[f64]) -> f64 {
+        self.0.kinetic_energy(&fixed(q), &fixed(qd))
+    }
+    fn potential_energy(&self, q: &[f64]) -> f64 {
+        self.0.potential_energy(&fixed(q))
+    }
+}
