@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use proc_macro2::{Ident, Span};
-use quote::{format_ident, quote};
+use quote::quote;
 
 use crate::emit::{self, Config};
 use crate::model::{ErrorKind, Model, ModelError};
@@ -71,10 +71,13 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
             kind: ErrorKind::Io(e.to_string()),
         }]
     })?;
-    let (mut models, mut errors) = (Vec::new(), Vec::new());
+    let (mut models, mut sources, mut errors) = (Vec::new(), Vec::new(), Vec::new());
     for f in &files {
         match load_for_module(f) {
-            Ok(m) => models.push(m),
+            Ok(m) => {
+                models.push(m);
+                sources.push(std::fs::read_to_string(f).unwrap_or_default());
+            }
             Err(e) => errors.push(e),
         }
     }
@@ -89,25 +92,27 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
         items.push(emit::model_module(m, &tmt, config));
         let module = Ident::new(&m.name, Span::call_site());
         let name = &m.name;
-        let _ = format_ident!("{}", name);
         entries.push(quote! {
             (#name, Box::new(#rt::Erased::<#module::Model, { #module::DOF }>(#module::Model)) as Box<dyn #rt::DynModel>)
         });
     }
     let names: Vec<&String> = models.iter().map(|m| &m.name).collect();
-    let tokens = quote! {
-        #(#items)*
-
+    let registry: syn::File = syn::parse2(quote! {
         /// Names of the generated models, in file order.
         pub const MODEL_NAMES: &[&str] = &[#(#names),*];
+
+        /// The model files the modules were generated from: (name, RON text).
+        pub const MODEL_SOURCES: &[(&str, &str)] = &[#((#names, #sources)),*];
 
         /// Every generated model, by name, behind the size-erased interface.
         pub fn registry() -> Vec<(&'static str, Box<dyn #rt::DynModel>)> {
             vec![#(#entries),*]
         }
-    };
+    })
+    .expect("registry must parse");
+    items.extend(registry.items);
     Ok(Generated {
-        code: emit::format(tokens),
+        code: emit::format(items),
         inputs: files,
         models,
     })

@@ -49,14 +49,34 @@ enum Prec {
     Atom,
 }
 
-struct Expr {
-    tokens: TokenStream,
+/// An expression of the function body with its precedence. Bodies are built
+/// as syn trees directly (no token round trip), which keeps generation of
+/// large models fast.
+struct Code {
+    expr: syn::Expr,
     prec: Prec,
 }
 
-fn wrap(e: &Expr, min: Prec) -> TokenStream {
-    let t = &e.tokens;
-    if e.prec < min { quote!((#t)) } else { t.clone() }
+impl Code {
+    fn atom(expr: syn::Expr) -> Code {
+        Code {
+            expr,
+            prec: Prec::Atom,
+        }
+    }
+
+    /// The expression, parenthesized if it binds looser than `min`.
+    fn at_least(self, min: Prec) -> syn::Expr {
+        if self.prec < min {
+            syn::Expr::Paren(syn::ExprParen {
+                attrs: vec![],
+                paren_token: Default::default(),
+                expr: Box::new(self.expr),
+            })
+        } else {
+            self.expr
+        }
+    }
 }
 
 /// A float literal that reads back to the same bits.
@@ -69,20 +89,103 @@ pub fn float(c: f64) -> TokenStream {
     }
 }
 
-/// The body of one function: `let` bindings and the output expressions.
-struct Body {
-    lets: Vec<TokenStream>,
-    outputs: Vec<TokenStream>,
+fn path(name: Ident) -> syn::Expr {
+    syn::Expr::Path(syn::ExprPath {
+        attrs: vec![],
+        qself: None,
+        path: name.into(),
+    })
 }
 
-fn bind(lets: &mut Vec<TokenStream>, id: Id, e: Expr) -> Expr {
-    let name = format_ident!("v{}", id.index());
-    let t = e.tokens;
-    lets.push(quote!(let #name = #t;));
-    Expr {
-        tokens: quote!(#name),
-        prec: Prec::Atom,
+fn literal(c: f64) -> Code {
+    let lit = syn::Expr::Lit(syn::ExprLit {
+        attrs: vec![],
+        lit: syn::Lit::Float(syn::LitFloat::new(
+            &Literal::f64_unsuffixed(c.abs()).to_string(),
+            Span::call_site(),
+        )),
+    });
+    if c < 0.0 {
+        unary_neg(Code::atom(lit))
+    } else {
+        Code::atom(lit)
     }
+}
+
+fn unary_neg(x: Code) -> Code {
+    Code {
+        expr: syn::Expr::Unary(syn::ExprUnary {
+            attrs: vec![],
+            op: syn::UnOp::Neg(Default::default()),
+            expr: Box::new(x.at_least(Prec::Unary)),
+        }),
+        prec: Prec::Unary,
+    }
+}
+
+/// `l op r` for a left-associative operator of precedence `prec`.
+fn binary(l: Code, op: syn::BinOp, r: Code, prec: Prec) -> Code {
+    let right_min = if prec == Prec::Sum {
+        Prec::Product
+    } else {
+        Prec::Unary
+    };
+    Code {
+        expr: syn::Expr::Binary(syn::ExprBinary {
+            attrs: vec![],
+            left: Box::new(l.at_least(prec)),
+            op,
+            right: Box::new(r.at_least(right_min)),
+        }),
+        prec,
+    }
+}
+
+fn method(receiver: Code, name: &str) -> Code {
+    Code::atom(syn::Expr::MethodCall(syn::ExprMethodCall {
+        attrs: vec![],
+        receiver: Box::new(receiver.at_least(Prec::Atom)),
+        dot_token: Default::default(),
+        method: Ident::new(name, Span::call_site()),
+        turbofish: None,
+        paren_token: Default::default(),
+        args: Default::default(),
+    }))
+}
+
+fn pat(name: Ident) -> syn::Pat {
+    syn::Pat::Ident(syn::PatIdent {
+        attrs: vec![],
+        by_ref: None,
+        mutability: None,
+        ident: name,
+        subpat: None,
+    })
+}
+
+fn let_stmt(pattern: syn::Pat, value: syn::Expr) -> syn::Stmt {
+    syn::Stmt::Local(syn::Local {
+        attrs: vec![],
+        let_token: Default::default(),
+        modifiers: Default::default(),
+        pat: pattern,
+        init: Some(syn::LocalInit {
+            eq_token: Default::default(),
+            expr: Box::new(value),
+            diverge: None,
+        }),
+        semi_token: Default::default(),
+    })
+}
+
+fn node_name(id: Id) -> Ident {
+    format_ident!("v{}", id.index())
+}
+
+/// The body of one function: `let` bindings and the output expressions.
+struct Body {
+    lets: Vec<syn::Stmt>,
+    outputs: Vec<syn::Expr>,
 }
 
 fn input_name(dof: usize, v: u32) -> Ident {
@@ -94,10 +197,10 @@ fn input_name(dof: usize, v: u32) -> Ident {
     }
 }
 
-fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
-    let order = graph.reachable(roots);
+/// How often each node is used by the nodes of `order` and by the outputs.
+fn use_counts(graph: &Graph, order: &[Id], roots: &[Id]) -> HashMap<Id, usize> {
     let mut uses: HashMap<Id, usize> = HashMap::new();
-    for &id in &order {
+    for &id in order {
         match graph.node(id) {
             Node::Add(a, b) | Node::Sub(a, b) | Node::Mul(a, b) => {
                 *uses.entry(a).or_default() += 1;
@@ -110,10 +213,14 @@ fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
     for r in roots {
         *uses.entry(*r).or_default() += 1;
     }
-    // Arguments whose sin and cos are both needed: one sin_cos() call.
+    uses
+}
+
+/// Arguments whose sin and cos are both needed, with (sin, cos) nodes.
+fn sin_cos_pairs(graph: &Graph, order: &[Id]) -> HashMap<Id, (Id, Id)> {
     let mut sin_of: HashMap<Id, Id> = HashMap::new();
     let mut cos_of: HashMap<Id, Id> = HashMap::new();
-    for &id in &order {
+    for &id in order {
         match graph.node(id) {
             Node::Sin(a) => {
                 sin_of.insert(a, id);
@@ -124,117 +231,119 @@ fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
             _ => {}
         }
     }
+    sin_of
+        .into_iter()
+        .filter_map(|(a, s)| cos_of.get(&a).map(|&c| (a, (s, c))))
+        .collect()
+}
 
-    let mut exprs: HashMap<Id, Expr> = HashMap::new();
+/// Straight-line code for `roots`: one `let` per node used twice (and per
+/// sin/cos), single-use nodes inlined into their user.
+fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
+    let order = graph.reachable(roots);
+    let uses = use_counts(graph, &order, roots);
+    let pairs = sin_cos_pairs(graph, &order);
+    // An inlined node's code is moved into its single user; a bound node is
+    // referred to by name.
+    let mut pending: HashMap<Id, Code> = HashMap::new();
+    let mut bound: HashMap<Id, Ident> = HashMap::new();
     let mut lets = Vec::new();
     let mut inputs_used = Vec::new();
+    let take = |pending: &mut HashMap<Id, Code>, bound: &HashMap<Id, Ident>, id: Id| -> Code {
+        match graph.node(id) {
+            Node::Const(bits) => literal(f64::from_bits(bits)),
+            Node::Var(v) => Code::atom(path(input_name(dof, v))),
+            _ => match bound.get(&id) {
+                Some(name) => Code::atom(path(name.clone())),
+                None => pending.remove(&id).expect("inlined node used once"),
+            },
+        }
+    };
     for &id in &order {
-        let e = match graph.node(id) {
-            Node::Const(bits) => {
-                let c = f64::from_bits(bits);
-                Expr {
-                    tokens: float(c),
-                    prec: if c < 0.0 { Prec::Unary } else { Prec::Atom },
-                }
-            }
+        let code = match graph.node(id) {
+            Node::Const(_) => continue,
             Node::Var(v) => {
                 inputs_used.push(v);
-                let name = input_name(dof, v);
-                Expr {
-                    tokens: quote!(#name),
-                    prec: Prec::Atom,
-                }
+                continue;
             }
             Node::Add(a, b) | Node::Sub(a, b) => {
-                let l = wrap(&exprs[&a], Prec::Sum);
-                let r = wrap(&exprs[&b], Prec::Product);
-                let tokens = if matches!(graph.node(id), Node::Add(..)) {
-                    quote!(#l + #r)
+                let (l, r) = (take(&mut pending, &bound, a), take(&mut pending, &bound, b));
+                let op = if matches!(graph.node(id), Node::Add(..)) {
+                    syn::BinOp::Add(Default::default())
                 } else {
-                    quote!(#l - #r)
+                    syn::BinOp::Sub(Default::default())
                 };
-                Expr {
-                    tokens,
-                    prec: Prec::Sum,
-                }
+                binary(l, op, r, Prec::Sum)
             }
             Node::Mul(a, b) => {
-                let l = wrap(&exprs[&a], Prec::Product);
-                let r = wrap(&exprs[&b], Prec::Unary);
-                Expr {
-                    tokens: quote!(#l * #r),
-                    prec: Prec::Product,
-                }
+                let (l, r) = (take(&mut pending, &bound, a), take(&mut pending, &bound, b));
+                binary(l, syn::BinOp::Mul(Default::default()), r, Prec::Product)
             }
-            Node::Neg(a) => {
-                let x = wrap(&exprs[&a], Prec::Unary);
-                Expr {
-                    tokens: quote!(-#x),
-                    prec: Prec::Unary,
-                }
-            }
+            Node::Neg(a) => unary_neg(take(&mut pending, &bound, a)),
             Node::Sin(a) | Node::Cos(a) => {
-                let is_sin = matches!(graph.node(id), Node::Sin(_));
-                if let (Some(&s), Some(&c)) = (sin_of.get(&a), cos_of.get(&a)) {
-                    // The first of the pair emits sin_cos for both.
+                if let Some(&(s, c)) = pairs.get(&a) {
+                    // The first of the pair emits one sin_cos() for both.
                     if id == s.min(c) {
-                        let x = wrap(&exprs[&a], Prec::Atom);
-                        let (sn, cn) = (format_ident!("v{}", s.index()), format_ident!("v{}", c.index()));
-                        lets.push(quote!(let (#sn, #cn) = #x.sin_cos();));
-                        for (n, i) in [(sn, s), (cn, c)] {
-                            exprs.insert(
-                                i,
-                                Expr {
-                                    tokens: quote!(#n),
-                                    prec: Prec::Atom,
-                                },
-                            );
-                        }
+                        let x = method(take(&mut pending, &bound, a), "sin_cos");
+                        let (sn, cn) = (node_name(s), node_name(c));
+                        let names = syn::Pat::Tuple(syn::PatTuple {
+                            attrs: vec![],
+                            paren_token: Default::default(),
+                            elems: [pat(sn.clone()), pat(cn.clone())].into_iter().collect(),
+                        });
+                        lets.push(let_stmt(names, x.expr));
+                        bound.insert(s, sn);
+                        bound.insert(c, cn);
                     }
                     continue;
                 }
-                let x = wrap(&exprs[&a], Prec::Atom);
-                let tokens = if is_sin {
-                    quote!(#x.sin())
+                let name = if matches!(graph.node(id), Node::Sin(_)) {
+                    "sin"
                 } else {
-                    quote!(#x.cos())
+                    "cos"
                 };
-                bind(
-                    &mut lets,
-                    id,
-                    Expr {
-                        tokens,
-                        prec: Prec::Atom,
-                    },
-                )
+                let code = method(take(&mut pending, &bound, a), name);
+                lets.push(let_stmt(pat(node_name(id)), code.expr));
+                bound.insert(id, node_name(id));
+                continue;
             }
         };
-        let shared = uses.get(&id).copied().unwrap_or(0) > 1;
-        let leaf = matches!(graph.node(id), Node::Const(_) | Node::Var(_));
-        let e = if shared && !leaf && e.prec != Prec::Atom {
-            bind(&mut lets, id, e)
+        if uses.get(&id).copied().unwrap_or(0) > 1 {
+            lets.push(let_stmt(pat(node_name(id)), code.expr));
+            bound.insert(id, node_name(id));
         } else {
-            e
-        };
-        exprs.insert(id, e);
+            pending.insert(id, code);
+        }
     }
+    let outputs: Vec<syn::Expr> = roots
+        .iter()
+        .map(|&r| take(&mut pending, &bound, r).expr)
+        .collect();
     inputs_used.sort_unstable();
-    let mut prelude: Vec<TokenStream> = inputs_used
+    let mut prelude: Vec<syn::Stmt> = inputs_used
         .iter()
         .map(|&v| {
-            let name = input_name(dof, v);
             let (src, i) = if (v as usize) < dof {
-                (quote!(q), int(v as usize))
+                ("q", v as usize)
             } else {
-                (quote!(qd), int(v as usize - dof))
+                ("qd", v as usize - dof)
             };
-            quote!(let #name = #src[#i];)
+            let index = syn::Expr::Index(syn::ExprIndex {
+                attrs: vec![],
+                expr: Box::new(path(Ident::new(src, Span::call_site()))),
+                bracket_token: Default::default(),
+                index: Box::new(syn::Expr::Lit(syn::ExprLit {
+                    attrs: vec![],
+                    lit: syn::Lit::Int(syn::LitInt::new(&i.to_string(), Span::call_site())),
+                })),
+            });
+            let_stmt(pat(input_name(dof, v)), index)
         })
         .collect();
     prelude.extend(lets);
     Body {
         lets: prelude,
-        outputs: roots.iter().map(|r| exprs[r].tokens.clone()).collect(),
+        outputs,
     }
 }
 
@@ -269,35 +378,65 @@ fn return_type(na: &TokenStream, shape: Shape) -> TokenStream {
     }
 }
 
-fn build_value(na: &TokenStream, shape: Shape, out: &[TokenStream]) -> TokenStream {
-    let vector = |r: usize, items: &[TokenStream]| {
+/// Parses a small generated fragment (signatures, constructors).
+fn parse<T: syn::parse::Parse>(tokens: TokenStream) -> T {
+    syn::parse2(tokens).expect("generated fragment must parse")
+}
+
+/// `ctor(&[items…])`.
+fn call_on_slice(ctor: &TokenStream, items: Vec<syn::Expr>) -> syn::Expr {
+    syn::Expr::Call(syn::ExprCall {
+        attrs: vec![],
+        func: Box::new(parse(ctor.clone())),
+        paren_token: Default::default(),
+        args: [syn::Expr::Reference(syn::ExprReference {
+            attrs: vec![],
+            and_token: Default::default(),
+            mutability: None,
+            expr: Box::new(array(items)),
+        })]
+        .into_iter()
+        .collect(),
+    })
+}
+
+fn array(items: Vec<syn::Expr>) -> syn::Expr {
+    syn::Expr::Array(syn::ExprArray {
+        attrs: vec![],
+        bracket_token: Default::default(),
+        elems: items.into_iter().collect(),
+    })
+}
+
+/// The returned value of `shape` from its entries (row-major).
+fn build_value(na: &TokenStream, shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
+    let vector = |r: usize| {
         let r = int(r);
-        quote!(#na::SVector::<f64, #r>::from_column_slice(&[#(#items),*]))
+        quote!(#na::SVector::<f64, #r>::from_column_slice)
     };
-    let matrix = |r: usize, c: usize, items: &[TokenStream]| {
+    let matrix = |r: usize, c: usize| {
         let (r, c) = (int(r), int(c));
-        quote!(#na::SMatrix::<f64, #r, #c>::from_row_slice(&[#(#items),*]))
+        quote!(#na::SMatrix::<f64, #r, #c>::from_row_slice)
+    };
+    let groups = |out: Vec<syn::Expr>, size: usize, ctor: TokenStream| {
+        let mut items = Vec::new();
+        let mut it = out.into_iter().peekable();
+        while it.peek().is_some() {
+            items.push(call_on_slice(&ctor, it.by_ref().take(size).collect()));
+        }
+        array(items)
     };
     match shape {
-        Shape::Scalar => out[0].clone(),
-        Shape::Vector(r) => vector(r, out),
-        Shape::Matrix(r, c) => matrix(r, c, out),
-        Shape::Scalars(_) => quote!([#(#out),*]),
-        Shape::Vectors(_, r) => {
-            let items: Vec<TokenStream> = out.chunks(r.max(1)).map(|ch| vector(r, ch)).collect();
-            quote!([#(#items),*])
-        }
-        Shape::Matrices(_, r, c) => {
-            let items: Vec<TokenStream> = out
-                .chunks((r * c).max(1))
-                .map(|ch| matrix(r, c, ch))
-                .collect();
-            quote!([#(#items),*])
-        }
+        Shape::Scalar => out.into_iter().next().expect("a scalar output"),
+        Shape::Vector(r) => call_on_slice(&vector(r), out),
+        Shape::Matrix(r, c) => call_on_slice(&matrix(r, c), out),
+        Shape::Scalars(_) => array(out),
+        Shape::Vectors(_, r) => groups(out, r, vector(r)),
+        Shape::Matrices(_, r, c) => groups(out, r * c, matrix(r, c)),
     }
 }
 
-fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> TokenStream {
+fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> syn::Item {
     let n = int(tmt.dof);
     let name = format_ident!("{}", f.name);
     let doc = &f.doc;
@@ -306,23 +445,22 @@ fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> TokenStream {
         "Operations: {} add, {} mul, {} neg, {} trig.",
         ops.adds, ops.muls, ops.negs, ops.trig
     );
-    let body = straight_line(&tmt.graph, tmt.dof, &f.outputs);
-    let lets = &body.lets;
-    let value = build_value(na, f.shape, &body.outputs);
     let ret = return_type(na, f.shape);
     let args = match f.inputs {
         Inputs::Q => quote!(q: &#na::SVector<f64, #n>),
         Inputs::QAndQd => quote!(q: &#na::SVector<f64, #n>, qd: &#na::SVector<f64, #n>),
     };
-    quote! {
+    let mut item: syn::ItemFn = parse(quote! {
         #[doc = #doc]
         #[doc = ""]
         #[doc = #ops_doc]
-        pub fn #name(#args) -> #ret {
-            #(#lets)*
-            #value
-        }
-    }
+        pub fn #name(#args) -> #ret {}
+    });
+    let body = straight_line(&tmt.graph, tmt.dof, &f.outputs);
+    let value = build_value(na, f.shape, body.outputs);
+    item.block.stmts = body.lets;
+    item.block.stmts.push(syn::Stmt::Expr(value, None));
+    syn::Item::Fn(item)
 }
 
 fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
@@ -452,29 +590,34 @@ fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream, na: &TokenStream) -> T
 }
 
 /// The module items of one model (without the `mod` wrapper).
-pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> TokenStream {
+pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> {
     let rt = config.runtime();
     let na = quote!(#rt::nalgebra);
     let n = int(tmt.dof);
     let nb = int(tmt.bodies);
-    let functions = tmt.functions.iter().map(|f| function(tmt, &na, f));
     let info = info(model, tmt, &rt);
     let imp = trait_impl(model, tmt, &rt, &na);
-    quote! {
+    let head: syn::File = parse(quote! {
         /// Number of generalized coordinates.
         pub const DOF: usize = #n;
         /// Number of bodies (welded ones included).
         pub const BODIES: usize = #nb;
         #info
         #imp
-        #(#functions)*
-    }
+    });
+    let mut items = head.items;
+    items.extend(tmt.functions.iter().map(|f| function(tmt, &na, f)));
+    items
 }
 
-/// Formats tokens of a whole file.
-pub fn format(tokens: TokenStream) -> String {
-    let file: syn::File = syn::parse2(tokens).expect("generated code must parse");
-    prettyplease::unparse(&file)
+/// Formats items as a whole file.
+pub fn format(items: Vec<syn::Item>) -> String {
+    prettyplease::unparse(&syn::File {
+        shebang: None,
+        frontmatter: None,
+        attrs: vec![],
+        items,
+    })
 }
 
 /// One model as a complete formatted file (its items at top level).
@@ -483,15 +626,16 @@ pub fn model_file(model: &Model, tmt: &Tmt, config: &Config) -> String {
 }
 
 /// Wraps model items into `pub mod NAME { … }` with the lints generated code needs.
-pub fn model_module(model: &Model, tmt: &Tmt, config: &Config) -> TokenStream {
+pub fn model_module(model: &Model, tmt: &Tmt, config: &Config) -> syn::Item {
     let name = Ident::new(&model.name, Span::call_site());
-    let items = model_items(model, tmt, config);
     let doc = format!("Generated from the model `{}`. Do not edit.", model.name);
-    quote! {
+    let mut module: syn::ItemMod = parse(quote! {
         #[doc = #doc]
         #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens)]
-        pub mod #name {
-            #items
-        }
+        pub mod #name {}
+    });
+    if let Some((_, content)) = module.content.as_mut() {
+        *content = model_items(model, tmt, config);
     }
+    syn::Item::Mod(module)
 }

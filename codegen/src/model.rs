@@ -180,6 +180,8 @@ pub enum ErrorKind {
     Cycle(String),
     #[error("a body cannot be its own parent")]
     OwnParent,
+    #[error("the model has no coordinates; a fixed-base model needs at least one revolute joint")]
+    NoCoordinates,
     #[error("expected a non-empty name made of letters, digits and `_`, found `{0}`")]
     BadName(String),
 }
@@ -304,8 +306,30 @@ impl Model {
             .collect()
     }
 
+    /// Mass of all bodies in the file, kg.
     pub fn total_mass(&self) -> f64 {
         self.bodies.iter().map(|b| b.mass).sum()
+    }
+
+    /// Is body `b` part of the world: the root of a fixed-base model, or
+    /// welded to it through fixed joints only? Such bodies never move; like
+    /// standard rigid-body libraries, the COM, momenta and energies leave
+    /// them out.
+    pub fn is_welded_to_world(&self, b: usize) -> bool {
+        match self.bodies[b].attachment {
+            Attachment::Root => matches!(self.root, Root::Fixed { .. }),
+            Attachment::Fixed { parent, .. } => self.is_welded_to_world(parent),
+            Attachment::Revolute { .. } => false,
+        }
+    }
+
+    /// Mass of the bodies that move (all of them on a floating base), kg:
+    /// the mass behind the COM and the momenta.
+    pub fn mobile_mass(&self) -> f64 {
+        (0..self.bodies.len())
+            .filter(|&b| !self.is_welded_to_world(b))
+            .map(|b| self.bodies[b].mass)
+            .sum()
     }
 
     pub fn root_body(&self) -> usize {
@@ -540,6 +564,9 @@ impl Validator {
             return Err((vec![Step::Field("bodies")], ErrorKind::NoRoot));
         };
         let topological_order = Self::order(&bodies, root_body)?;
+        if base_dof == 0 && joints.is_empty() {
+            return Err((vec![Step::Field("bodies")], ErrorKind::NoCoordinates));
+        }
 
         let mut points = Vec::new();
         for (i, pt) in spec.points.iter().enumerate() {

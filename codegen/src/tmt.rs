@@ -259,14 +259,15 @@ impl Tmt {
                 (p.name.clone(), doc, r)
             })
             .collect();
-        let total = model.total_mass();
+        // The COM of the moving bodies (SPEC.md §4); bodies welded to the
+        // world are part of the world, as in standard rigid-body libraries.
+        let mobile: Vec<usize> = (0..nb).filter(|&b| !model.is_welded_to_world(b)).collect();
+        let total = model.mobile_mass();
         let com: [Id; 2] = [0, 1].map(|axis| {
-            let terms: Vec<Id> = model
-                .bodies
+            let terms: Vec<Id> = mobile
                 .iter()
-                .enumerate()
-                .map(|(b, body)| {
-                    let w = g.constant(body.mass / total);
+                .map(|&b| {
+                    let w = g.constant(model.bodies[b].mass / total);
                     g.mul(w, t[b][axis])
                 })
                 .collect();
@@ -315,7 +316,8 @@ impl Tmt {
         let mut l_ang = g.constant(0.0);
         let mut ke = g.constant(0.0);
         let mut pe = g.constant(0.0);
-        for (b, body) in model.bodies.iter().enumerate() {
+        for &b in &mobile {
+            let body = &model.bodies[b];
             let m = g.constant(body.mass);
             let i = g.constant(body.inertia);
             let (vx, vy, w) = (t_dot[3 * b], t_dot[3 * b + 1], t_dot[3 * b + 2]);
@@ -362,14 +364,14 @@ impl Tmt {
         });
         functions.push(Function {
             name: "kinetic_energy".into(),
-            doc: "Kinetic energy ½ q̇ᵀ M̄ q̇, J.".into(),
+            doc: "Kinetic energy ½ q̇ᵀ M̄ q̇ = Σ ½ (m v² + I ω²), J.".into(),
             inputs: Inputs::QAndQd,
             shape: Shape::Scalar,
             outputs: vec![ke],
         });
         functions.push(Function {
             name: "potential_energy".into(),
-            doc: "Potential energy Σ m g y (zero at y = 0), J.".into(),
+            doc: "Potential energy Σ m g y of the moving bodies (zero at y = 0), J.".into(),
             inputs: Inputs::Q,
             shape: Shape::Scalar,
             outputs: vec![pe],

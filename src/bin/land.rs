@@ -1,1 +1,214 @@
-fn main(){}
+//! `land`: inspect, check and export models; run the landing experiment.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use catland::interpreted::InterpretedModel;
+use catland::report::{State, dynamics_report};
+use catland::{generated_model, generated_source, models, summary};
+use catland_codegen::compile::load_for_module;
+use catland_codegen::{Interpreter, Model};
+use catland_runtime::DynModel;
+use clap::{Args, Parser, Subcommand};
+
+/// Generated equations of motion and multi-impact landing of planar legged
+/// robots (the 7-link cat of "Cat Landing on Rigid and Flexible Surfaces").
+///
+/// With no subcommand, `land` will run the paper's landing experiment on the
+/// default model; until that exists it prints the default model's summary.
+#[derive(Parser)]
+#[command(name = "land", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Validate a model file and print its summary: bodies, dof, coordinate
+    /// names, total mass and the operation counts of each generated function.
+    /// Needs no rebuild; exits non-zero on an invalid file.
+    Check {
+        /// A model file (RON), e.g. models/cat7.ron.
+        file: PathBuf,
+    },
+    /// Print M̄, d_EOM, point and COM kinematics, momenta and energies at a
+    /// state, as one JSON object (one per line with --states).
+    Dynamics(DynamicsArgs),
+    /// Print the model as URDF (floating base as prismatic x, prismatic y and
+    /// revolute theta joints). URDF has no gravity: load it with (0, -g, 0).
+    Urdf {
+        #[command(flatten)]
+        source: ModelSource,
+        /// Write to this file instead of standard output.
+        #[arg(long, short)]
+        out: Option<PathBuf>,
+    },
+    /// List the models compiled into this binary.
+    Models,
+}
+
+#[derive(Args)]
+struct ModelSource {
+    /// A model compiled into this binary (from models/NAME.ron).
+    #[arg(long, conflicts_with = "file")]
+    model: Option<String>,
+    /// A model file, read at run time.
+    #[arg(long)]
+    file: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct DynamicsArgs {
+    /// Generated model to evaluate (default: cat7).
+    #[arg(long, conflicts_with = "file")]
+    model: Option<String>,
+    /// Model file to evaluate with the interpreter (requires --interpreted).
+    #[arg(long, requires = "interpreted")]
+    file: Option<PathBuf>,
+    /// Evaluate the expression DAG at run time instead of the generated code.
+    #[arg(long, requires = "file")]
+    interpreted: bool,
+    /// Generalized coordinates, comma-separated, in the model's order.
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, required_unless_present = "states", conflicts_with = "states")]
+    q: Option<Vec<f64>>,
+    /// Generalized velocities, comma-separated (default: zeros).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, conflicts_with = "states")]
+    qd: Option<Vec<f64>>,
+    /// JSON-lines file of {"q": [...], "qd": [...]}; prints one object per line.
+    #[arg(long)]
+    states: Option<PathBuf>,
+}
+
+/// A failure the user can act on.
+#[derive(Debug, thiserror::Error)]
+enum CliError {
+    #[error("{0}")]
+    Model(#[from] catland_codegen::ModelError),
+    #[error("unknown model `{0}`; compiled models: {1}")]
+    UnknownModel(String, String),
+    #[error("{0}")]
+    State(#[from] catland::report::StateError),
+    #[error("{file}:{line}: {message}")]
+    StatesFile {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{0}: {1}")]
+    Io(String, std::io::Error),
+    #[error("give --model NAME or --file FILE")]
+    NoModel,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.command {
+        None => default_job(),
+        Some(Command::Check { file }) => {
+            let model = load_for_module(&file)?;
+            print!("{}", summary::summary(&model));
+            println!("{}: ok", file.display());
+            Ok(())
+        }
+        Some(Command::Dynamics(args)) => dynamics(args),
+        Some(Command::Urdf { source, out }) => {
+            let model = load_source(&source)?;
+            let text = catland_codegen::urdf::to_urdf(&model);
+            match out {
+                Some(path) => std::fs::write(&path, text).map_err(|e| CliError::Io(path.display().to_string(), e)),
+                None => {
+                    print!("{text}");
+                    Ok(())
+                }
+            }
+        }
+        Some(Command::Models) => {
+            for name in models::MODEL_NAMES {
+                println!("{name}");
+            }
+            Ok(())
+        }
+    }
+}
+
+fn default_job() -> Result<(), CliError> {
+    let source = generated_source("cat7").ok_or_else(unknown("cat7"))?;
+    let model = Model::parse(source, "models/cat7.ron")?;
+    print!("{}", summary::summary(&model));
+    println!();
+    println!("The landing experiment (pre-landing optimisation, single and double contact on");
+    println!("rigid and deformable ground) is not implemented yet; nothing was simulated.");
+    println!("Available now: land check FILE, land dynamics, land urdf, land models (see land --help).");
+    Ok(())
+}
+
+fn unknown(name: &str) -> impl FnOnce() -> CliError + '_ {
+    move || CliError::UnknownModel(name.to_string(), models::MODEL_NAMES.join(", "))
+}
+
+fn load_source(source: &ModelSource) -> Result<Model, CliError> {
+    match (&source.model, &source.file) {
+        (Some(name), _) => {
+            let text = generated_source(name).ok_or_else(unknown(name))?;
+            Ok(Model::parse(text, &format!("models/{name}.ron"))?)
+        }
+        (None, Some(file)) => Ok(Model::load(file)?),
+        (None, None) => Err(CliError::NoModel),
+    }
+}
+
+fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
+    let model: Box<dyn DynModel> = match (&args.file, &args.model) {
+        (Some(file), _) => Box::new(InterpretedModel::new(Interpreter::from_file(file)?)),
+        (None, name) => {
+            let name = name.as_deref().unwrap_or("cat7");
+            generated_model(name).ok_or_else(unknown(name))?
+        }
+    };
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut emit = |state: &State| -> Result<(), CliError> {
+        let report = dynamics_report(model.as_ref(), state)?;
+        let line = serde_json::to_string(&report).expect("reports serialize");
+        writeln!(out, "{line}").map_err(|e| CliError::Io("stdout".into(), e))
+    };
+    if let Some(path) = &args.states {
+        return for_each_state(path, |s| emit(s));
+    }
+    let q = args.q.unwrap_or_default();
+    let qd = args.qd.unwrap_or_else(|| vec![0.0; q.len()]);
+    emit(&State { q, qd })
+}
+
+fn for_each_state(path: &Path, mut f: impl FnMut(&State) -> Result<(), CliError>) -> Result<(), CliError> {
+    let file = std::fs::File::open(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
+    for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
+        let line = line.map_err(|e| CliError::Io(path.display().to_string(), e))?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let fail = |message: String| CliError::StatesFile {
+            file: path.display().to_string(),
+            line: i + 1,
+            message,
+        };
+        let state: State = serde_json::from_str(&line).map_err(|e| fail(format!("expected {{\"q\": [...], \"qd\": [...]}}: {e}")))?;
+        f(&state).map_err(|e| match e {
+            CliError::State(s) => fail(s.to_string()),
+            other => other,
+        })?;
+    }
+    Ok(())
+}

@@ -1,0 +1,78 @@
+//! Generated code against the interpreter, on cat7 (issue #2 asks ≥ 10×).
+//!
+//! `cargo bench --bench generated`; the ratio is the interpreted time over the
+//! generated time of the same group, measured in one run.
+
+use catland::models::cat7;
+use catland_codegen::{Interpreter, Model};
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::SVector;
+use std::hint::black_box;
+
+fn state() -> (SVector<f64, 8>, SVector<f64, 8>) {
+    let q = SVector::from([0.1, 0.5, 0.3, 1.2, -0.4, 0.6, 0.3, -0.8]);
+    let qd = SVector::from([0.6, -9.0, 0.5, 0.0, 6.2, 6.2, -6.2, 6.2]);
+    (q, qd)
+}
+
+fn interpreter() -> Interpreter {
+    let src = catland::generated_source("cat7").expect("cat7 is generated");
+    Interpreter::new(Model::parse(src, "models/cat7.ron").expect("cat7 is valid"))
+}
+
+fn mass_matrix_and_d_eom(c: &mut Criterion) {
+    let (q, qd) = state();
+    let interp = interpreter();
+    let (mm, de) = (
+        interp.function_index("mass_matrix").unwrap(),
+        interp.function_index("d_eom").unwrap(),
+    );
+    let mut g = c.benchmark_group("cat7 mass_matrix + d_eom");
+    g.bench_function("generated", |b| {
+        b.iter(|| {
+            let q = black_box(&q);
+            (cat7::mass_matrix(q), cat7::d_eom(q, black_box(&qd)))
+        })
+    });
+    g.bench_function("interpreted", |b| {
+        b.iter(|| {
+            let (q, qd) = (black_box(q.as_slice()), black_box(qd.as_slice()));
+            (interp.evaluate(mm, q, qd), interp.evaluate(de, q, qd))
+        })
+    });
+    g.finish();
+}
+
+fn point_jacobians(c: &mut Criterion) {
+    use catland_runtime::Model as _;
+    let (q, _) = state();
+    let interp = interpreter();
+    let names: Vec<usize> = cat7::INFO
+        .points
+        .iter()
+        .map(|p| interp.function_index(&format!("{}_jacobian", p.name)).unwrap())
+        .collect();
+    let model = cat7::Model;
+    let mut g = c.benchmark_group("cat7 point jacobians");
+    g.bench_function("generated", |b| {
+        b.iter(|| {
+            let q = black_box(&q);
+            (0..cat7::INFO.points.len())
+                .map(|i| model.point_jacobian(i, q))
+                .fold(0.0, |acc, j| acc + j[(1, 2)])
+        })
+    });
+    g.bench_function("interpreted", |b| {
+        b.iter(|| {
+            let q = black_box(q.as_slice());
+            names
+                .iter()
+                .map(|&i| interp.evaluate(i, q, &[]))
+                .fold(0.0, |acc, j| acc + j[10])
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, mass_matrix_and_d_eom, point_jacobians);
+criterion_main!(benches);

@@ -1,0 +1,311 @@
+#!/usr/bin/env python3
+"""Independent cross-check of catland's generated dynamics against Pinocchio.
+
+For each model this script
+
+  1. exports it with `land urdf --model NAME` and loads the URDF into Pinocchio
+     (gravity set to (0, -9.81, 0): URDF does not store gravity);
+  2. maps catland's coordinates (SPEC §2: [x, y, theta, q1..qk] or [q1..qk]) to
+     Pinocchio's q / v *by joint name*.  Pinocchio orders joints depth-first
+     through the URDF tree, which differs from catland's file order.  A URDF
+     "continuous" joint (used for the floating-base angle theta) is stored by
+     Pinocchio as (cos, sin) in q and one entry in v; this is handled here;
+  3. draws random states (revolute joints within their URDF limits, prismatic
+     base coordinates in [-1, 1], continuous joints in [-pi, pi], velocities in
+     [-3, 3]), evaluates them all with one `land dynamics --states FILE` call, and
+     compares every quantity with Pinocchio:
+
+       mass_matrix          crba (upper triangle, symmetrized)
+       d_eom                -nonLinearEffects  (= -(C qd + G))
+       point position       frame placement translation (x, y)
+       point jacobian       computeFrameJacobian(LOCAL_WORLD_ALIGNED), rows 0-1
+       point jdot_qd        getFrameClassicalAcceleration(LOCAL_WORLD_ALIGNED)
+                            after forwardKinematics(q, v, 0)
+       com position         centerOfMass
+       com jacobian         jacobianCenterOfMass, rows 0-1
+       com jdot_qd          centerOfMass(q, v, 0) -> data.acom[0]
+       linear momentum      computeCentroidalMap rows 0-1
+       angular momentum     computeCentroidalMap row 5 (z, about the COM)
+       kinetic energy       computeKineticEnergy
+       potential energy     computePotentialEnergy (sign/zero convention checked
+                            against an explicit sum of m g y over all bodies)
+
+Error measure: for every entry, |ours - pinocchio| / max(1, |pinocchio|) (an
+absolute error for entries of magnitude < 1, a relative one above); the script
+prints the maximum over all entries and states per quantity and exits with
+status 1 if any maximum exceeds --tol (default 1e-9), or 2 on a structural
+mismatch (missing joint or frame, coordinate count) or a failing land call.
+
+Convention (bodies welded to the world): in a fixed-root model (e.g.
+pendulum2) the root and what is welded to it are part of the world.  Pinocchio
+attaches their inertia to the universe joint and leaves it out of the COM, the
+centroidal map and the potential energy; catland does the same (README,
+"Conventions"), so Pinocchio's numbers are compared as they are.
+
+Usage (from the repository root):
+
+    python3 tests/external/pinocchio_check.py                 # cat7 hopper3 pendulum2
+    python3 tests/external/pinocchio_check.py hopper3 --states 200 --seed 7
+    LAND=/path/to/land python3 tests/external/pinocchio_check.py --interpreted
+"""
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import pinocchio as pin
+
+GRAVITY = 9.81
+DEFAULT_MODELS = ["cat7", "hopper3", "pendulum2"]
+REPO_ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+class StructuralError(Exception):
+    """The URDF and catland's output do not describe the same system, or land failed."""
+
+
+# --------------------------------------------------------------------------- land
+
+
+def run_land(land, args):
+    """Run the land binary and return its stdout (raises on failure)."""
+    proc = subprocess.run([land] + args, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise StructuralError(f"`{' '.join([land] + args)}` failed ({proc.returncode}):\n{proc.stderr}")
+    return proc.stdout
+
+
+def land_dynamics(land, model, states, interpreted):
+    """Evaluate a list of (q, qd) states (catland order) with one land call."""
+    with tempfile.NamedTemporaryFile("w", suffix=".jsonl", delete=False) as f:
+        for q, qd in states:
+            f.write(json.dumps({"q": list(map(float, q)), "qd": list(map(float, qd))}) + "\n")
+        path = f.name
+    try:
+        extra = ["--interpreted"] if interpreted else []
+        out = run_land(land, ["dynamics", "--model", model, "--states", path] + extra)
+    finally:
+        os.unlink(path)
+    rows = [json.loads(line) for line in out.splitlines() if line.strip()]
+    if len(rows) != len(states):
+        raise StructuralError(f"land printed {len(rows)} results for {len(states)} states")
+    return rows
+
+
+# ------------------------------------------------------------ coordinate mapping
+
+
+class CoordinateMap:
+    """Map catland's coordinate vector onto Pinocchio's q (nq) and v (nv).
+
+    coords[i] is the name of catland coordinate i, which is also the URDF joint
+    name.  v_index[i] is the Pinocchio velocity index of that coordinate, so
+    that v_pin[v_index] = qd_ours, M_ours = M_pin[ix_(v_index, v_index)],
+    J_ours = J_pin[:, v_index].
+    """
+
+    def __init__(self, model, coords):
+        self.model = model
+        self.coords = list(coords)
+        self.joint_ids, self.v_index, self.kind = [], [], []
+        for name in self.coords:
+            if not model.existJointName(name):
+                raise StructuralError(f"coordinate `{name}` has no joint of that name in the URDF")
+            jid = model.getJointId(name)
+            if model.nvs[jid] != 1:
+                raise StructuralError(f"joint `{name}` has nv = {model.nvs[jid]}, expected 1")
+            short = model.joints[jid].shortname()
+            if model.nqs[jid] == 2 and "RUB" in short:
+                kind = "continuous"  # unbounded revolute: q = (cos, sin)
+            elif model.nqs[jid] == 1 and "JointModelP" in short:
+                kind = "prismatic"
+            elif model.nqs[jid] == 1 and "JointModelR" in short:
+                kind = "revolute"
+            else:
+                raise StructuralError(f"joint `{name}` has unsupported Pinocchio type {short}")
+            self.joint_ids.append(jid)
+            self.v_index.append(model.idx_vs[jid])
+            self.kind.append(kind)
+        # Every Pinocchio degree of freedom must belong to exactly one coordinate.
+        if sorted(self.v_index) != list(range(model.nv)):
+            unmapped = [model.names[j] for j in range(1, model.njoints) if j not in self.joint_ids]
+            raise StructuralError(
+                f"catland has {len(self.coords)} coordinates, Pinocchio nv = {model.nv}; "
+                f"joints without a coordinate: {unmapped}"
+            )
+        self.v_index = np.array(self.v_index)
+
+    def to_pinocchio(self, q, qd):
+        """catland (q, qd) -> Pinocchio (q, v)."""
+        qp = pin.neutral(self.model)
+        vp = np.zeros(self.model.nv)
+        for i, jid in enumerate(self.joint_ids):
+            iq = self.model.idx_qs[jid]
+            if self.kind[i] == "continuous":
+                qp[iq], qp[iq + 1] = math.cos(q[i]), math.sin(q[i])
+            else:
+                qp[iq] = q[i]
+        vp[self.v_index] = qd
+        return qp, vp
+
+    def sample(self, rng):
+        """A random catland state (q within limits, |qd| <= 3)."""
+        q = np.empty(len(self.coords))
+        for i, jid in enumerate(self.joint_ids):
+            iq = self.model.idx_qs[jid]
+            lo, hi = self.model.lowerPositionLimit[iq], self.model.upperPositionLimit[iq]
+            if self.kind[i] == "continuous":
+                lo, hi = -math.pi, math.pi
+            elif self.kind[i] == "prismatic":  # floating-base x, y
+                lo, hi = max(lo, -1.0), min(hi, 1.0)
+            q[i] = rng.uniform(lo, hi)
+        qd = rng.uniform(-3.0, 3.0, len(self.coords))
+        return q, qd
+
+
+# ------------------------------------------------------------ Pinocchio reference
+
+
+def pinocchio_reference(model, data, cmap, point_frames, q, qd):
+    """All quantities of `land dynamics`, computed by Pinocchio, in catland order."""
+    qp, vp = cmap.to_pinocchio(q, qd)
+    a0 = np.zeros(model.nv)
+    ix = cmap.v_index
+    ref = {}
+
+    # Mass matrix: crba fills the upper triangle only.
+    M = pin.crba(model, data, qp)
+    M = np.triu(M) + np.triu(M, 1).T
+    ref["mass_matrix"] = M[np.ix_(ix, ix)]
+
+    # d_eom = -(C qd + G).
+    ref["d_eom"] = -pin.nonLinearEffects(model, data, qp, vp)[ix]
+
+    # Point frames: world-aligned Jacobian, position, classical acceleration (qdd = 0).
+    jac = {}
+    for name, fid in point_frames.items():
+        jac[name] = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)[:2, ix]
+    pin.forwardKinematics(model, data, qp, vp, a0)
+    pin.updateFramePlacements(model, data)
+    for name, fid in point_frames.items():
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        ref[f"point {name} position"] = data.oMf[fid].translation[:2].copy()
+        ref[f"point {name} jacobian"] = jac[name]
+        ref[f"point {name} jdot_qd"] = acc.linear[:2].copy()
+
+    # COM of the moving bodies and the centroidal map (rows 0-1 linear, 5 angular z).
+    ref["com jacobian"] = pin.jacobianCenterOfMass(model, data, qp)[:2, ix].copy()
+    pin.centerOfMass(model, data, qp, vp, a0)
+    ref["com position"] = data.com[0][:2].copy()
+    ref["com jdot_qd"] = data.acom[0][:2].copy()
+    Ag = pin.computeCentroidalMap(model, data, qp)
+    ref["linear_momentum_rows"] = Ag[0:2, ix].copy()
+    ref["angular_momentum_row"] = Ag[5, ix].copy()
+
+    # Energies.  The potential energy is also summed by hand (m g y of every
+    # moving body's COM) to pin down Pinocchio's sign and zero.
+    ref["kinetic_energy"] = np.array([pin.computeKineticEnergy(model, data, qp, vp)])
+    pe_pin = pin.computePotentialEnergy(model, data, qp)
+    pin.forwardKinematics(model, data, qp)
+    pe_sum = sum(
+        model.inertias[j].mass * GRAVITY * data.oMi[j].act(model.inertias[j].lever)[1]
+        for j in range(1, model.njoints)
+    )
+    if abs(pe_pin - pe_sum) > 1e-12 * max(1.0, abs(pe_sum)):
+        raise StructuralError(f"computePotentialEnergy {pe_pin} != sum m g y {pe_sum}: gravity convention?")
+    ref["potential_energy"] = np.array([pe_pin])
+    return ref
+
+
+def ours(row, key):
+    """Pick a quantity from one `land dynamics` JSON object, keyed like the reference."""
+    if key.startswith("point "):
+        _, name, field = key.split(" ")
+        return np.array(row["points"][name][field], dtype=float)
+    if key.startswith("com "):
+        return np.array(row["com"][key.split(" ")[1]], dtype=float)
+    return np.atleast_1d(np.array(row[key], dtype=float))
+
+
+def rel_err(a, b):
+    """max over entries of |a - b| / max(1, |b|), b the Pinocchio reference."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if a.shape != b.shape:
+        raise StructuralError(f"shape mismatch: ours {a.shape}, pinocchio {b.shape}")
+    return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b)))) if a.size else 0.0
+
+
+# ----------------------------------------------------------------------- driver
+
+
+def check_model(name, args, rng):
+    """Compare one model; return {quantity: max error} (and print a table)."""
+    urdf = run_land(args.land, ["urdf", "--model", name])
+    model = pin.buildModelFromXML(urdf)
+    model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])
+    data = model.createData()
+
+    # Coordinate names (and the point names) come from land itself.
+    probe = json.loads(run_land(args.land, ["dynamics", "--model", name, "--q", ",".join(["0"] * model.nv)]))
+    cmap = CoordinateMap(model, probe["coordinates"])
+    point_frames = {}
+    for p in probe["points"]:
+        if not model.existFrame(p, pin.FrameType.BODY):
+            raise StructuralError(f"point `{p}` has no URDF link of that name")
+        point_frames[p] = model.getFrameId(p, pin.FrameType.BODY)
+
+    states = [cmap.sample(rng) for _ in range(args.states)]
+    rows = land_dynamics(args.land, name, states, args.interpreted)
+
+    errors = {}
+    for (q, qd), row in zip(states, rows):
+        if row["coordinates"] != cmap.coords:
+            raise StructuralError(f"coordinate list changed: {row['coordinates']}")
+        ref = pinocchio_reference(model, data, cmap, point_frames, q, qd)
+        for key, val in ref.items():
+            errors[key] = max(errors.get(key, 0.0), rel_err(ours(row, key), val))
+
+    print(f"== {name}: {len(states)} states, coordinates {cmap.coords}")
+    print(f"   pinocchio joint order: {[model.names[j] for j in range(1, model.njoints)]}")
+    for key, err in errors.items():
+        flag = "ok" if err <= args.tol else "FAIL"
+        print(f"   {key:<32s} {err:10.3e}  {flag}")
+    return errors
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("models", nargs="*", default=DEFAULT_MODELS, help="models (default: %(default)s)")
+    parser.add_argument(
+        "--land",
+        default=os.environ.get("LAND", os.path.join(REPO_ROOT, "target", "debug", "land")),
+        help="land binary (default: $LAND or target/debug/land in the repo root)",
+    )
+    parser.add_argument("--states", type=int, default=50, help="random states per model (default 50)")
+    parser.add_argument("--seed", type=int, default=20240601, help="random seed")
+    parser.add_argument("--tol", type=float, default=1e-9, help="failure threshold (default 1e-9)")
+    parser.add_argument("--interpreted", action="store_true", help="check land's interpreter instead")
+    args = parser.parse_args()
+
+    rng = np.random.default_rng(args.seed)
+    print(f"pinocchio {pin.__version__}; error = max |ours - pin| / max(1, |pin|); tol {args.tol:g}")
+    worst = {}
+    try:
+        for name in args.models:
+            errors = check_model(name, args, rng)
+            worst[name] = max(errors.values())
+    except StructuralError as e:
+        print(f"STRUCTURAL MISMATCH: {e}", file=sys.stderr)
+        return 2
+    failed = [m for m, e in worst.items() if e > args.tol]
+    print("FAILED: " + ", ".join(failed) if failed else "all quantities agree")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
