@@ -1,7 +1,10 @@
 //! Generated code against the interpreter, on cat7 (issue #2 asks ≥ 10×).
 //!
 //! `cargo bench --bench generated`; the ratio is the interpreted time over the
-//! generated time of the same group, measured in one run.
+//! generated time of the same group, measured in one run. Two forms of
+//! "M̄ + d_EOM": the two separate functions, and the combined
+//! `mass_matrix_and_d_eom` that shares sines and cosines (what a simulation
+//! step calls); the interpreter runs the same two forms on its tapes.
 
 use catland::models::cat7;
 use catland_codegen::{Interpreter, Model};
@@ -39,6 +42,15 @@ fn mass_matrix_and_d_eom(c: &mut Criterion) {
             let (q, qd) = (black_box(q.as_slice()), black_box(qd.as_slice()));
             (interp.evaluate(mm, q, qd), interp.evaluate(de, q, qd))
         })
+    });
+    g.finish();
+    let both = interp.function_index("mass_matrix_and_d_eom").unwrap();
+    let mut g = c.benchmark_group("cat7 mass_matrix_and_d_eom");
+    g.bench_function("generated", |b| {
+        b.iter(|| cat7::mass_matrix_and_d_eom(black_box(&q), black_box(&qd)))
+    });
+    g.bench_function("interpreted", |b| {
+        b.iter(|| interp.evaluate(both, black_box(q.as_slice()), black_box(qd.as_slice())))
     });
     g.finish();
 }

@@ -28,7 +28,11 @@ fn runner(cases: u32) -> TestRunner {
     TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
-fn check_all<S: Strategy>(cases: u32, strategy: S, test: impl Fn(S::Value) -> Result<(), TestCaseError>) {
+fn check_all<S: Strategy>(
+    cases: u32,
+    strategy: S,
+    test: impl Fn(S::Value) -> Result<(), TestCaseError>,
+) {
     if let Err(e) = runner(cases).run(&strategy, test) {
         panic!("{e}");
     }
@@ -45,7 +49,13 @@ fn max_abs(v: &[f64]) -> f64 {
 
 /// Entry-wise comparison of two slices; `scale` floors the relative error so
 /// that entries far below the quantity's magnitude are compared to it.
-fn compare(what: &str, got: &[f64], want: &[f64], tol: f64, scale: f64) -> Result<(), TestCaseError> {
+fn compare(
+    what: &str,
+    got: &[f64],
+    want: &[f64],
+    tol: f64,
+    scale: f64,
+) -> Result<(), TestCaseError> {
     prop_assert_eq!(got.len(), want.len(), "{}: lengths differ", what);
     for (i, (a, b)) in got.iter().zip(want).enumerate() {
         prop_assert!(
@@ -115,8 +125,8 @@ fn state_strategy<const N: usize>() -> impl Strategy<Value = ([f64; N], [f64; N]
 
 // Finite-difference tolerances. Central differences with step h have a
 // truncation error h²/6·|f'''| and a rounding error ≈ ε·|f|/h. Positions here
-// are at most ~4 m (|x| ≤ π plus < 0.7 m of linkage), link lengths ≤ 0.3 m, so
-// with h = 1e-5: truncation ≲ 1e-10·0.7/6 ≈ 1e-11, rounding ≲ 2.2e-16·4/1e-5 ≈
+// are at most ~4 m (|x| ≤ π plus < 1 m of linkage), link lengths ≤ 0.3 m, so
+// with h = 1e-5: truncation ≲ 1e-10·1/6 ≈ 2e-11, rounding ≲ 2.2e-16·4/1e-5 ≈
 // 1e-10. The Jacobian test allows 1e-8 (two orders of margin); a wrong entry
 // is off by O(0.01–1).
 const FD_STEP: f64 = 1e-5;
@@ -140,9 +150,19 @@ fn interpreted(name: &str) -> InterpretedModel {
 /// Every number of a report, by quantity, with the shape checked on the way.
 fn quantities(r: &DynamicsReport, dof: usize) -> Vec<(String, Vec<f64>)> {
     let matrix = |name: &str, rows: &[Vec<f64>], n_rows: usize| -> (String, Vec<f64>) {
-        assert_eq!(rows.len(), n_rows, "{name}: {} rows, expected {n_rows}", rows.len());
+        assert_eq!(
+            rows.len(),
+            n_rows,
+            "{name}: {} rows, expected {n_rows}",
+            rows.len()
+        );
         for row in rows {
-            assert_eq!(row.len(), dof, "{name}: a row has {} entries, expected {dof}", row.len());
+            assert_eq!(
+                row.len(),
+                dof,
+                "{name}: a row has {} entries, expected {dof}",
+                row.len()
+            );
         }
         (name.to_string(), rows.concat())
     };
@@ -152,11 +172,19 @@ fn quantities(r: &DynamicsReport, dof: usize) -> Vec<(String, Vec<f64>)> {
         matrix("mass_matrix", &r.mass_matrix, dof),
         ("d_eom".into(), r.d_eom.clone()),
         matrix("linear_momentum_rows", &r.linear_momentum_rows, 2),
-        ("angular_momentum_row".into(), r.angular_momentum_row.clone()),
+        (
+            "angular_momentum_row".into(),
+            r.angular_momentum_row.clone(),
+        ),
         ("kinetic_energy".into(), vec![r.kinetic_energy]),
         ("potential_energy".into(), vec![r.potential_energy]),
     ];
-    for (name, p) in r.points.iter().map(|(n, p)| (n.as_str(), p)).chain([("com", &r.com)]) {
+    for (name, p) in r
+        .points
+        .iter()
+        .map(|(n, p)| (n.as_str(), p))
+        .chain([("com", &r.com)])
+    {
         v.push((format!("{name}.position"), p.position.to_vec()));
         v.push(matrix(&format!("{name}.jacobian"), &p.jacobian, 2));
         v.push((format!("{name}.jdot_qd"), p.jdot_qd.to_vec()));
@@ -171,7 +199,10 @@ fn registry_matches_model_names_and_sources() {
     assert_eq!(names, models::MODEL_NAMES);
     for (name, model) in &registry {
         assert_eq!(model.name(), *name);
-        assert!(catland::generated_source(name).is_some(), "no source for `{name}`");
+        assert!(
+            catland::generated_source(name).is_some(),
+            "no source for `{name}`"
+        );
         assert!(catland::generated_model(name).is_some());
     }
     assert!(catland::generated_model("no_such_model").is_none());
@@ -227,12 +258,18 @@ fn cat7_body_functions_equal_interpreted() {
     check_all(32, state_strategy::<8>(), |(q, qd)| {
         let (q, qd) = (vector(q), vector(qd));
         let (qs, qds) = (q.as_slice(), qd.as_slice());
-        let poses: Vec<f64> = cat7::body_poses(&q).iter().flat_map(|v| v.iter().copied()).collect();
+        let poses: Vec<f64> = cat7::body_poses(&q)
+            .iter()
+            .flat_map(|v| v.iter().copied())
+            .collect();
         let jac: Vec<f64> = cat7::body_jacobians(&q)
             .iter()
             .flat_map(|m| (0..3).flat_map(move |r| (0..8).map(move |c| m[(r, c)])))
             .collect();
-        let conv: Vec<f64> = cat7::body_convective(&q, &qd).iter().flat_map(|v| v.iter().copied()).collect();
+        let conv: Vec<f64> = cat7::body_convective(&q, &qd)
+            .iter()
+            .flat_map(|v| v.iter().copied())
+            .collect();
         let angles = cat7::body_angles(&q).to_vec();
         prop_assert_eq!(poses.len(), 3 * nb);
         for (what, got, qd_arg) in [
@@ -260,14 +297,54 @@ type Jdot8 = fn(&SVector<f64, 8>, &SVector<f64, 8>) -> Vector2<f64>;
 /// The named points of cat7 and its COM, through the fixed-size free functions.
 fn cat7_points() -> [(&'static str, Pos8, Jac8, Jdot8); 8] {
     [
-        ("rear_tip", cat7::rear_tip_position, cat7::rear_tip_jacobian, cat7::rear_tip_jdot_qd),
-        ("front_tip", cat7::front_tip_position, cat7::front_tip_jacobian, cat7::front_tip_jdot_qd),
-        ("nose", cat7::nose_position, cat7::nose_jacobian, cat7::nose_jdot_qd),
-        ("front_knee", cat7::front_knee_position, cat7::front_knee_jacobian, cat7::front_knee_jdot_qd),
-        ("rear_knee", cat7::rear_knee_position, cat7::rear_knee_jacobian, cat7::rear_knee_jdot_qd),
-        ("rump", cat7::rump_position, cat7::rump_jacobian, cat7::rump_jdot_qd),
-        ("tail_tip", cat7::tail_tip_position, cat7::tail_tip_jacobian, cat7::tail_tip_jdot_qd),
-        ("com", cat7::com_position, cat7::com_jacobian, cat7::com_jdot_qd),
+        (
+            "rear_tip",
+            cat7::rear_tip_position,
+            cat7::rear_tip_jacobian,
+            cat7::rear_tip_jdot_qd,
+        ),
+        (
+            "front_tip",
+            cat7::front_tip_position,
+            cat7::front_tip_jacobian,
+            cat7::front_tip_jdot_qd,
+        ),
+        (
+            "nose",
+            cat7::nose_position,
+            cat7::nose_jacobian,
+            cat7::nose_jdot_qd,
+        ),
+        (
+            "front_knee",
+            cat7::front_knee_position,
+            cat7::front_knee_jacobian,
+            cat7::front_knee_jdot_qd,
+        ),
+        (
+            "rear_knee",
+            cat7::rear_knee_position,
+            cat7::rear_knee_jacobian,
+            cat7::rear_knee_jdot_qd,
+        ),
+        (
+            "rump",
+            cat7::rump_position,
+            cat7::rump_jacobian,
+            cat7::rump_jdot_qd,
+        ),
+        (
+            "tail_tip",
+            cat7::tail_tip_position,
+            cat7::tail_tip_jacobian,
+            cat7::tail_tip_jdot_qd,
+        ),
+        (
+            "com",
+            cat7::com_position,
+            cat7::com_jacobian,
+            cat7::com_jdot_qd,
+        ),
     ]
 }
 
@@ -277,12 +354,27 @@ fn cat7_point_jacobians_and_convective_terms_match_finite_differences() {
         let (q, qd) = (vector(q), vector(qd));
         for (name, pos, jac, jdot) in cat7_points() {
             let j = jac(&q);
-            compare_mat(&format!("{name} jacobian"), &j, &jacobian_fd(pos, &q, FD_STEP), FD_TOL_JACOBIAN)?;
+            compare_mat(
+                &format!("{name} jacobian"),
+                &j,
+                &jacobian_fd(pos, &q, FD_STEP),
+                FD_TOL_JACOBIAN,
+            )?;
             let want = convective_fd(jac, &q, &qd, FD_STEP);
-            compare_mat(&format!("{name} jdot_qd"), &jdot(&q, &qd), &want, FD_TOL_CONVECTIVE)?;
+            compare_mat(
+                &format!("{name} jdot_qd"),
+                &jdot(&q, &qd),
+                &want,
+                FD_TOL_CONVECTIVE,
+            )?;
             // Velocity is J q̇: the derivative of the position along q̇.
             let v = (pos(&(q + qd * FD_STEP)) - pos(&(q - qd * FD_STEP))) / (2.0 * FD_STEP);
-            compare_mat(&format!("{name} velocity"), &(j * qd), &v, FD_TOL_CONVECTIVE)?;
+            compare_mat(
+                &format!("{name} velocity"),
+                &(j * qd),
+                &v,
+                FD_TOL_CONVECTIVE,
+            )?;
             // The trait dispatches by point index to the same free functions.
             let m = cat7::Model;
             if let Some(i) = cat7::INFO.point_index(name) {
@@ -317,6 +409,89 @@ fn cat7_body_jacobians_and_convective_terms_match_finite_differences() {
     });
 }
 
+/// The same finite-difference checks through the trait, for any model.
+fn check_fd_through_trait<M: Model<N>, const N: usize>(
+    m: &M,
+    q: &SVector<f64, N>,
+    qd: &SVector<f64, N>,
+) -> Result<(), TestCaseError> {
+    let info = m.info();
+    for (i, p) in info.points.iter().enumerate() {
+        let want = jacobian_fd(|q| m.point_position(i, q), q, FD_STEP);
+        compare_mat(
+            &format!("{}: {} jacobian", info.name, p.name),
+            &m.point_jacobian(i, q),
+            &want,
+            FD_TOL_JACOBIAN,
+        )?;
+        let want = convective_fd(|q| m.point_jacobian(i, q), q, qd, FD_STEP);
+        compare_mat(
+            &format!("{}: {} jdot_qd", info.name, p.name),
+            &m.point_jdot_qd(i, q, qd),
+            &want,
+            FD_TOL_CONVECTIVE,
+        )?;
+    }
+    let want = jacobian_fd(|q| m.com_position(q), q, FD_STEP);
+    compare_mat(
+        &format!("{}: com jacobian", info.name),
+        &m.com_jacobian(q),
+        &want,
+        FD_TOL_JACOBIAN,
+    )?;
+    let want = convective_fd(|q| m.com_jacobian(q), q, qd, FD_STEP);
+    compare_mat(
+        &format!("{}: com jdot_qd", info.name),
+        &m.com_jdot_qd(q, qd),
+        &want,
+        FD_TOL_CONVECTIVE,
+    )?;
+    let nb = info.bodies.len();
+    let poses = |q: &SVector<f64, N>| {
+        let mut out = vec![Vector3::zeros(); nb];
+        m.body_poses(q, &mut out);
+        out
+    };
+    let jacobians = |q: &SVector<f64, N>| {
+        let mut out = vec![SMatrix::<f64, 3, N>::zeros(); nb];
+        m.body_jacobians(q, &mut out);
+        out
+    };
+    let mut conv = vec![Vector3::zeros(); nb];
+    m.body_convective(q, qd, &mut conv);
+    let jacs = jacobians(q);
+    for b in 0..nb {
+        let name = info.bodies[b].name;
+        let want = jacobian_fd(|q| poses(q)[b], q, FD_STEP);
+        compare_mat(
+            &format!("{}: T̄ of {name}", info.name),
+            &jacs[b],
+            &want,
+            FD_TOL_JACOBIAN,
+        )?;
+        let want = convective_fd(|q| jacobians(q)[b], q, qd, FD_STEP);
+        compare_mat(
+            &format!("{}: g of {name}", info.name),
+            &conv[b],
+            &want,
+            FD_TOL_CONVECTIVE,
+        )?;
+    }
+    Ok(())
+}
+
+#[test]
+fn other_models_jacobians_match_finite_differences() {
+    check_all(
+        32,
+        (state_strategy::<5>(), state_strategy::<2>()),
+        |(b, c)| {
+            check_fd_through_trait(&models::hopper3::Model, &vector(b.0), &vector(b.1))?;
+            check_fd_through_trait(&models::pendulum2::Model, &vector(c.0), &vector(c.1))
+        },
+    );
+}
+
 // ---------------------------------------------------------------------------
 // 3. Independent recomputation from T̄ and the model's bodies (every model)
 // ---------------------------------------------------------------------------
@@ -347,7 +522,20 @@ fn check_against_bodies<M: Model<N>, const N: usize>(
     // Bodies welded to the world never move and are left out of the COM,
     // momenta and energies (the model's choice, as in rigid-body libraries).
     let moving: Vec<bool> = (0..nb).map(|b| !welded_to_world(info, b)).collect();
-    let total: f64 = info.bodies.iter().zip(&moving).filter(|(_, m)| **m).map(|(b, _)| b.mass).sum();
+    let total: f64 = info
+        .bodies
+        .iter()
+        .zip(&moving)
+        .filter(|(_, m)| **m)
+        .map(|(b, _)| b.mass)
+        .sum();
+    prop_assert!(
+        (total - info.mobile_mass).abs() <= 1e-12 * total,
+        "mobile mass {} vs {}",
+        info.mobile_mass,
+        total
+    );
+    prop_assert!((info.weight() - total * info.gravity).abs() <= 1e-12 * total * info.gravity);
     let g = info.gravity;
     let mut mass = SMatrix::<f64, N, N>::zeros();
     let mut d_eom = SVector::<f64, N>::zeros();
@@ -356,9 +544,18 @@ fn check_against_bodies<M: Model<N>, const N: usize>(
     let mut com_jac = SMatrix::<f64, 2, N>::zeros();
     let mut com_conv = Vector2::zeros();
     for (b, body) in info.bodies.iter().enumerate() {
-        prop_assert_eq!(angles[b], poses[b][2], "body_angles vs body_poses of {}", body.name);
+        prop_assert_eq!(
+            angles[b],
+            poses[b][2],
+            "body_angles vs body_poses of {}",
+            body.name
+        );
         if !moving[b] {
-            prop_assert!(jacs[b].amax() == 0.0 && conv[b].amax() == 0.0, "{} is welded to the world", body.name);
+            prop_assert!(
+                jacs[b].amax() == 0.0 && conv[b].amax() == 0.0,
+                "{} is welded to the world",
+                body.name
+            );
             continue;
         }
         let w = Vector3::new(body.mass, body.mass, body.inertia);
@@ -379,13 +576,37 @@ fn check_against_bodies<M: Model<N>, const N: usize>(
     };
     cmp("mass_matrix", m.mass_matrix(q).as_slice(), mass.as_slice())?;
     cmp("d_eom", m.d_eom(q, qd).as_slice(), d_eom.as_slice())?;
+    // The combined call gives the same numbers as the separate ones.
+    let (both_m, both_d) = m.mass_matrix_and_d_eom(q, qd);
+    cmp(
+        "mass_matrix_and_d_eom.0",
+        both_m.as_slice(),
+        m.mass_matrix(q).as_slice(),
+    )?;
+    cmp(
+        "mass_matrix_and_d_eom.1",
+        both_d.as_slice(),
+        m.d_eom(q, qd).as_slice(),
+    )?;
     cmp("kinetic_energy", &[m.kinetic_energy(q, qd)], &[ke])?;
     let ke_quadratic = 0.5 * (qd.transpose() * m.mass_matrix(q) * qd)[0];
-    cmp("kinetic_energy = ½ q̇ᵀ M̄ q̇", &[m.kinetic_energy(q, qd)], &[ke_quadratic])?;
+    cmp(
+        "kinetic_energy = ½ q̇ᵀ M̄ q̇",
+        &[m.kinetic_energy(q, qd)],
+        &[ke_quadratic],
+    )?;
     cmp("potential_energy", &[m.potential_energy(q)], &[pe])?;
     cmp("com_position", m.com_position(q).as_slice(), com.as_slice())?;
-    cmp("com_jacobian", m.com_jacobian(q).as_slice(), com_jac.as_slice())?;
-    cmp("com_jdot_qd", m.com_jdot_qd(q, qd).as_slice(), com_conv.as_slice())?;
+    cmp(
+        "com_jacobian",
+        m.com_jacobian(q).as_slice(),
+        com_jac.as_slice(),
+    )?;
+    cmp(
+        "com_jdot_qd",
+        m.com_jdot_qd(q, qd).as_slice(),
+        com_conv.as_slice(),
+    )?;
     // p = Σ m v = M_total · J_com q̇.
     cmp(
         "linear_momentum_rows",
@@ -399,14 +620,25 @@ fn check_against_bodies<M: Model<N>, const N: usize>(
         let jb = &jacs[b];
         row += (jb.row(1) * rx - jb.row(0) * ry) * body.mass + jb.row(2) * body.inertia;
     }
-    cmp("angular_momentum_row", m.angular_momentum_row(q).as_slice(), row.as_slice())?;
+    cmp(
+        "angular_momentum_row",
+        m.angular_momentum_row(q).as_slice(),
+        row.as_slice(),
+    )?;
     // Named points: the body's pose carries the point: r = c_b + R(φ)(p − com_b).
     for (i, p) in info.points.iter().enumerate() {
         let body = &info.bodies[p.body];
         let (s, c) = poses[p.body][2].sin_cos();
         let d = [p.at[0] - body.com[0], p.at[1] - body.com[1]];
-        let want = [poses[p.body][0] + c * d[0] - s * d[1], poses[p.body][1] + s * d[0] + c * d[1]];
-        cmp(&format!("{} position", p.name), m.point_position(i, q).as_slice(), &want)?;
+        let want = [
+            poses[p.body][0] + c * d[0] - s * d[1],
+            poses[p.body][1] + s * d[0] + c * d[1],
+        ];
+        cmp(
+            &format!("{} position", p.name),
+            m.point_position(i, q).as_slice(),
+            &want,
+        )?;
     }
     Ok(())
 }
@@ -416,7 +648,10 @@ fn welded_to_world(info: &catland_runtime::ModelInfo, b: usize) -> bool {
     use catland_runtime::model::JointKind;
     match info.bodies[b].joint {
         JointKind::Root => !info.floating_base,
-        JointKind::Fixed { .. } => welded_to_world(info, info.bodies[b].parent.expect("a welded body has a parent")),
+        JointKind::Fixed { .. } => welded_to_world(
+            info,
+            info.bodies[b].parent.expect("a welded body has a parent"),
+        ),
         JointKind::Revolute { .. } => false,
     }
 }
@@ -441,10 +676,20 @@ fn static_info_is_consistent<M: Model<N>, const N: usize>(m: &M, dof: usize) {
         assert!(p.body < info.bodies.len());
     }
     let names: Vec<&str> = info.functions.iter().map(|f| f.name).collect();
-    for f in ["mass_matrix", "d_eom", "body_poses", "kinetic_energy", "potential_energy", "com_jacobian"] {
-        assert!(names.contains(&f), "{}: no function info for {f}", info.name);
+    for f in [
+        "mass_matrix",
+        "d_eom",
+        "body_poses",
+        "kinetic_energy",
+        "potential_energy",
+        "com_jacobian",
+    ] {
+        assert!(
+            names.contains(&f),
+            "{}: no function info for {f}",
+            info.name
+        );
     }
-    assert!((info.weight() - info.total_mass * info.gravity).abs() < 1e-12);
 }
 
 #[test]
@@ -452,17 +697,28 @@ fn generated_quantities_agree_with_recomputation_from_bodies() {
     static_info_is_consistent(&cat7::Model, cat7::DOF);
     static_info_is_consistent(&models::hopper3::Model, models::hopper3::DOF);
     static_info_is_consistent(&models::pendulum2::Model, models::pendulum2::DOF);
-    check_all(32, (state_strategy::<8>(), state_strategy::<5>(), state_strategy::<2>()), |(a, b, c)| {
-        check_against_bodies(&cat7::Model, &vector(a.0), &vector(a.1))?;
-        check_against_bodies(&models::hopper3::Model, &vector(b.0), &vector(b.1))?;
-        check_against_bodies(&models::pendulum2::Model, &vector(c.0), &vector(c.1))
-    });
+    check_all(
+        32,
+        (
+            state_strategy::<8>(),
+            state_strategy::<5>(),
+            state_strategy::<2>(),
+        ),
+        |(a, b, c)| {
+            check_against_bodies(&cat7::Model, &vector(a.0), &vector(a.1))?;
+            check_against_bodies(&models::hopper3::Model, &vector(b.0), &vector(b.1))?;
+            check_against_bodies(&models::pendulum2::Model, &vector(c.0), &vector(c.1))
+        },
+    );
 }
 
 #[test]
 fn cat7_total_mass_and_coordinates() {
     assert!((cat7::INFO.total_mass - 2.865).abs() < 1e-12);
-    assert_eq!(cat7::INFO.coordinates, &["x", "y", "theta", "qw", "qft", "qfs", "qbt", "qbs"]);
+    assert_eq!(
+        cat7::INFO.coordinates,
+        &["x", "y", "theta", "qw", "qft", "qfs", "qbt", "qbs"]
+    );
     assert!(cat7::INFO.floating_base);
 }
 
@@ -487,29 +743,51 @@ fn check_spd<const N: usize>(what: &str, m: &SMatrix<f64, N, N>) -> Result<(), T
             );
         }
     }
-    prop_assert!(m.cholesky().is_some(), "{}: Cholesky failed, M̄ not positive definite: {}", what, m);
+    prop_assert!(
+        m.cholesky().is_some(),
+        "{}: Cholesky failed, M̄ not positive definite: {}",
+        what,
+        m
+    );
     let eig = DMatrix::from_column_slice(N, N, m.as_slice()).symmetric_eigenvalues();
     let min = eig.min();
     // Rounding in the eigen-solver is ~ε·‖M̄‖; the smallest eigenvalue of
     // these models is ~1e-5 (a shank's inertia) ≫ 1e-13·‖M̄‖.
-    prop_assert!(min > 1e-13 * scale, "{}: smallest eigenvalue {} (‖M̄‖ ≈ {})", what, min, scale);
+    prop_assert!(
+        min > 1e-13 * scale,
+        "{}: smallest eigenvalue {} (‖M̄‖ ≈ {})",
+        what,
+        min,
+        scale
+    );
     Ok(())
 }
 
 #[test]
 fn mass_matrix_is_symmetric_positive_definite() {
-    check_all(64, (state_strategy::<8>(), state_strategy::<5>(), state_strategy::<2>()), |(a, b, c)| {
-        check_spd("cat7", &cat7::mass_matrix(&vector(a.0)))?;
-        check_spd("hopper3", &models::hopper3::mass_matrix(&vector(b.0)))?;
-        check_spd("pendulum2", &models::pendulum2::mass_matrix(&vector(c.0)))
-    });
+    check_all(
+        64,
+        (
+            state_strategy::<8>(),
+            state_strategy::<5>(),
+            state_strategy::<2>(),
+        ),
+        |(a, b, c)| {
+            check_spd("cat7", &cat7::mass_matrix(&vector(a.0)))?;
+            check_spd("hopper3", &models::hopper3::mass_matrix(&vector(b.0)))?;
+            check_spd("pendulum2", &models::pendulum2::mass_matrix(&vector(c.0)))
+        },
+    );
     // And through the size-erased interface, for every registered model.
     for (name, model) in models::registry() {
         let q: Vec<f64> = (0..model.dof()).map(|i| 0.3 * i as f64 - 0.7).collect();
         let m = model.mass_matrix(&q);
         assert_eq!(m.shape(), (model.dof(), model.dof()), "{name}");
         assert!((&m - m.transpose()).amax() <= 1e-15 * m.amax(), "{name}");
-        assert!(m.clone().cholesky().is_some(), "{name}: M̄ not positive definite");
+        assert!(
+            m.clone().cholesky().is_some(),
+            "{name}: M̄ not positive definite"
+        );
     }
 }
 
@@ -557,7 +835,8 @@ fn check_energy_rate<M: Model<N>, const N: usize>(
     // term) is off by O(1) of that scale.
     let omega = qd.amax().max(qdd.amax().sqrt()).max(1.0);
     let h = 1e-3 / omega;
-    let de_dt = (8.0 * (energy(h) - energy(-h)) - (energy(2.0 * h) - energy(-2.0 * h))) / (12.0 * h);
+    let de_dt =
+        (8.0 * (energy(h) - energy(-h)) - (energy(2.0 * h) - energy(-2.0 * h))) / (12.0 * h);
     let power = qd.dot(&forces);
     let e_scale = m.kinetic_energy(q, qd) + m.potential_energy(q).abs() + 1e-3;
     let scale = omega * e_scale;
@@ -580,11 +859,20 @@ fn check_energy_rate<M: Model<N>, const N: usize>(
 fn energy_rate_equals_joint_power() {
     // Torques within the cat's motor limit (±1.67 N·m).
     let tau = proptest::array::uniform::<_, 5>(-1.67..1.67f64);
-    check_all(64, (state_strategy::<8>(), state_strategy::<5>(), state_strategy::<2>(), tau), |(a, b, c, t)| {
-        check_energy_rate(&cat7::Model, &vector(a.0), &vector(a.1), &t)?;
-        check_energy_rate(&models::hopper3::Model, &vector(b.0), &vector(b.1), &t)?;
-        check_energy_rate(&models::pendulum2::Model, &vector(c.0), &vector(c.1), &t)
-    });
+    check_all(
+        64,
+        (
+            state_strategy::<8>(),
+            state_strategy::<5>(),
+            state_strategy::<2>(),
+            tau,
+        ),
+        |(a, b, c, t)| {
+            check_energy_rate(&cat7::Model, &vector(a.0), &vector(a.1), &t)?;
+            check_energy_rate(&models::hopper3::Model, &vector(b.0), &vector(b.1), &t)?;
+            check_energy_rate(&models::pendulum2::Model, &vector(c.0), &vector(c.1), &t)
+        },
+    );
 }
 
 #[test]
@@ -594,7 +882,10 @@ fn zero_speed_zero_torque_power_is_zero_and_free_fall_is_g() {
     let qdd = accelerations(&cat7::Model, &q, &SVector::zeros(), &SVector::zeros());
     let mut want = SVector::<f64, 8>::zeros();
     want[1] = -cat7::INFO.gravity;
-    assert!((qdd - want).amax() < 1e-10, "free fall from rest: q̈ = {qdd}");
+    assert!(
+        (qdd - want).amax() < 1e-10,
+        "free fall from rest: q̈ = {qdd}"
+    );
 }
 
 // ---------------------------------------------------------------------------
@@ -656,7 +947,12 @@ fn cat7_free_flight_conserves_energy_and_momenta() {
         e_scale = e_scale.max(m.kinetic_energy(q, qd) + m.potential_energy(q).abs());
         // Angular momentum scale: the largest single contribution a_i q̇_i.
         let a = m.angular_momentum_row(q);
-        l_scale = l_scale.max(a.iter().zip(qd.iter()).map(|(a, v)| (a * v).abs()).fold(0.0, f64::max));
+        l_scale = l_scale.max(
+            a.iter()
+                .zip(qd.iter())
+                .map(|(a, v)| (a * v).abs())
+                .fold(0.0, f64::max),
+        );
         max_qdd = max_qdd.max(accelerations(&m, q, qd, &SVector::zeros()).amax());
         let p = momentum(&s);
         // Free flight: ṗ = (0, −m g), L̇_com = 0.
@@ -665,13 +961,32 @@ fn cat7_free_flight_conserves_energy_and_momenta() {
         worst.2 = worst.2.max((p[1] - (p0[1] - mass * g * t)).abs());
         worst.3 = worst.3.max((angular(&s) - l0).abs());
     }
-    assert!(max_qdd < 100.0, "the error estimate assumed |q̈| < 100 rad/s², got {max_qdd}");
-    assert!(worst.0 <= 1e-10 * e_scale, "energy drift {:e} (scale {e_scale:e}, E0 = {e0})", worst.0);
+    assert!(
+        max_qdd < 100.0,
+        "the error estimate assumed |q̈| < 100 rad/s², got {max_qdd}"
+    );
+    assert!(
+        worst.0 <= 1e-10 * e_scale,
+        "energy drift {:e} (scale {e_scale:e}, E0 = {e0})",
+        worst.0
+    );
     // Momentum: RK4 integrates p exactly up to the state's error; p ≈ m·|v| ≈ 6.
     let p_scale = p0.amax() + mass * g * (steps as f64 * dt);
-    assert!(worst.1 <= 1e-10 * p_scale, "p_x drift {:e} (scale {p_scale:e})", worst.1);
-    assert!(worst.2 <= 1e-10 * p_scale, "p_y − (p_y0 − m g t) drift {:e} (scale {p_scale:e})", worst.2);
-    assert!(worst.3 <= 1e-10 * l_scale, "angular momentum drift {:e} (scale {l_scale:e}, L0 = {l0})", worst.3);
+    assert!(
+        worst.1 <= 1e-10 * p_scale,
+        "p_x drift {:e} (scale {p_scale:e})",
+        worst.1
+    );
+    assert!(
+        worst.2 <= 1e-10 * p_scale,
+        "p_y − (p_y0 − m g t) drift {:e} (scale {p_scale:e})",
+        worst.2
+    );
+    assert!(
+        worst.3 <= 1e-10 * l_scale,
+        "angular momentum drift {:e} (scale {l_scale:e}, L0 = {l0})",
+        worst.3
+    );
 
     // The motion really happened: the joints moved, the body fell and turned.
     let (q, _) = &s;
@@ -682,6 +997,14 @@ fn cat7_free_flight_conserves_energy_and_momenta() {
     let c0 = m.com_position(&q0);
     let v0 = m.com_jacobian(&q0) * qd0;
     let c = m.com_position(q);
-    assert!((c[0] - (c0[0] + v0[0] * t)).abs() < 1e-9, "COM x: {} vs {}", c[0], c0[0] + v0[0] * t);
-    assert!((c[1] - (c0[1] + v0[1] * t - 0.5 * g * t * t)).abs() < 1e-9, "COM y");
+    assert!(
+        (c[0] - (c0[0] + v0[0] * t)).abs() < 1e-9,
+        "COM x: {} vs {}",
+        c[0],
+        c0[0] + v0[0] * t
+    );
+    assert!(
+        (c[1] - (c0[1] + v0[1] * t - 0.5 * g * t * t)).abs() < 1e-9,
+        "COM y"
+    );
 }

@@ -57,7 +57,12 @@ fn tip_by_hand(q1: f64, q2: f64) -> Vector2<f64> {
 
 fn tip_jacobian_by_hand(q1: f64, q2: f64) -> nalgebra::Matrix2<f64> {
     let (s1, c1, s12, c12) = (q1.sin(), q1.cos(), (q1 + q2).sin(), (q1 + q2).cos());
-    Matrix2::new(0.3 * c1 + 0.3 * c12, 0.3 * c12, 0.3 * s1 + 0.3 * s12, 0.3 * s12)
+    Matrix2::new(
+        0.3 * c1 + 0.3 * c12,
+        0.3 * c12,
+        0.3 * s1 + 0.3 * s12,
+        0.3 * s12,
+    )
 }
 
 fn tip_jdot_qd_by_hand(q1: f64, q2: f64, qd1: f64, qd2: f64) -> Vector2<f64> {
@@ -115,7 +120,12 @@ fn mass_matrix_matches_the_hand_solution() {
         let got = pendulum2::mass_matrix(&q);
         let want = mass_matrix_by_hand(s[0], s[1]);
         assert_close("M̄", s, got.as_slice(), want.as_slice());
-        assert_close("M̄ (trait)", s, pendulum2::Model.mass_matrix(&q).as_slice(), want.as_slice());
+        assert_close(
+            "M̄ (trait)",
+            s,
+            pendulum2::Model.mass_matrix(&q).as_slice(),
+            want.as_slice(),
+        );
     }
 }
 
@@ -124,8 +134,18 @@ fn d_eom_matches_the_hand_solution() {
     for s in STATES {
         let (q, qd) = (Vector2::new(s[0], s[1]), Vector2::new(s[2], s[3]));
         let want = d_eom_by_hand(s[0], s[1], s[2], s[3]);
-        assert_close("d_EOM", s, pendulum2::d_eom(&q, &qd).as_slice(), want.as_slice());
-        assert_close("d_EOM (trait)", s, pendulum2::Model.d_eom(&q, &qd).as_slice(), want.as_slice());
+        assert_close(
+            "d_EOM",
+            s,
+            pendulum2::d_eom(&q, &qd).as_slice(),
+            want.as_slice(),
+        );
+        assert_close(
+            "d_EOM (trait)",
+            s,
+            pendulum2::Model.d_eom(&q, &qd).as_slice(),
+            want.as_slice(),
+        );
     }
 }
 
@@ -137,14 +157,22 @@ fn hanging_and_inverted_rest_are_equilibria() {
     assert!(up.amax() < 1e-14, "inverted rest: d_EOM = {up}");
     // Displaced to q1 > 0 (counter-clockwise), gravity pulls back (negative).
     let d = pendulum2::d_eom(&Vector2::new(0.2, 0.0), &zero);
-    assert!(d[0] < 0.0 && d[1] < 0.0, "restoring torques expected, got {d}");
+    assert!(
+        d[0] < 0.0 && d[1] < 0.0,
+        "restoring torques expected, got {d}"
+    );
 }
 
 #[test]
 fn tip_kinematics_match_the_hand_solution() {
     for s in STATES {
         let (q, qd) = (Vector2::new(s[0], s[1]), Vector2::new(s[2], s[3]));
-        assert_close("tip position", s, pendulum2::tip_position(&q).as_slice(), tip_by_hand(s[0], s[1]).as_slice());
+        assert_close(
+            "tip position",
+            s,
+            pendulum2::tip_position(&q).as_slice(),
+            tip_by_hand(s[0], s[1]).as_slice(),
+        );
         assert_close(
             "tip Jacobian",
             s,
@@ -158,7 +186,12 @@ fn tip_kinematics_match_the_hand_solution() {
             tip_jdot_qd_by_hand(s[0], s[1], s[2], s[3]).as_slice(),
         );
         let elbow = Vector2::new(0.3 * s[0].sin(), -0.3 * s[0].cos());
-        assert_close("elbow position", s, pendulum2::elbow_position(&q).as_slice(), elbow.as_slice());
+        assert_close(
+            "elbow position",
+            s,
+            pendulum2::elbow_position(&q).as_slice(),
+            elbow.as_slice(),
+        );
     }
 }
 
@@ -167,9 +200,19 @@ fn energies_match_the_hand_solution() {
     for s in STATES {
         let (q, qd) = (Vector2::new(s[0], s[1]), Vector2::new(s[2], s[3]));
         let pe = potential_by_hand(s[0], s[1]);
-        assert_close("potential energy", s, &[pendulum2::potential_energy(&q)], &[pe]);
+        assert_close(
+            "potential energy",
+            s,
+            &[pendulum2::potential_energy(&q)],
+            &[pe],
+        );
         let ke = 0.5 * (qd.transpose() * mass_matrix_by_hand(s[0], s[1]) * qd)[0];
-        assert_close("kinetic energy", s, &[pendulum2::kinetic_energy(&q, &qd)], &[ke]);
+        assert_close(
+            "kinetic energy",
+            s,
+            &[pendulum2::kinetic_energy(&q, &qd)],
+            &[ke],
+        );
     }
 }
 
@@ -177,9 +220,15 @@ fn energies_match_the_hand_solution() {
 fn at_zero_the_tip_is_at_0_minus_0_6_and_the_potential_energy_is_known() {
     let q = Vector2::zeros();
     let tip = pendulum2::tip_position(&q);
-    assert!((tip - Vector2::new(0.0, -0.6)).amax() < 1e-15, "tip at q = 0: {tip}");
+    assert!(
+        (tip - Vector2::new(0.0, -0.6)).amax() < 1e-15,
+        "tip at q = 0: {tip}"
+    );
     let elbow = pendulum2::elbow_position(&q);
-    assert!((elbow - Vector2::new(0.0, -0.3)).amax() < 1e-15, "elbow at q = 0: {elbow}");
+    assert!(
+        (elbow - Vector2::new(0.0, -0.3)).amax() < 1e-15,
+        "elbow at q = 0: {elbow}"
+    );
     // −(1.0·9.81·0.15 + 0.5·9.81·0.45) = −(1.4715 + 2.20725); the stand sits at y = 0.
     let pe = pendulum2::potential_energy(&q);
     assert!((pe - (-3.67875)).abs() < 1e-12, "PE at q = 0: {pe}");

@@ -237,12 +237,28 @@ fn sin_cos_pairs(graph: &Graph, order: &[Id]) -> HashMap<Id, (Id, Id)> {
         .collect()
 }
 
+/// `order` rearranged so that every sin/cos (and the angle it takes) comes
+/// first: the calls then run back to back, before the arithmetic, and no
+/// intermediate value has to survive a call in a spilled register.
+fn trig_first(graph: &Graph, order: Vec<Id>) -> Vec<Id> {
+    let trig: Vec<Id> = order
+        .iter()
+        .copied()
+        .filter(|&id| matches!(graph.node(id), Node::Sin(_) | Node::Cos(_)))
+        .collect();
+    let first: std::collections::HashSet<Id> = graph.reachable(&trig).into_iter().collect();
+    let (mut head, tail): (Vec<Id>, Vec<Id>) = order.into_iter().partition(|id| first.contains(id));
+    head.extend(tail);
+    head
+}
+
 /// Straight-line code for `roots`: one `let` per node used twice (and per
 /// sin/cos), single-use nodes inlined into their user.
 fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
-    let order = graph.reachable(roots);
-    let uses = use_counts(graph, &order, roots);
-    let pairs = sin_cos_pairs(graph, &order);
+    let reachable = graph.reachable(roots);
+    let uses = use_counts(graph, &reachable, roots);
+    let pairs = sin_cos_pairs(graph, &reachable);
+    let order = trig_first(graph, reachable);
     // An inlined node's code is moved into its single user; a bound node is
     // referred to by name.
     let mut pending: HashMap<Id, Code> = HashMap::new();
@@ -352,16 +368,16 @@ fn int(n: usize) -> Literal {
     Literal::usize_unsuffixed(n)
 }
 
-fn return_type(na: &TokenStream, shape: Shape) -> TokenStream {
+fn return_type(shape: Shape) -> TokenStream {
     match shape {
         Shape::Scalar => quote!(f64),
         Shape::Vector(r) => {
             let r = int(r);
-            quote!(#na::SVector<f64, #r>)
+            quote!(SVector<f64, #r>)
         }
         Shape::Matrix(r, c) => {
             let (r, c) = (int(r), int(c));
-            quote!(#na::SMatrix<f64, #r, #c>)
+            quote!(SMatrix<f64, #r, #c>)
         }
         Shape::Scalars(k) => {
             let k = int(k);
@@ -369,11 +385,15 @@ fn return_type(na: &TokenStream, shape: Shape) -> TokenStream {
         }
         Shape::Vectors(k, r) => {
             let (k, r) = (int(k), int(r));
-            quote!([#na::SVector<f64, #r>; #k])
+            quote!([SVector<f64, #r>; #k])
         }
         Shape::Matrices(k, r, c) => {
             let (k, r, c) = (int(k), int(r), int(c));
-            quote!([#na::SMatrix<f64, #r, #c>; #k])
+            quote!([SMatrix<f64, #r, #c>; #k])
+        }
+        Shape::MatrixAndVector(n) => {
+            let n = int(n);
+            quote!((SMatrix<f64, #n, #n>, SVector<f64, #n>))
         }
     }
 }
@@ -381,23 +401,6 @@ fn return_type(na: &TokenStream, shape: Shape) -> TokenStream {
 /// Parses a small generated fragment (signatures, constructors).
 fn parse<T: syn::parse::Parse>(tokens: TokenStream) -> T {
     syn::parse2(tokens).expect("generated fragment must parse")
-}
-
-/// `ctor(&[items…])`.
-fn call_on_slice(ctor: &TokenStream, items: Vec<syn::Expr>) -> syn::Expr {
-    syn::Expr::Call(syn::ExprCall {
-        attrs: vec![],
-        func: Box::new(parse(ctor.clone())),
-        paren_token: Default::default(),
-        args: [syn::Expr::Reference(syn::ExprReference {
-            attrs: vec![],
-            and_token: Default::default(),
-            mutability: None,
-            expr: Box::new(array(items)),
-        })]
-        .into_iter()
-        .collect(),
-    })
 }
 
 fn array(items: Vec<syn::Expr>) -> syn::Expr {
@@ -408,35 +411,64 @@ fn array(items: Vec<syn::Expr>) -> syn::Expr {
     })
 }
 
+/// `SMatrix::from_array_storage(ArrayStorage([[column 0], …]))` from
+/// row-major entries: the matrix is built in place, with no copy loop.
+fn matrix_value(rows: usize, cols: usize, entries: Vec<syn::Expr>) -> syn::Expr {
+    let mut columns: Vec<Vec<syn::Expr>> = (0..cols).map(|_| Vec::with_capacity(rows)).collect();
+    for (k, e) in entries.into_iter().enumerate() {
+        columns[k % cols.max(1)].push(e);
+    }
+    let storage = array(columns.into_iter().map(array).collect());
+    // The dimensions follow from the nested array and the return type.
+    let ctor: syn::Expr = parse(quote!(SMatrix::from_array_storage(ArrayStorage(STORAGE))));
+    replace_placeholder(ctor, storage)
+}
+
+/// Puts `value` in place of the `STORAGE` placeholder of a constructor call.
+fn replace_placeholder(mut ctor: syn::Expr, value: syn::Expr) -> syn::Expr {
+    if let syn::Expr::Call(outer) = &mut ctor
+        && let Some(syn::Expr::Call(inner)) = outer.args.first_mut()
+        && let Some(arg) = inner.args.first_mut()
+    {
+        *arg = value;
+    }
+    ctor
+}
+
 /// The returned value of `shape` from its entries (row-major).
-fn build_value(na: &TokenStream, shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
-    let vector = |r: usize| {
-        let r = int(r);
-        quote!(#na::SVector::<f64, #r>::from_column_slice)
-    };
-    let matrix = |r: usize, c: usize| {
-        let (r, c) = (int(r), int(c));
-        quote!(#na::SMatrix::<f64, #r, #c>::from_row_slice)
-    };
-    let groups = |out: Vec<syn::Expr>, size: usize, ctor: TokenStream| {
+fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
+    let groups = |out: Vec<syn::Expr>, rows: usize, cols: usize| {
         let mut items = Vec::new();
         let mut it = out.into_iter().peekable();
         while it.peek().is_some() {
-            items.push(call_on_slice(&ctor, it.by_ref().take(size).collect()));
+            items.push(matrix_value(rows, cols, it.by_ref().take(rows * cols).collect()));
         }
         array(items)
     };
     match shape {
         Shape::Scalar => out.into_iter().next().expect("a scalar output"),
-        Shape::Vector(r) => call_on_slice(&vector(r), out),
-        Shape::Matrix(r, c) => call_on_slice(&matrix(r, c), out),
+        Shape::Vector(r) => matrix_value(r, 1, out),
+        Shape::Matrix(r, c) => matrix_value(r, c, out),
         Shape::Scalars(_) => array(out),
-        Shape::Vectors(_, r) => groups(out, r, vector(r)),
-        Shape::Matrices(_, r, c) => groups(out, r * c, matrix(r, c)),
+        Shape::Vectors(_, r) => groups(out, r, 1),
+        Shape::Matrices(_, r, c) => groups(out, r, c),
+        Shape::MatrixAndVector(n) => {
+            let mut out = out;
+            let vector_part = out.split_off(n * n);
+            let elems = [
+                matrix_value(n, n, out),
+                matrix_value(n, 1, vector_part),
+            ];
+            syn::Expr::Tuple(syn::ExprTuple {
+                attrs: vec![],
+                paren_token: Default::default(),
+                elems: elems.into_iter().collect(),
+            })
+        }
     }
 }
 
-fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> syn::Item {
+fn function(tmt: &Tmt, f: &Function) -> syn::Item {
     let n = int(tmt.dof);
     let name = format_ident!("{}", f.name);
     let doc = &f.doc;
@@ -445,10 +477,10 @@ fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> syn::Item {
         "Operations: {} add, {} mul, {} neg, {} trig.",
         ops.adds, ops.muls, ops.negs, ops.trig
     );
-    let ret = return_type(na, f.shape);
+    let ret = return_type(f.shape);
     let args = match f.inputs {
-        Inputs::Q => quote!(q: &#na::SVector<f64, #n>),
-        Inputs::QAndQd => quote!(q: &#na::SVector<f64, #n>, qd: &#na::SVector<f64, #n>),
+        Inputs::Q => quote!(q: &SVector<f64, #n>),
+        Inputs::QAndQd => quote!(q: &SVector<f64, #n>, qd: &SVector<f64, #n>),
     };
     let mut item: syn::ItemFn = parse(quote! {
         #[doc = #doc]
@@ -457,7 +489,7 @@ fn function(tmt: &Tmt, na: &TokenStream, f: &Function) -> syn::Item {
         pub fn #name(#args) -> #ret {}
     });
     let body = straight_line(&tmt.graph, tmt.dof, &f.outputs);
-    let value = build_value(na, f.shape, body.outputs);
+    let value = build_value(f.shape, body.outputs);
     item.block.stmts = body.lets;
     item.block.stmts.push(syn::Stmt::Expr(value, None));
     syn::Item::Fn(item)
@@ -468,6 +500,7 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
     let floating = model.root == Root::Floating;
     let gravity = float(model.gravity);
     let total = float(model.total_mass());
+    let mobile = float(model.mobile_mass());
     let coords = model.coordinate_names();
     let pair = |p: [f64; 2]| {
         let (a, b) = (float(p[0]), float(p[1]));
@@ -533,6 +566,7 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
             floating_base: #floating,
             gravity: #gravity,
             total_mass: #total,
+            mobile_mass: #mobile,
             coordinates: &[#(#coords),*],
             bodies: &[#(#bodies),*],
             joints: &[#(#joints),*],
@@ -542,9 +576,9 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
     }
 }
 
-fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream, na: &TokenStream) -> TokenStream {
+fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
     let n = int(tmt.dof);
-    let v = quote!(#na::SVector<f64, #n>);
+    let v = quote!(SVector<f64, #n>);
     let dispatch = |suffix: &str, args: TokenStream| {
         let arms = model.points.iter().enumerate().map(|(i, p)| {
             let f = format_ident!("{}_{}", p.name, suffix);
@@ -569,20 +603,21 @@ fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream, na: &TokenStream) -> T
 
         impl #rt::Model<#n> for Model {
             fn info(&self) -> &'static #rt::ModelInfo { &INFO }
-            fn mass_matrix(&self, q: &#v) -> #na::SMatrix<f64, #n, #n> { mass_matrix(q) }
+            fn mass_matrix(&self, q: &#v) -> SMatrix<f64, #n, #n> { mass_matrix(q) }
             fn d_eom(&self, q: &#v, qd: &#v) -> #v { d_eom(q, qd) }
-            fn body_poses(&self, q: &#v, out: &mut [#na::Vector3<f64>]) { out.copy_from_slice(&body_poses(q)) }
-            fn body_jacobians(&self, q: &#v, out: &mut [#na::SMatrix<f64, 3, #n>]) { out.copy_from_slice(&body_jacobians(q)) }
-            fn body_convective(&self, q: &#v, qd: &#v, out: &mut [#na::Vector3<f64>]) { out.copy_from_slice(&body_convective(q, qd)) }
+            fn mass_matrix_and_d_eom(&self, q: &#v, qd: &#v) -> (SMatrix<f64, #n, #n>, #v) { mass_matrix_and_d_eom(q, qd) }
+            fn body_poses(&self, q: &#v, out: &mut [Vector3<f64>]) { out.copy_from_slice(&body_poses(q)) }
+            fn body_jacobians(&self, q: &#v, out: &mut [SMatrix<f64, 3, #n>]) { out.copy_from_slice(&body_jacobians(q)) }
+            fn body_convective(&self, q: &#v, qd: &#v, out: &mut [Vector3<f64>]) { out.copy_from_slice(&body_convective(q, qd)) }
             fn body_angles(&self, q: &#v, out: &mut [f64]) { out.copy_from_slice(&body_angles(q)) }
-            fn point_position(&self, point: usize, q: &#v) -> #na::Vector2<f64> { #pos }
-            fn point_jacobian(&self, point: usize, q: &#v) -> #na::SMatrix<f64, 2, #n> { #jac }
-            fn point_jdot_qd(&self, point: usize, q: &#v, qd: &#v) -> #na::Vector2<f64> { #jdot }
-            fn com_position(&self, q: &#v) -> #na::Vector2<f64> { com_position(q) }
-            fn com_jacobian(&self, q: &#v) -> #na::SMatrix<f64, 2, #n> { com_jacobian(q) }
-            fn com_jdot_qd(&self, q: &#v, qd: &#v) -> #na::Vector2<f64> { com_jdot_qd(q, qd) }
-            fn linear_momentum_rows(&self, q: &#v) -> #na::SMatrix<f64, 2, #n> { linear_momentum_rows(q) }
-            fn angular_momentum_row(&self, q: &#v) -> #na::SMatrix<f64, 1, #n> { angular_momentum_row(q) }
+            fn point_position(&self, point: usize, q: &#v) -> Vector2<f64> { #pos }
+            fn point_jacobian(&self, point: usize, q: &#v) -> SMatrix<f64, 2, #n> { #jac }
+            fn point_jdot_qd(&self, point: usize, q: &#v, qd: &#v) -> Vector2<f64> { #jdot }
+            fn com_position(&self, q: &#v) -> Vector2<f64> { com_position(q) }
+            fn com_jacobian(&self, q: &#v) -> SMatrix<f64, 2, #n> { com_jacobian(q) }
+            fn com_jdot_qd(&self, q: &#v, qd: &#v) -> Vector2<f64> { com_jdot_qd(q, qd) }
+            fn linear_momentum_rows(&self, q: &#v) -> SMatrix<f64, 2, #n> { linear_momentum_rows(q) }
+            fn angular_momentum_row(&self, q: &#v) -> SMatrix<f64, 1, #n> { angular_momentum_row(q) }
             fn kinetic_energy(&self, q: &#v, qd: &#v) -> f64 { kinetic_energy(q, qd) }
             fn potential_energy(&self, q: &#v) -> f64 { potential_energy(q) }
         }
@@ -592,12 +627,12 @@ fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream, na: &TokenStream) -> T
 /// The module items of one model (without the `mod` wrapper).
 pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> {
     let rt = config.runtime();
-    let na = quote!(#rt::nalgebra);
     let n = int(tmt.dof);
     let nb = int(tmt.bodies);
     let info = info(model, tmt, &rt);
-    let imp = trait_impl(model, tmt, &rt, &na);
+    let imp = trait_impl(model, tmt, &rt);
     let head: syn::File = parse(quote! {
+        use #rt::nalgebra::{ArrayStorage, SMatrix, SVector, Vector2, Vector3};
         /// Number of generalized coordinates.
         pub const DOF: usize = #n;
         /// Number of bodies (welded ones included).
@@ -606,7 +641,7 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         #imp
     });
     let mut items = head.items;
-    items.extend(tmt.functions.iter().map(|f| function(tmt, &na, f)));
+    items.extend(tmt.functions.iter().map(|f| function(tmt, f)));
     items
 }
 

@@ -158,6 +158,12 @@ fn default_gravity() -> f64 {
 pub enum ErrorKind {
     #[error("{0}")]
     Syntax(String),
+    #[error("missing field `{0}`")]
+    MissingField(String),
+    #[error("unknown field `{found}`; expected one of: {expected}")]
+    UnknownField { found: String, expected: String },
+    #[error("field `{0}` given twice")]
+    DuplicateField(String),
     #[error("cannot read the file: {0}")]
     Io(String),
     #[error("expected a finite number, found {0}")]
@@ -351,15 +357,9 @@ impl Model {
     /// Parses and validates model text; `file` names it in errors.
     pub fn parse(src: &str, file: &str) -> Result<Model, ModelError> {
         let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let spec: ModelSpec = options.from_str(src).map_err(|e| ModelError {
-            file: file.to_string(),
-            position: Some(Position {
-                line: e.span.start.line,
-                column: e.span.start.col,
-            }),
-            field: String::new(),
-            kind: ErrorKind::Syntax(e.code.to_string()),
-        })?;
+        let spec: ModelSpec = options
+            .from_str(src)
+            .map_err(|e| syntax_error(src, file, e))?;
         Model::from_spec(&spec).map_err(|(path, kind)| {
             let position = SpanTree::scan(src).locate(&path);
             ModelError {
@@ -374,6 +374,47 @@ impl Model {
     /// Validates a spec; an error carries the path of the offending field.
     pub fn from_spec(spec: &ModelSpec) -> Result<Model, (Vec<Step>, ErrorKind)> {
         Validator::default().run(spec)
+    }
+}
+
+/// A deserialization error, with the path of the struct it is about.
+fn syntax_error(src: &str, file: &str, e: ron::error::SpannedError) -> ModelError {
+    let position = Position {
+        line: e.span.start.line,
+        column: e.span.start.col,
+    };
+    let within = SpanTree::scan(src).path_at(position);
+    let join = |name: &str| {
+        if within.is_empty() {
+            name.to_string()
+        } else {
+            format!("{within}.{name}")
+        }
+    };
+    let (field, kind) = match e.code {
+        ron::Error::MissingStructField { field, .. } => {
+            (join(field), ErrorKind::MissingField(field.to_string()))
+        }
+        ron::Error::NoSuchStructField {
+            expected, found, ..
+        } => {
+            let expected = expected
+                .iter()
+                .map(|f| format!("`{f}`"))
+                .collect::<Vec<_>>()
+                .join(", ");
+            (join(&found), ErrorKind::UnknownField { found, expected })
+        }
+        ron::Error::DuplicateStructField { field, .. } => {
+            (join(field), ErrorKind::DuplicateField(field.to_string()))
+        }
+        other => (within, ErrorKind::Syntax(other.to_string())),
+    };
+    ModelError {
+        file: file.to_string(),
+        position: Some(position),
+        field,
+        kind,
     }
 }
 

@@ -25,8 +25,26 @@ pub struct Position {
 #[derive(Debug)]
 struct Node {
     at: Position,
+    /// Opening and closing bracket of a group value.
+    span: Option<(Position, Position)>,
     fields: HashMap<String, Node>,
     items: Vec<Node>,
+}
+
+impl Node {
+    fn leaf(at: Position) -> Node {
+        Node {
+            at,
+            span: None,
+            fields: HashMap::new(),
+            items: Vec::new(),
+        }
+    }
+}
+
+fn within(p: Position, span: (Position, Position)) -> bool {
+    let key = |p: Position| (p.line, p.column);
+    key(span.0) <= key(p) && key(p) <= key(span.1)
 }
 
 /// The scanned tree of a RON document.
@@ -58,6 +76,35 @@ impl SpanTree {
             }
         }
         Some(node.at)
+    }
+
+    /// The path (`bodies[3].joint`) of the innermost group that contains
+    /// `position`: the struct a serde error at that position is about.
+    pub fn path_at(&self, position: Position) -> String {
+        let mut path = String::new();
+        let Some(mut node) = self.root.as_ref() else {
+            return path;
+        };
+        'descend: loop {
+            for (key, child) in &node.fields {
+                if child.span.is_some_and(|s| within(position, s)) {
+                    if !path.is_empty() {
+                        path.push('.');
+                    }
+                    path.push_str(key);
+                    node = child;
+                    continue 'descend;
+                }
+            }
+            for (i, child) in node.items.iter().enumerate() {
+                if child.span.is_some_and(|s| within(position, s)) {
+                    path.push_str(&format!("[{i}]"));
+                    node = child;
+                    continue 'descend;
+                }
+            }
+            return path;
+        }
     }
 }
 
@@ -160,11 +207,7 @@ impl Parser {
 
     fn value(&mut self) -> Option<Node> {
         let (tok, at) = self.tokens.get(self.i)?.clone();
-        let mut node = Node {
-            at,
-            fields: HashMap::new(),
-            items: Vec::new(),
-        };
+        let mut node = Node::leaf(at);
         match tok {
             Tok::Ident(name) => {
                 self.i += 1;
@@ -174,15 +217,10 @@ impl Parser {
                     if name == "Some" && inner.fields.is_empty() && inner.items.len() == 1 {
                         return inner.items.into_iter().next();
                     }
-                    node.fields = inner.fields;
-                    node.items = inner.items;
+                    node = Node { at, ..inner };
                 }
             }
-            Tok::Open(_) => {
-                let inner = self.group(at);
-                node.fields = inner.fields;
-                node.items = inner.items;
-            }
+            Tok::Open(_) => node = self.group(at),
             _ => self.i += 1,
         }
         Some(node)
@@ -190,16 +228,15 @@ impl Parser {
 
     /// Parses `( … )`, `[ … ]` or `{ … }` starting at an `Open` token.
     fn group(&mut self, at: Position) -> Node {
+        let open = self.tokens[self.i].1;
         self.i += 1; // the opening bracket
-        let mut node = Node {
-            at,
-            fields: HashMap::new(),
-            items: Vec::new(),
-        };
+        let mut node = Node::leaf(at);
+        let mut close = open;
         loop {
             match self.peek(0) {
                 None => break,
                 Some(Tok::Close) => {
+                    close = self.tokens[self.i].1;
                     self.i += 1;
                     break;
                 }
@@ -225,6 +262,7 @@ impl Parser {
                 }
             }
         }
+        node.span = Some((open, close));
         node
     }
 }
@@ -249,6 +287,10 @@ mod tests {
                 Step::Field("at"),
             ])
             .unwrap();
-        assert_eq!((p.line, p.column), (6, 37));
+        assert_eq!((p.line, p.column), (6, 34));
+        let inside = Position { line: 6, column: 45 };
+        assert_eq!(tree.path_at(inside), "bodies[1].joint.at");
+        let body = Position { line: 5, column: 12 };
+        assert_eq!(tree.path_at(body), "bodies[1]");
     }
 }

@@ -28,6 +28,8 @@ pub enum Shape {
     Vectors(usize, usize),
     /// `[SMatrix<f64, r, c>; k]`.
     Matrices(usize, usize, usize),
+    /// `(SMatrix<f64, n, n>, SVector<f64, n>)`: n² entries, then n.
+    MatrixAndVector(usize),
 }
 
 impl Shape {
@@ -37,6 +39,7 @@ impl Shape {
             Shape::Vector(r) | Shape::Scalars(r) => r,
             Shape::Matrix(r, c) | Shape::Vectors(r, c) => r * c,
             Shape::Matrices(k, r, c) => k * r * c,
+            Shape::MatrixAndVector(n) => n * n + n,
         }
     }
 
@@ -219,7 +222,7 @@ impl Tmt {
             doc: "M̄ = T̄ᵀ M T̄, the dof × dof mass matrix (paper Eq. 2).".into(),
             inputs: Inputs::Q,
             shape: Shape::Matrix(dof, dof),
-            outputs: m_bar,
+            outputs: m_bar.clone(),
         });
 
         // d_EOM = T̄ᵀ (f − M g), f the gravity forces; M̄ q̈ = d_EOM + Q_nc.
@@ -245,7 +248,14 @@ impl Tmt {
             doc: "d_EOM = T̄ᵀ (f − M g), gravity and convective forces: M̄ q̈ = d_EOM + Q_nc (paper Eq. 1, 2).".into(),
             inputs: Inputs::QAndQd,
             shape: Shape::Vector(dof),
-            outputs: d_eom,
+            outputs: d_eom.clone(),
+        });
+        functions.push(Function {
+            name: "mass_matrix_and_d_eom".into(),
+            doc: "(M̄, d_EOM) together, sharing their sines, cosines and Jacobians: what a simulation step needs (paper Eq. 1).".into(),
+            inputs: Inputs::QAndQd,
+            shape: Shape::MatrixAndVector(dof),
+            outputs: m_bar.into_iter().chain(d_eom).collect(),
         });
 
         // Named points and the centre of mass.

@@ -247,12 +247,19 @@ fn model_numbers_are_literals() {
     let (model, tmt) = cat7();
     let text = emit::model_file(&model, &tmt, &Config::default());
     // The masses, limits and the gravity appear in INFO.
-    for lit in ["1.68", "0.057", "0.632", "2.865", "9.81", "6.2", "1.67"] {
+    for lit in ["1.68", "0.057", "0.632", "9.81", "6.2", "1.67"] {
         assert!(text.contains(lit), "missing literal {lit}");
     }
     for name in ["\"qw\"", "\"front_tip\"", "\"back_shank\""] {
         assert!(text.contains(name), "missing {name}");
     }
+    // The total mass is a literal that reads back to the model's sum.
+    let at = text.find("total_mass: ").expect("total_mass in INFO") + "total_mass: ".len();
+    let lit: String = text[at..]
+        .chars()
+        .take_while(|c| c.is_ascii_digit() || *c == '.' || *c == 'e' || *c == '-')
+        .collect();
+    assert_eq!(lit.parse::<f64>().unwrap(), model.total_mass(), "{lit}");
 }
 
 fn config() -> ProptestConfig {

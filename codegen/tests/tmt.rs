@@ -18,11 +18,12 @@
 //! - Jacobians: central difference with h = 1e-5. Truncation h²/6 · |r'''|
 //!   ≈ 2e-11 · 0.6 ≈ 1e-11; rounding ≈ ε |r| / h ≈ 2e-16 · 3 / 1e-5 ≈ 6e-11.
 //!   Tolerance 1e-8 (1 + max |J|): two orders above both, while a wrong term
-//!   (a length ≥ 1e-3 m times a sine) is 1e-3 or more.
+//!   (a length ≥ 1e-3 m times a sine) is 1e-3 or more. Observed: at most
+//!   3e-3 of the tolerance.
 //! - Convective terms: central difference of G(ε) = J(q + ε q̇) q̇, h = 1e-5.
 //!   |G'''| ≤ L ω³ ≈ 0.6 · 15³ ≈ 2e3, truncation ≈ 7e-8, against values
 //!   |G'| ~ L ω² ≈ 1e2; rounding ≈ ε · |J q̇| / h ≈ 2e-10. Tolerance
-//!   1e-7 (1 + max |G'|).
+//!   1e-7 (1 + max |G'|). Observed: at most 1.2e-2 of the tolerance.
 //! - Identities between exactly computed quantities (M̄ vs Σ T̄ᵀ M T̄, KE,
 //!   momenta): only summation order differs, so 1e-12 relative.
 //! - Energy balance: see `energy_balance`.

@@ -94,8 +94,11 @@ pub struct ModelInfo {
     pub floating_base: bool,
     /// m/s², along −y.
     pub gravity: f64,
-    /// kg
+    /// Mass of every body in the file, kg.
     pub total_mass: f64,
+    /// Mass of the bodies that move (bodies welded to the world excluded;
+    /// equal to `total_mass` on a floating base), kg.
+    pub mobile_mass: f64,
     pub coordinates: &'static [&'static str],
     pub bodies: &'static [BodyInfo],
     pub joints: &'static [JointInfo],
@@ -116,9 +119,9 @@ impl ModelInfo {
         self.joints.iter().position(|j| j.name == name)
     }
 
-    /// Total weight m·g, N.
+    /// Weight of the moving bodies m·g, N (the body weight, BW, of a floating robot).
     pub fn weight(&self) -> f64 {
-        self.total_mass * self.gravity
+        self.mobile_mass * self.gravity
     }
 }
 
@@ -132,6 +135,12 @@ pub trait Model<const N: usize>: Send + Sync {
     fn mass_matrix(&self, q: &SVector<f64, N>) -> SMatrix<f64, N, N>;
     /// d_EOM(q, q̇) = T̄ᵀ (f − M g): M̄ q̈ = d_EOM + Q_nc (paper Eq. 1, 2).
     fn d_eom(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> SVector<f64, N>;
+    /// (M̄, d_EOM) in one call sharing trigonometry: what a simulation step needs.
+    fn mass_matrix_and_d_eom(
+        &self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> (SMatrix<f64, N, N>, SVector<f64, N>);
     /// T(q): per body [x, y, φ] of the centre of mass; `out` has one entry per body.
     fn body_poses(&self, q: &SVector<f64, N>, out: &mut [Vector3<f64>]);
     /// T̄(q) = ∂T/∂q per body.
