@@ -62,7 +62,11 @@ fn point_jacobians(c: &mut Criterion) {
     let names: Vec<usize> = cat7::INFO
         .points
         .iter()
-        .map(|p| interp.function_index(&format!("{}_jacobian", p.name)).unwrap())
+        .map(|p| {
+            interp
+                .function_index(&format!("{}_jacobian", p.name))
+                .unwrap()
+        })
         .collect();
     let model = cat7::Model;
     let mut g = c.benchmark_group("cat7 point jacobians");

@@ -47,7 +47,12 @@ impl DynModel for InterpretedModel {
         self.interpreter.model.coordinate_names()
     }
     fn point_names(&self) -> Vec<String> {
-        self.interpreter.model.points.iter().map(|p| p.name.clone()).collect()
+        self.interpreter
+            .model
+            .points
+            .iter()
+            .map(|p| p.name.clone())
+            .collect()
     }
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
         self.matrix("mass_matrix", q.len(), q)

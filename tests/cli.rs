@@ -588,7 +588,6 @@ fn dynamics_accepts_negative_values_after_an_equals_sign() {
 }
 
 #[test]
-#[ignore = "bug: `--q -0.1,…` (negative first value, space-separated) is rejected by clap as an unknown flag `-0`; `--q=-0.1,…` works"]
 fn dynamics_accepts_negative_values_after_a_space() {
     let v = dynamics_json(&[
         "dynamics",

@@ -3,9 +3,9 @@
 //! `cargo bench -p catland-codegen --bench chain`. Sizes and operation counts
 //! are printed once per chain (they do not depend on timing).
 
+use catland_codegen::Tmt;
 use catland_codegen::chain::chain;
 use catland_codegen::emit::{self, Config};
-use catland_codegen::Tmt;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 

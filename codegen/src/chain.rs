@@ -1,6 +1,9 @@
 //! Planar chains of n links on a floating base: the scaling benchmark's models.
 
-use crate::model::{JointSpec, LimitsSpec, Angle, BodySpec, Model, ModelSpec, MotorSpec, PointRole, PointSpec, RootSpec, ServoSpec};
+use crate::model::{
+    Angle, BodySpec, JointSpec, LimitsSpec, Model, ModelSpec, MotorSpec, PointRole, PointSpec,
+    RootSpec, ServoSpec,
+};
 
 /// A spec of a floating chain of `links` uniform rods (0.1 m, 0.1 kg), each
 /// hanging from the previous one's end, with a tip point on the last.

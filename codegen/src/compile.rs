@@ -24,9 +24,9 @@ pub struct Generated {
 const KEYWORDS: &[&str] = &[
     "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for",
     "if", "impl", "in", "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return",
-    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use",
-    "where", "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final",
-    "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
+    "self", "Self", "static", "struct", "super", "trait", "true", "type", "unsafe", "use", "where",
+    "while", "async", "await", "dyn", "abstract", "become", "box", "do", "final", "macro",
+    "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
 /// The model files of `dir`, sorted by name.
@@ -42,18 +42,22 @@ pub fn model_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 /// Loads a model file whose stem must equal its `name` (the module name).
 pub fn load_for_module(path: &Path) -> Result<Model, ModelError> {
     let model = Model::load(path)?;
-    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or_default();
+    let src = std::fs::read_to_string(path).unwrap_or_default();
     let fail = |kind| ModelError {
         file: path.display().to_string(),
-        position: None,
+        position: crate::span::SpanTree::scan(&src).locate(&[crate::span::Step::Field("name")]),
         field: "name".into(),
         kind,
     };
     if model.name != stem {
-        return Err(fail(ErrorKind::Syntax(format!(
-            "the model name `{}` must equal the file name `{stem}` (it names the generated module)",
-            model.name
-        ))));
+        return Err(fail(ErrorKind::FileName {
+            name: model.name.clone(),
+            stem: stem.to_string(),
+        }));
     }
     if KEYWORDS.contains(&stem) {
         return Err(fail(ErrorKind::Reserved(stem.to_string())));

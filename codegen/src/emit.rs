@@ -441,7 +441,11 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
         let mut items = Vec::new();
         let mut it = out.into_iter().peekable();
         while it.peek().is_some() {
-            items.push(matrix_value(rows, cols, it.by_ref().take(rows * cols).collect()));
+            items.push(matrix_value(
+                rows,
+                cols,
+                it.by_ref().take(rows * cols).collect(),
+            ));
         }
         array(items)
     };
@@ -455,10 +459,7 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
         Shape::MatrixAndVector(n) => {
             let mut out = out;
             let vector_part = out.split_off(n * n);
-            let elems = [
-                matrix_value(n, n, out),
-                matrix_value(n, 1, vector_part),
-            ];
+            let elems = [matrix_value(n, n, out), matrix_value(n, 1, vector_part)];
             syn::Expr::Tuple(syn::ExprTuple {
                 attrs: vec![],
                 paren_token: Default::default(),
@@ -495,7 +496,7 @@ fn function(tmt: &Tmt, f: &Function) -> syn::Item {
     syn::Item::Fn(item)
 }
 
-fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
+fn info(model: &Model, tmt: &Tmt) -> TokenStream {
     let name = &model.name;
     let floating = model.root == Root::Floating;
     let gravity = float(model.gravity);
@@ -509,7 +510,7 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
     let bodies = model.bodies.iter().map(|b| {
         let (bn, m, i, c) = (&b.name, float(b.mass), float(b.inertia), pair(b.com));
         let (parent, joint) = match b.attachment {
-            Attachment::Root => (quote!(None), quote!(#rt::model::JointKind::Root)),
+            Attachment::Root => (quote!(None), quote!(rt::JointKind::Root)),
             Attachment::Revolute {
                 parent,
                 at,
@@ -518,18 +519,18 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
                 let (at, parent, coordinate) = (pair(at), int(parent), int(coordinate));
                 (
                     quote!(Some(#parent)),
-                    quote!(#rt::model::JointKind::Revolute { coordinate: #coordinate, at: #at }),
+                    quote!(rt::JointKind::Revolute { coordinate: #coordinate, at: #at }),
                 )
             }
             Attachment::Fixed { parent, at, angle } => {
                 let (at, angle, parent) = (pair(at), float(angle), int(parent));
                 (
                     quote!(Some(#parent)),
-                    quote!(#rt::model::JointKind::Fixed { at: #at, angle: #angle }),
+                    quote!(rt::JointKind::Fixed { at: #at, angle: #angle }),
                 )
             }
         };
-        quote!(#rt::model::BodyInfo { name: #bn, mass: #m, inertia: #i, com: #c, parent: #parent, joint: #joint })
+        quote!(rt::BodyInfo { name: #bn, mass: #m, inertia: #i, com: #c, parent: #parent, joint: #joint })
     });
     let base = model.base_dof();
     let joints = model.joints.iter().enumerate().map(|(k, j)| {
@@ -543,7 +544,7 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
             float(j.kp),
             float(j.kd),
         );
-        quote!(#rt::model::JointInfo { name: #jn, coordinate: #coordinate, body: #body, lower: #lo, upper: #hi, max_speed: #sp, max_torque: #tq, kp: #kp, kd: #kd })
+        quote!(rt::JointInfo { name: #jn, coordinate: #coordinate, body: #body, lower: #lo, upper: #hi, max_speed: #sp, max_torque: #tq, kp: #kp, kd: #kd })
     });
     let points = model.points.iter().map(|p| {
         let (pn, body, at) = (&p.name, int(p.body), pair(p.at));
@@ -552,16 +553,16 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
             PointRole::Protected => quote!(Protected),
             PointRole::Marker => quote!(Marker),
         };
-        quote!(#rt::model::PointInfo { name: #pn, body: #body, at: #at, role: #rt::model::PointRole::#role })
+        quote!(rt::PointInfo { name: #pn, body: #body, at: #at, role: rt::PointRole::#role })
     });
     let functions = tmt.functions.iter().map(|f| {
         let o = tmt.operation_count(f);
         let (fname, a, m, ng, t) = (&f.name, int(o.adds), int(o.muls), int(o.negs), int(o.trig));
-        quote!(#rt::model::FunctionInfo { name: #fname, operations: #rt::model::OperationCount { adds: #a, muls: #m, negs: #ng, trig: #t } })
+        quote!(rt::FunctionInfo { name: #fname, operations: rt::OperationCount { adds: #a, muls: #m, negs: #ng, trig: #t } })
     });
     quote! {
         /// Static description of the model.
-        pub static INFO: #rt::model::ModelInfo = #rt::model::ModelInfo {
+        pub static INFO: rt::ModelInfo = rt::ModelInfo {
             name: #name,
             floating_base: #floating,
             gravity: #gravity,
@@ -576,7 +577,7 @@ fn info(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
     }
 }
 
-fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
+fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
     let n = int(tmt.dof);
     let v = quote!(SVector<f64, #n>);
     let dispatch = |suffix: &str, args: TokenStream| {
@@ -601,8 +602,8 @@ fn trait_impl(model: &Model, tmt: &Tmt, rt: &TokenStream) -> TokenStream {
         #[derive(Clone, Copy, Debug, Default)]
         pub struct Model;
 
-        impl #rt::Model<#n> for Model {
-            fn info(&self) -> &'static #rt::ModelInfo { &INFO }
+        impl rt::Model<#n> for Model {
+            fn info(&self) -> &'static rt::ModelInfo { &INFO }
             fn mass_matrix(&self, q: &#v) -> SMatrix<f64, #n, #n> { mass_matrix(q) }
             fn d_eom(&self, q: &#v, qd: &#v) -> #v { d_eom(q, qd) }
             fn mass_matrix_and_d_eom(&self, q: &#v, qd: &#v) -> (SMatrix<f64, #n, #n>, #v) { mass_matrix_and_d_eom(q, qd) }
@@ -629,9 +630,10 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
     let rt = config.runtime();
     let n = int(tmt.dof);
     let nb = int(tmt.bodies);
-    let info = info(model, tmt, &rt);
-    let imp = trait_impl(model, tmt, &rt);
+    let info = info(model, tmt);
+    let imp = trait_impl(model, tmt);
     let head: syn::File = parse(quote! {
+        use #rt::model as rt;
         use #rt::nalgebra::{ArrayStorage, SMatrix, SVector, Vector2, Vector3};
         /// Number of generalized coordinates.
         pub const DOF: usize = #n;

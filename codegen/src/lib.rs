@@ -5,6 +5,11 @@
 //! model file → [`model::Model`] → [`tmt::Tmt`] (expression DAG, [`expr`]) →
 //! [`emit`] (formatted Rust) or [`interp`] (evaluated at run time).
 
+// A model error carries the file, position, field path and kind so that one
+// read tells the user what to fix; it is returned once per file, never in a
+// hot path, so its size does not matter.
+#![allow(clippy::result_large_err)]
+
 pub mod chain;
 pub mod compile;
 pub mod emit;

@@ -186,6 +186,10 @@ pub enum ErrorKind {
     Cycle(String),
     #[error("a body cannot be its own parent")]
     OwnParent,
+    #[error(
+        "the model name `{name}` must equal the file name `{stem}` (it names the generated module)"
+    )]
+    FileName { name: String, stem: String },
     #[error("the model has no coordinates; a fixed-base model needs at least one revolute joint")]
     NoCoordinates,
     #[error("expected a non-empty name made of letters, digits and `_`, found `{0}`")]
@@ -356,7 +360,8 @@ impl Model {
 
     /// Parses and validates model text; `file` names it in errors.
     pub fn parse(src: &str, file: &str) -> Result<Model, ModelError> {
-        let options = ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let options = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
         let spec: ModelSpec = options
             .from_str(src)
             .map_err(|e| syntax_error(src, file, e))?;
@@ -373,7 +378,7 @@ impl Model {
 
     /// Validates a spec; an error carries the path of the offending field.
     pub fn from_spec(spec: &ModelSpec) -> Result<Model, (Vec<Step>, ErrorKind)> {
-        Validator::default().run(spec)
+        Validator.run(spec)
     }
 }
 
@@ -436,7 +441,7 @@ fn path_string(path: &[Step]) -> String {
 
 type Fail = (Vec<Step>, ErrorKind);
 
-#[derive(Default)]
+/// The checks of SPEC.md §3, in file order.
 struct Validator;
 
 fn at(path: &[Step], more: &[Step]) -> Vec<Step> {

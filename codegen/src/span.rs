@@ -183,10 +183,7 @@ fn tokenize(src: &str) -> Vec<(Tok, Position)> {
             }
             out.push((Tok::Ident(word), here));
         } else {
-            while i < chars.len()
-                && !chars[i].is_whitespace()
-                && !"()[]{},:".contains(chars[i])
-            {
+            while i < chars.len() && !chars[i].is_whitespace() && !"()[]{},:".contains(chars[i]) {
                 advance(&mut i, &mut line, &mut col, &chars);
             }
             out.push((Tok::Atom, here));
@@ -288,9 +285,15 @@ mod tests {
             ])
             .unwrap();
         assert_eq!((p.line, p.column), (6, 34));
-        let inside = Position { line: 6, column: 45 };
+        let inside = Position {
+            line: 6,
+            column: 45,
+        };
         assert_eq!(tree.path_at(inside), "bodies[1].joint.at");
-        let body = Position { line: 5, column: 12 };
+        let body = Position {
+            line: 5,
+            column: 12,
+        };
         assert_eq!(tree.path_at(body), "bodies[1]");
     }
 }

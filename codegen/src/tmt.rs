@@ -109,9 +109,7 @@ fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
         let (angle, origin) = match model.bodies[b].attachment {
             Attachment::Root => match model.root {
                 Root::Floating => (g.var(2), [g.var(0), g.var(1)]),
-                Root::Fixed { x, y, angle } => {
-                    (g.constant(angle), [g.constant(x), g.constant(y)])
-                }
+                Root::Fixed { x, y, angle } => (g.constant(angle), [g.constant(x), g.constant(y)]),
             },
             Attachment::Revolute {
                 parent,
@@ -159,7 +157,9 @@ impl Tmt {
         let t_flat: Vec<Id> = t.iter().flatten().copied().collect();
         functions.push(Function {
             name: "body_poses".into(),
-            doc: "T(q): per body, the centre of mass [x, y] and the absolute angle φ (paper Eq. 2).".into(),
+            doc:
+                "T(q): per body, the centre of mass [x, y] and the absolute angle φ (paper Eq. 2)."
+                    .into(),
             inputs: Inputs::Q,
             shape: Shape::Vectors(nb, 3),
             outputs: t_flat.clone(),
@@ -359,7 +359,8 @@ impl Tmt {
             .collect();
         functions.push(Function {
             name: "linear_momentum_rows".into(),
-            doc: "Total linear momentum as rows of q̇: p = A q̇, A 2 × dof (kg·m/s per unit q̇).".into(),
+            doc: "Total linear momentum as rows of q̇: p = A q̇, A 2 × dof (kg·m/s per unit q̇)."
+                .into(),
             inputs: Inputs::Q,
             shape: Shape::Matrix(2, dof),
             outputs: lin_rows,
@@ -367,7 +368,8 @@ impl Tmt {
         let ang_row: Vec<Id> = (0..dof).map(|j| g.partial(l_ang, qd_var(j))).collect();
         functions.push(Function {
             name: "angular_momentum_row".into(),
-            doc: "Angular momentum about the centre of mass as a row of q̇: L = a q̇, a 1 × dof.".into(),
+            doc: "Angular momentum about the centre of mass as a row of q̇: L = a q̇, a 1 × dof."
+                .into(),
             inputs: Inputs::Q,
             shape: Shape::Matrix(1, dof),
             outputs: ang_row,

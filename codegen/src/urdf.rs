@@ -22,12 +22,39 @@ fn inertial(mass: f64, com: [f64; 2], izz: f64) -> String {
     )
 }
 
-fn joint(out: &mut String, name: &str, kind: &str, parent: &str, child: &str, xyz: [f64; 2], yaw: f64, extra: &str) {
-    let _ = write!(
-        out,
-        "  <joint name=\"{name}\" type=\"{kind}\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{child}\"/>\n    <origin xyz=\"{:?} {:?} 0\" rpy=\"0 0 {:?}\"/>\n{extra}  </joint>\n",
-        xyz[0], xyz[1], yaw
-    );
+/// One `<joint>` element.
+struct JointXml<'a> {
+    name: &'a str,
+    kind: &'a str,
+    parent: &'a str,
+    child: &'a str,
+    /// x, y (parent frame) and the rotation about z.
+    origin: [f64; 3],
+    /// Inner elements after `<origin>`: axis, limit, dynamics.
+    extra: String,
+}
+
+impl JointXml<'_> {
+    fn write(&self, out: &mut String) {
+        let [x, y, yaw] = self.origin;
+        let _ = write!(
+            out,
+            "  <joint name=\"{}\" type=\"{}\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    <origin xyz=\"{x:?} {y:?} 0\" rpy=\"0 0 {yaw:?}\"/>\n{}  </joint>\n",
+            self.name, self.kind, self.parent, self.child, self.extra
+        );
+    }
+}
+
+/// A fixed joint at `origin`.
+fn fixed<'a>(name: &'a str, parent: &'a str, child: &'a str, origin: [f64; 3]) -> JointXml<'a> {
+    JointXml {
+        name,
+        kind: "fixed",
+        parent,
+        child,
+        origin,
+        extra: String::new(),
+    }
 }
 
 /// The model as a URDF document.
@@ -46,38 +73,82 @@ pub fn to_urdf(model: &Model) -> String {
         Root::Floating => {
             let _ = writeln!(out, "  <link name=\"base_x\"/>\n  <link name=\"base_y\"/>");
             let limit = "    <limit lower=\"-1e3\" upper=\"1e3\" effort=\"0\" velocity=\"1e3\"/>\n";
-            joint(&mut out, "x", "prismatic", "world", "base_x", [0.0, 0.0], 0.0, &format!("    <axis xyz=\"1 0 0\"/>\n{limit}"));
-            joint(&mut out, "y", "prismatic", "base_x", "base_y", [0.0, 0.0], 0.0, &format!("    <axis xyz=\"0 1 0\"/>\n{limit}"));
-            joint(&mut out, "theta", "continuous", "base_y", &root.name, [0.0, 0.0], 0.0, "    <axis xyz=\"0 0 1\"/>\n");
+            let base = [
+                ("x", "prismatic", "world", "base_x", "1 0 0", limit),
+                ("y", "prismatic", "base_x", "base_y", "0 1 0", limit),
+                (
+                    "theta",
+                    "continuous",
+                    "base_y",
+                    root.name.as_str(),
+                    "0 0 1",
+                    "",
+                ),
+            ];
+            for (name, kind, parent, child, axis, limit) in base {
+                JointXml {
+                    name,
+                    kind,
+                    parent,
+                    child,
+                    origin: [0.0; 3],
+                    extra: format!("    <axis xyz=\"{axis}\"/>\n{limit}"),
+                }
+                .write(&mut out);
+            }
         }
         Root::Fixed { x, y, angle } => {
-            joint(&mut out, "root", "fixed", "world", &root.name, [x, y], angle, "");
+            fixed("root", "world", &root.name, [x, y, angle]).write(&mut out)
         }
     }
     for b in &model.bodies {
-        let _ = write!(out, "  <link name=\"{}\">\n{}  </link>\n", b.name, inertial(b.mass, b.com, b.inertia));
+        let _ = write!(
+            out,
+            "  <link name=\"{}\">\n{}  </link>\n",
+            b.name,
+            inertial(b.mass, b.com, b.inertia)
+        );
     }
     // Revolute joints in coordinate order, then fixed joints in file order.
     for j in &model.joints {
         let b = &model.bodies[j.body];
         if let Attachment::Revolute { parent, at, .. } = b.attachment {
-            let extra = format!(
-                "    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"{:?}\" upper=\"{:?}\" effort=\"{:?}\" velocity=\"{:?}\"/>\n    <dynamics damping=\"0\" friction=\"0\"/>\n",
-                j.lower, j.upper, j.max_torque, j.max_speed
-            );
-            joint(&mut out, &j.name, "revolute", &model.bodies[parent].name, &b.name, at, 0.0, &extra);
+            JointXml {
+                name: &j.name,
+                kind: "revolute",
+                parent: &model.bodies[parent].name,
+                child: &b.name,
+                origin: [at[0], at[1], 0.0],
+                extra: format!(
+                    "    <axis xyz=\"0 0 1\"/>\n    <limit lower=\"{:?}\" upper=\"{:?}\" effort=\"{:?}\" velocity=\"{:?}\"/>\n    <dynamics damping=\"0\" friction=\"0\"/>\n",
+                    j.lower, j.upper, j.max_torque, j.max_speed
+                ),
+            }
+            .write(&mut out);
         }
     }
     for b in &model.bodies {
         if let Attachment::Fixed { parent, at, angle } = b.attachment {
             let name = format!("{}_weld", b.name);
-            joint(&mut out, &name, "fixed", &model.bodies[parent].name, &b.name, at, angle, "");
+            fixed(
+                &name,
+                &model.bodies[parent].name,
+                &b.name,
+                [at[0], at[1], angle],
+            )
+            .write(&mut out);
         }
     }
     for p in &model.points {
         let _ = writeln!(out, "  <link name=\"{}\"/>", p.name);
         let name = format!("{}_point", p.name);
-        joint(&mut out, &name, "fixed", &model.bodies[p.body].name, &p.name, p.at, 0.0, "");
+        fixed(
+            &name,
+            &model.bodies[p.body].name,
+            &p.name,
+            [p.at[0], p.at[1], 0.0],
+        )
+        .write(&mut out);
     }
     let _ = writeln!(out, "</robot>");
     out

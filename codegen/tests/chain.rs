@@ -80,8 +80,8 @@ fn dimensions_follow_the_link_count() {
     for b in BUILT.iter() {
         assert_eq!(b.tmt.dof, b.links + 2, "floating base: 3 + (n − 1)");
         assert_eq!(b.tmt.bodies, b.links);
-        // One point (`tip`) plus the COM: 10 + 3 · 2 functions.
-        assert_eq!(b.tmt.functions.len(), 16);
+        // One point (`tip`) plus the COM: 11 + 3 · 2 functions.
+        assert_eq!(b.tmt.functions.len(), 17);
     }
 }
 
@@ -91,7 +91,9 @@ fn emitted_code_for_30_links_is_bounded() {
     let model = chain::chain(30);
     let text = emit::model_file(&model, &b.tmt, &Config::default());
     eprintln!("chain30: {} bytes", text.len());
-    assert!(text.len() < 4_000_000, "{} bytes", text.len());
+    // M̄ and d_EOM appear twice (alone and in `mass_matrix_and_d_eom`):
+    // about 4.9 MB at 30 links; a bound, not an exact figure.
+    assert!(text.len() < 6_000_000, "{} bytes", text.len());
     // Still one fn per function.
     assert_eq!(text.matches("\npub fn ").count(), b.tmt.functions.len());
 }

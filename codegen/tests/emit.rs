@@ -63,7 +63,8 @@ fn runtime_path_is_configurable() {
         runtime_path: "crate::rt".into(),
     };
     let text = emit::model_file(&model, &tmt, &config);
-    assert!(text.contains("crate::rt::nalgebra::SMatrix"), "{text}");
+    assert!(text.contains("use crate::rt::nalgebra::{"), "{text}");
+    assert!(text.contains("use crate::rt::model as rt;"), "{text}");
     assert!(!text.contains("catland_runtime"), "{text}");
 }
 
@@ -130,8 +131,8 @@ fn cat7_file_parses_with_one_fn_per_function() {
     let want: Vec<String> = tmt.functions.iter().map(|f| f.name.clone()).collect();
     assert_eq!(names, want, "one fn per entry of tmt.functions, in order");
     assert_eq!(fns.len(), tmt.functions.len());
-    // 10 body-level quantities, 3 per point (7) and 3 for the COM.
-    assert_eq!(fns.len(), 10 + 3 * 8);
+    // 11 body-level quantities, 3 per point (7) and 3 for the COM.
+    assert_eq!(fns.len(), 11 + 3 * 8);
     // Each function has its doc and operation count.
     for (f, spec) in fns.iter().zip(&tmt.functions) {
         let docs: Vec<String> = f

@@ -183,6 +183,7 @@ fn ron_syntax_error() {
     assert!(matches!(err.kind, ErrorKind::Syntax(_)), "{err:?}");
     let at = e.position_of(";");
     assert_eq!(err.position, Some(at), "{err}");
+    assert_eq!(err.field, "bodies[0].com", "{err}");
     assert_eq!(err.file, FILE);
     let text = err.to_string();
     assert!(
@@ -208,12 +209,14 @@ fn ron_syntax_error_unclosed_file() {
 fn unknown_field() {
     let e = edit_after("name: \"waist\"", "inertia:", "inertja:");
     let err = parse_err(&e);
-    let ErrorKind::Syntax(msg) = &err.kind else {
+    let ErrorKind::UnknownField { found, expected } = &err.kind else {
         panic!("{err:?}");
     };
-    assert!(msg.contains("inertja"), "{msg}");
+    assert_eq!(found, "inertja");
     // What was expected is listed.
-    assert!(msg.contains("inertia"), "{msg}");
+    assert!(expected.contains("`inertia`"), "{expected}");
+    // The field path names the body (the waist is bodies[1]).
+    assert_eq!(err.field, "bodies[1].inertja", "{err}");
     // ron points at the unknown key itself.
     let pos = err.position.expect("position");
     assert_eq!(pos.line, e.line(), "{err}");
@@ -231,10 +234,12 @@ fn missing_field() {
     // The waist loses its inertia line.
     let e = edit_unique("inertia: 2e-5, // Table 1 (Iwa_x)\n", "");
     let err = parse_err(&e);
-    let ErrorKind::Syntax(msg) = &err.kind else {
-        panic!("{err:?}");
-    };
-    assert!(msg.contains("missing") && msg.contains("inertia"), "{msg}");
+    assert_eq!(
+        err.kind,
+        ErrorKind::MissingField("inertia".into()),
+        "{err:?}"
+    );
+    assert_eq!(err.field, "bodies[1].inertia", "{err}");
     // ron reports it where the struct ends: the `)` closing the waist body.
     let pos = err.position.expect("position");
     let waist = e.src.find("name: \"waist\"").unwrap();

@@ -269,8 +269,14 @@ fn shapes_are_consistent(ip: &Interpreter) {
             f.name
         );
     }
-    // 10 body-level functions plus three per point and three for the COM.
-    assert_eq!(ip.functions().len(), 10 + 3 * (ip.model.points.len() + 1));
+    // The combined function is exactly M̄ followed by d_EOM.
+    let both = eval(ip, "mass_matrix_and_d_eom", &q, &qd);
+    let (m, d) = (eval(ip, "mass_matrix", &q, &qd), eval(ip, "d_eom", &q, &qd));
+    assert_eq!(both.len(), n * n + n);
+    assert_eq!(&both[..n * n], &m[..]);
+    assert_eq!(&both[n * n..], &d[..]);
+    // 11 body-level functions plus three per point and three for the COM.
+    assert_eq!(ip.functions().len(), 11 + 3 * (ip.model.points.len() + 1));
 }
 
 fn jacobians_match_differences(ip: &Interpreter, q: &[f64]) -> Result<(), TestCaseError> {

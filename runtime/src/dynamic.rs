@@ -45,10 +45,20 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
         self.0.info().name.to_string()
     }
     fn coordinates(&self) -> Vec<String> {
-        self.0.info().coordinates.iter().map(|s| s.to_string()).collect()
+        self.0
+            .info()
+            .coordinates
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
     }
     fn point_names(&self) -> Vec<String> {
-        self.0.info().points.iter().map(|p| p.name.to_string()).collect()
+        self.0
+            .info()
+            .points
+            .iter()
+            .map(|p| p.name.to_string())
+            .collect()
     }
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
         dynamic(&self.0.mass_matrix(&fixed(q)))

@@ -22,9 +22,15 @@ pub enum PointRole {
 pub enum JointKind {
     Root,
     /// Revolute joint at `at` (parent frame), relative angle `q[coordinate]`.
-    Revolute { coordinate: usize, at: [f64; 2] },
+    Revolute {
+        coordinate: usize,
+        at: [f64; 2],
+    },
     /// Welded at `at` (parent frame), child frame rotated by `angle`.
-    Fixed { at: [f64; 2], angle: f64 },
+    Fixed {
+        at: [f64; 2],
+        angle: f64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -153,7 +159,12 @@ pub trait Model<const N: usize>: Send + Sync {
     /// J_p = ∂r_p/∂q.
     fn point_jacobian(&self, point: usize, q: &SVector<f64, N>) -> SMatrix<f64, 2, N>;
     /// J̇_p q̇.
-    fn point_jdot_qd(&self, point: usize, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> Vector2<f64>;
+    fn point_jdot_qd(
+        &self,
+        point: usize,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> Vector2<f64>;
     fn com_position(&self, q: &SVector<f64, N>) -> Vector2<f64>;
     fn com_jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 2, N>;
     fn com_jdot_qd(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> Vector2<f64>;

@@ -37,7 +37,7 @@ enum Command {
     /// state, as one JSON object (one per line with --states).
     Dynamics(DynamicsArgs),
     /// Print the model as URDF (floating base as prismatic x, prismatic y and
-    /// revolute theta joints). URDF has no gravity: load it with (0, -g, 0).
+    /// continuous theta joints). URDF has no gravity: load it with (0, -g, 0).
     Urdf {
         #[command(flatten)]
         source: ModelSource,
@@ -71,10 +71,21 @@ struct DynamicsArgs {
     #[arg(long, requires = "file")]
     interpreted: bool,
     /// Generalized coordinates, comma-separated, in the model's order.
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, required_unless_present = "states", conflicts_with = "states")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required_unless_present = "states",
+        conflicts_with = "states"
+    )]
     q: Option<Vec<f64>>,
     /// Generalized velocities, comma-separated (default: zeros).
-    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, conflicts_with = "states")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "states"
+    )]
     qd: Option<Vec<f64>>,
     /// JSON-lines file of {"q": [...], "qd": [...]}; prints one object per line.
     #[arg(long)]
@@ -85,7 +96,7 @@ struct DynamicsArgs {
 #[derive(Debug, thiserror::Error)]
 enum CliError {
     #[error("{0}")]
-    Model(#[from] catland_codegen::ModelError),
+    Model(Box<catland_codegen::ModelError>),
     #[error("unknown model `{0}`; compiled models: {1}")]
     UnknownModel(String, String),
     #[error("{0}")]
@@ -100,6 +111,12 @@ enum CliError {
     Io(String, std::io::Error),
     #[error("give --model NAME or --file FILE")]
     NoModel,
+}
+
+impl From<catland_codegen::ModelError> for CliError {
+    fn from(e: catland_codegen::ModelError) -> Self {
+        CliError::Model(Box::new(e))
+    }
 }
 
 fn main() -> ExitCode {
@@ -127,7 +144,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
             let model = load_source(&source)?;
             let text = catland_codegen::urdf::to_urdf(&model);
             match out {
-                Some(path) => std::fs::write(&path, text).map_err(|e| CliError::Io(path.display().to_string(), e)),
+                Some(path) => std::fs::write(&path, text)
+                    .map_err(|e| CliError::Io(path.display().to_string(), e)),
                 None => {
                     print!("{text}");
                     Ok(())
@@ -150,7 +168,9 @@ fn default_job() -> Result<(), CliError> {
     println!();
     println!("The landing experiment (pre-landing optimisation, single and double contact on");
     println!("rigid and deformable ground) is not implemented yet; nothing was simulated.");
-    println!("Available now: land check FILE, land dynamics, land urdf, land models (see land --help).");
+    println!(
+        "Available now: land check FILE, land dynamics, land urdf, land models (see land --help)."
+    );
     Ok(())
 }
 
@@ -192,8 +212,12 @@ fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
     emit(&State { q, qd })
 }
 
-fn for_each_state(path: &Path, mut f: impl FnMut(&State) -> Result<(), CliError>) -> Result<(), CliError> {
-    let file = std::fs::File::open(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
+fn for_each_state(
+    path: &Path,
+    mut f: impl FnMut(&State) -> Result<(), CliError>,
+) -> Result<(), CliError> {
+    let file =
+        std::fs::File::open(path).map_err(|e| CliError::Io(path.display().to_string(), e))?;
     for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
         let line = line.map_err(|e| CliError::Io(path.display().to_string(), e))?;
         if line.trim().is_empty() {
@@ -204,7 +228,8 @@ fn for_each_state(path: &Path, mut f: impl FnMut(&State) -> Result<(), CliError>
             line: i + 1,
             message,
         };
-        let state: State = serde_json::from_str(&line).map_err(|e| fail(format!("expected {{\"q\": [...], \"qd\": [...]}}: {e}")))?;
+        let state: State = serde_json::from_str(&line)
+            .map_err(|e| fail(format!("expected {{\"q\": [...], \"qd\": [...]}}: {e}")))?;
         f(&state).map_err(|e| match e {
             CliError::State(s) => fail(s.to_string()),
             other => other,
