@@ -37,10 +37,14 @@ fn mass_matrix_and_d_eom(c: &mut Criterion) {
             (cat7::mass_matrix(q), cat7::d_eom(q, black_box(&qd)))
         })
     });
+    // The interpreter reuses its buffers (no allocation per call).
+    let (mut regs, mut m_out, mut d_out) = (Vec::new(), Vec::new(), Vec::new());
     g.bench_function("interpreted", |b| {
         b.iter(|| {
             let (q, qd) = (black_box(q.as_slice()), black_box(qd.as_slice()));
-            (interp.evaluate(mm, q, qd), interp.evaluate(de, q, qd))
+            interp.evaluate_into(mm, q, qd, &mut regs, &mut m_out);
+            interp.evaluate_into(de, q, qd, &mut regs, &mut d_out);
+            (m_out[3], d_out[5])
         })
     });
     g.finish();
@@ -49,8 +53,18 @@ fn mass_matrix_and_d_eom(c: &mut Criterion) {
     g.bench_function("generated", |b| {
         b.iter(|| cat7::mass_matrix_and_d_eom(black_box(&q), black_box(&qd)))
     });
+    let (mut regs, mut out) = (Vec::new(), Vec::new());
     g.bench_function("interpreted", |b| {
-        b.iter(|| interp.evaluate(both, black_box(q.as_slice()), black_box(qd.as_slice())))
+        b.iter(|| {
+            interp.evaluate_into(
+                both,
+                black_box(q.as_slice()),
+                black_box(qd.as_slice()),
+                &mut regs,
+                &mut out,
+            );
+            out[3]
+        })
     });
     g.finish();
 }
@@ -78,13 +92,14 @@ fn point_jacobians(c: &mut Criterion) {
                 .fold(0.0, |acc, j| acc + j[(1, 2)])
         })
     });
+    let (mut regs, mut out) = (Vec::new(), Vec::new());
     g.bench_function("interpreted", |b| {
         b.iter(|| {
             let q = black_box(q.as_slice());
-            names
-                .iter()
-                .map(|&i| interp.evaluate(i, q, &[]))
-                .fold(0.0, |acc, j| acc + j[10])
+            names.iter().fold(0.0, |acc, &i| {
+                interp.evaluate_into(i, q, &[], &mut regs, &mut out);
+                acc + out[10]
+            })
         })
     });
     g.finish();

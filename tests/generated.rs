@@ -1008,3 +1008,49 @@ fn cat7_free_flight_conserves_energy_and_momenta() {
         "COM y"
     );
 }
+
+/// The emitter keeps the DAG's evaluation order (precedence-exact
+/// parentheses, no reassociation), so generated and interpreted agree to the
+/// bit, not only to 1e-12 — as the README states.
+#[test]
+fn generated_and_interpreted_agree_to_the_bit() {
+    use catland_runtime::Model as _;
+    let src = catland::generated_source("cat7").unwrap();
+    let interp =
+        catland_codegen::Interpreter::new(catland_codegen::Model::parse(src, "cat7").unwrap());
+    let model = catland::models::cat7::Model;
+    // A fixed linear congruential sequence: deterministic states in [-2, 2].
+    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
+    };
+    for _ in 0..200 {
+        let q: [f64; 8] = std::array::from_fn(|_| next());
+        let qd: [f64; 8] = std::array::from_fn(|_| 3.0 * next());
+        let (qv, qdv) = (nalgebra::SVector::from(q), nalgebra::SVector::from(qd));
+        let (m, d) = model.mass_matrix_and_d_eom(&qv, &qdv);
+        let generated: Vec<f64> = m.transpose().iter().chain(d.iter()).copied().collect();
+        let interpreted = interp.evaluate_named("mass_matrix_and_d_eom", &q, &qd);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&generated),
+            bits(&interpreted),
+            "q = {q:?}, qd = {qd:?}"
+        );
+        let j = model.point_jacobian(0, &qv).transpose();
+        let ji = interp.evaluate_named("rear_tip_jacobian", &q, &[]);
+        assert_eq!(bits(j.as_slice()), bits(&ji));
+        let e = (model.kinetic_energy(&qv, &qdv), model.potential_energy(&qv));
+        let ei = (
+            interp.evaluate_named("kinetic_energy", &q, &qd)[0],
+            interp.evaluate_named("potential_energy", &q, &[])[0],
+        );
+        assert_eq!(
+            (e.0.to_bits(), e.1.to_bits()),
+            (ei.0.to_bits(), ei.1.to_bits())
+        );
+    }
+}

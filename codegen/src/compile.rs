@@ -10,6 +10,7 @@ use quote::quote;
 
 use crate::emit::{self, Config};
 use crate::model::{ErrorKind, Model, ModelError};
+use crate::span::{SpanTree, Step};
 use crate::tmt::Tmt;
 
 /// The generated source and the files it was generated from.
@@ -41,15 +42,26 @@ pub fn model_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 
 /// Loads a model file whose stem must equal its `name` (the module name).
 pub fn load_for_module(path: &Path) -> Result<Model, ModelError> {
-    let model = Model::load(path)?;
+    load_with_source(path).map(|(model, _)| model)
+}
+
+/// As [`load_for_module`], also returning the text that was read (once).
+fn load_with_source(path: &Path) -> Result<(Model, String), ModelError> {
+    let file = path.display().to_string();
+    let src = std::fs::read_to_string(path).map_err(|e| ModelError {
+        file: file.clone(),
+        position: None,
+        field: String::new(),
+        kind: ErrorKind::Io(e.to_string()),
+    })?;
+    let model = Model::parse(&src, &file)?;
     let stem = path
         .file_stem()
         .and_then(|s| s.to_str())
         .unwrap_or_default();
-    let src = std::fs::read_to_string(path).unwrap_or_default();
     let fail = |kind| ModelError {
-        file: path.display().to_string(),
-        position: crate::span::SpanTree::scan(&src).locate(&[crate::span::Step::Field("name")]),
+        file: file.clone(),
+        position: SpanTree::scan(&src).locate(&[Step::Field("name")]),
         field: "name".into(),
         kind,
     };
@@ -62,7 +74,7 @@ pub fn load_for_module(path: &Path) -> Result<Model, ModelError> {
     if KEYWORDS.contains(&stem) {
         return Err(fail(ErrorKind::Reserved(stem.to_string())));
     }
-    Ok(model)
+    Ok((model, src))
 }
 
 /// Generates the code of every model in `dir`. All broken files are reported.
@@ -77,10 +89,10 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
     })?;
     let (mut models, mut sources, mut errors) = (Vec::new(), Vec::new(), Vec::new());
     for f in &files {
-        match load_for_module(f) {
-            Ok(m) => {
+        match load_with_source(f) {
+            Ok((m, src)) => {
                 models.push(m);
-                sources.push(std::fs::read_to_string(f).unwrap_or_default());
+                sources.push(src);
             }
             Err(e) => errors.push(e),
         }
@@ -97,7 +109,7 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
         let module = Ident::new(&m.name, Span::call_site());
         let name = &m.name;
         entries.push(quote! {
-            (#name, Box::new(#rt::Erased::<#module::Model, { #module::DOF }>(#module::Model)) as Box<dyn #rt::DynModel>)
+            (#name, ::std::boxed::Box::new(#rt::Erased::<self::#module::Model, { self::#module::DOF }>(self::#module::Model)) as ::std::boxed::Box<dyn #rt::DynModel>)
         });
     }
     let names: Vec<&String> = models.iter().map(|m| &m.name).collect();
@@ -109,8 +121,8 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
         pub const MODEL_SOURCES: &[(&str, &str)] = &[#((#names, #sources)),*];
 
         /// Every generated model, by name, behind the size-erased interface.
-        pub fn registry() -> Vec<(&'static str, Box<dyn #rt::DynModel>)> {
-            vec![#(#entries),*]
+        pub fn registry() -> ::std::vec::Vec<(&'static str, ::std::boxed::Box<dyn #rt::DynModel>)> {
+            ::std::vec![#(#entries),*]
         }
     })
     .expect("registry must parse");

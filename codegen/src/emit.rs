@@ -676,3 +676,72 @@ pub fn model_module(model: &Model, tmt: &Tmt, config: &Config) -> syn::Item {
     }
     syn::Item::Mod(module)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::Rate;
+    use quote::ToTokens;
+
+    /// The emitted text of one expression over variables q0, q1, q2.
+    fn emitted(build: impl Fn(&mut Graph, [Id; 3]) -> Id) -> String {
+        let mut g = Graph::new(vec![Rate::Zero; 3]);
+        let vars = [g.var(0), g.var(1), g.var(2)];
+        let root = build(&mut g, vars);
+        let body = straight_line(&g, 3, &[root]);
+        body.outputs[0].to_token_stream().to_string()
+    }
+
+    #[test]
+    fn parentheses_follow_the_dag() {
+        assert_eq!(
+            emitted(|g, [a, b, c]| {
+                let s = g.sub(b, c);
+                g.sub(a, s)
+            }),
+            "q0 - (q1 - q2)"
+        );
+        assert_eq!(
+            emitted(|g, [a, b, c]| {
+                let s = g.sub(a, b);
+                g.sub(s, c)
+            }),
+            "q0 - q1 - q2"
+        );
+        assert_eq!(
+            emitted(|g, [a, b, c]| {
+                let m = g.mul(b, c);
+                g.mul(a, m)
+            }),
+            "q0 * (q1 * q2)"
+        );
+        assert_eq!(
+            emitted(|g, [a, b, c]| {
+                let s = g.add(b, c);
+                g.mul(a, s)
+            }),
+            "q0 * (q1 + q2)"
+        );
+        assert_eq!(
+            emitted(|g, [a, b, _]| {
+                let m = g.mul(a, b);
+                g.neg(m)
+            }),
+            "- (q0 * q1)"
+        );
+        assert_eq!(
+            emitted(|g, [a, _, _]| {
+                let c = g.constant(-1.5);
+                g.add(a, c)
+            }),
+            "q0 + - 1.5"
+        );
+        assert_eq!(
+            emitted(|g, [a, b, c]| {
+                let m = g.mul(b, c);
+                g.add(a, m)
+            }),
+            "q0 + q1 * q2"
+        );
+    }
+}

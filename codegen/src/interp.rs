@@ -47,20 +47,33 @@ impl Tape {
                 Node::Cos(a) => Instr::Cos(s(a)),
             });
         }
+        // Registers 0..2·dof hold the variables; instruction k writes 2·dof + k.
+        let base = graph.var_count() as u32;
+        for ins in &mut instrs {
+            match ins {
+                Instr::Add(a, b) | Instr::Sub(a, b) | Instr::Mul(a, b) => {
+                    *a += base;
+                    *b += base;
+                }
+                Instr::Neg(a) | Instr::Sin(a) | Instr::Cos(a) => *a += base,
+                Instr::Const(_) | Instr::Load(_) => {}
+            }
+        }
         Tape {
             instrs,
             outputs: roots.iter().map(|r| slot[r.index()]).collect(),
         }
     }
 
-    fn run(&self, vars: &[f64], regs: &mut Vec<f64>) -> Vec<f64> {
-        regs.clear();
+    /// Runs the tape; `regs` holds the 2·dof variables on entry.
+    fn run(&self, regs: &mut Vec<f64>, out: &mut Vec<f64>) {
+        let vars = regs.len();
         regs.reserve(self.instrs.len());
         for ins in &self.instrs {
             let r = &regs[..];
             let v = match *ins {
                 Instr::Const(c) => c,
-                Instr::Load(v) => vars[v as usize],
+                Instr::Load(v) => r[v as usize],
                 Instr::Add(a, b) => r[a as usize] + r[b as usize],
                 Instr::Sub(a, b) => r[a as usize] - r[b as usize],
                 Instr::Mul(a, b) => r[a as usize] * r[b as usize],
@@ -70,7 +83,8 @@ impl Tape {
             };
             regs.push(v);
         }
-        self.outputs.iter().map(|&o| regs[o as usize]).collect()
+        out.clear();
+        out.extend(self.outputs.iter().map(|&o| regs[vars + o as usize]));
     }
 }
 
@@ -118,15 +132,39 @@ impl Interpreter {
     pub fn evaluate(&self, index: usize, q: &[f64], qd: &[f64]) -> Vec<f64> {
         let n = self.dof();
         assert_eq!(q.len(), n, "q has {} entries, expected {n}", q.len());
-        let mut vars = Vec::with_capacity(2 * n);
-        vars.extend_from_slice(q);
-        if qd.len() == n {
-            vars.extend_from_slice(qd);
-        } else {
-            vars.resize(2 * n, 0.0);
-        }
         let mut regs = Vec::new();
-        self.tapes[index].run(&vars, &mut regs)
+        let mut out = Vec::new();
+        self.evaluate_into(index, q, qd, &mut regs, &mut out);
+        out
+    }
+
+    /// As [`Interpreter::evaluate`], reusing `regs` (scratch) and writing the
+    /// entries to `out`: no allocation once the buffers have grown.
+    ///
+    /// Panics if `q` does not have `dof` entries, or `qd` has neither `dof`
+    /// nor (for a function of q alone) zero entries.
+    pub fn evaluate_into(
+        &self,
+        index: usize,
+        q: &[f64],
+        qd: &[f64],
+        regs: &mut Vec<f64>,
+        out: &mut Vec<f64>,
+    ) {
+        let n = self.dof();
+        assert_eq!(q.len(), n, "q has {} entries, expected {n}", q.len());
+        let needs_qd = self.tmt.functions[index].inputs == crate::tmt::Inputs::QAndQd;
+        assert!(
+            qd.len() == n || (qd.is_empty() && !needs_qd),
+            "qd has {} entries, expected {n}",
+            qd.len()
+        );
+        let tape = &self.tapes[index];
+        regs.clear();
+        regs.extend_from_slice(q);
+        regs.extend_from_slice(qd);
+        regs.resize(2 * n, 0.0);
+        tape.run(regs, out);
     }
 
     /// Evaluates a function by name; panics on an unknown name.

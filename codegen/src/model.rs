@@ -170,6 +170,10 @@ pub enum ErrorKind {
     NonFinite(f64),
     #[error("expected a positive number, found {0}")]
     NotPositive(f64),
+    #[error("expected a number of magnitude at most 1e12, found {0}")]
+    OutOfRange(f64),
+    #[error("expected a number ≥ 0, found {0}")]
+    Negative(f64),
     #[error("the lower limit {lower} rad is above the upper limit {upper} rad")]
     LimitOrder { lower: f64, upper: f64 },
     #[error("unknown body `{0}`; expected the name of a body in `bodies`")]
@@ -192,8 +196,12 @@ pub enum ErrorKind {
     FileName { name: String, stem: String },
     #[error("the model has no coordinates; a fixed-base model needs at least one revolute joint")]
     NoCoordinates,
-    #[error("expected a non-empty name made of letters, digits and `_`, found `{0}`")]
+    #[error("expected a name made of letters, digits and `_`, starting with a letter, found `{0}`")]
     BadName(String),
+    #[error(
+        "expected a model name in lower case (letters, digits, `_`), found `{0}`: it names a Rust module"
+    )]
+    BadModelName(String),
 }
 
 /// A model-file error, with where it is.
@@ -378,7 +386,7 @@ impl Model {
 
     /// Validates a spec; an error carries the path of the offending field.
     pub fn from_spec(spec: &ModelSpec) -> Result<Model, (Vec<Step>, ErrorKind)> {
-        Validator.run(spec)
+        validate(spec)
     }
 }
 
@@ -441,18 +449,22 @@ fn path_string(path: &[Step]) -> String {
 
 type Fail = (Vec<Step>, ErrorKind);
 
-/// The checks of SPEC.md §3, in file order.
-struct Validator;
-
 fn at(path: &[Step], more: &[Step]) -> Vec<Step> {
     path.iter().chain(more).cloned().collect()
 }
 
+/// Largest magnitude accepted for any number in a model file: far beyond
+/// any physical robot in SI units, small enough that the products the
+/// generator folds (m·g, m·L², Σm) stay finite.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+
 fn finite(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
+    if !v.is_finite() {
         Err((path, ErrorKind::NonFinite(v)))
+    } else if v.abs() > MAX_MAGNITUDE {
+        Err((path, ErrorKind::OutOfRange(v)))
+    } else {
+        Ok(v)
     }
 }
 
@@ -470,9 +482,8 @@ fn pair(path: Vec<Step>, v: (f64, f64)) -> Result<[f64; 2], Fail> {
 }
 
 fn identifier(path: Vec<Step>, name: &str) -> Result<(), Fail> {
-    let ok = !name.is_empty()
-        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-        && !name.starts_with(|c: char| c.is_ascii_digit());
+    let ok = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && name.starts_with(|c: char| c.is_ascii_alphabetic());
     if ok {
         Ok(())
     } else {
@@ -480,208 +491,255 @@ fn identifier(path: Vec<Step>, name: &str) -> Result<(), Fail> {
     }
 }
 
-impl Validator {
-    fn run(&self, spec: &ModelSpec) -> Result<Model, Fail> {
-        let gravity = finite(vec![Step::Field("gravity")], spec.gravity)?;
-        let root = match &spec.root {
-            RootSpec::Floating => Root::Floating,
-            RootSpec::Fixed { x, y, angle } => {
-                let p = vec![Step::Field("root")];
-                Root::Fixed {
-                    x: finite(at(&p, &[Step::Field("x")]), *x)?,
-                    y: finite(at(&p, &[Step::Field("y")]), *y)?,
-                    angle: finite(at(&p, &[Step::Field("angle")]), angle.radians())?,
-                }
+/// The checks of SPEC.md §3: names, bodies, the tree, points.
+fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
+    let gravity = finite(vec![Step::Field("gravity")], spec.gravity)?;
+    if gravity < 0.0 {
+        return Err((vec![Step::Field("gravity")], ErrorKind::Negative(gravity)));
+    }
+    let root = match &spec.root {
+        RootSpec::Floating => Root::Floating,
+        RootSpec::Fixed { x, y, angle } => {
+            let p = vec![Step::Field("root")];
+            Root::Fixed {
+                x: finite(at(&p, &[Step::Field("x")]), *x)?,
+                y: finite(at(&p, &[Step::Field("y")]), *y)?,
+                angle: finite(at(&p, &[Step::Field("angle")]), angle.radians())?,
             }
-        };
-        identifier(vec![Step::Field("name")], &spec.name)?;
-
-        // Names: bodies and points share the URDF link namespace.
-        let mut link_names: HashSet<&str> = HashSet::new();
-        let mut body_index: HashMap<&str, usize> = HashMap::new();
-        for (i, b) in spec.bodies.iter().enumerate() {
-            let p = vec![Step::Field("bodies"), Step::Index(i), Step::Field("name")];
-            identifier(p.clone(), &b.name)?;
-            if RESERVED_LINKS.contains(&b.name.as_str()) {
-                return Err((p, ErrorKind::Reserved(b.name.clone())));
-            }
-            if !link_names.insert(&b.name) {
-                return Err((p, ErrorKind::Duplicate(b.name.clone())));
-            }
-            body_index.insert(&b.name, i);
         }
-
-        let base_dof = if root == Root::Floating { 3 } else { 0 };
-        let mut bodies = Vec::new();
-        let mut joints = Vec::new();
-        let mut joint_names: HashSet<&str> = HashSet::new();
-        let mut root_body: Option<usize> = None;
-        for (i, b) in spec.bodies.iter().enumerate() {
-            let p = vec![Step::Field("bodies"), Step::Index(i)];
-            let mass = positive(at(&p, &[Step::Field("mass")]), b.mass)?;
-            let inertia = positive(at(&p, &[Step::Field("inertia")]), b.inertia)?;
-            let com = pair(at(&p, &[Step::Field("com")]), b.com)?;
-            let jp = at(&p, &[Step::Field("joint")]);
-            let parent_of = |parent: &str| -> Result<usize, Fail> {
-                let pp = at(&jp, &[Step::Field("parent")]);
-                let idx = *body_index
-                    .get(parent)
-                    .ok_or_else(|| (pp.clone(), ErrorKind::UnknownBody(parent.to_string())))?;
-                if idx == i {
-                    return Err((pp, ErrorKind::OwnParent));
-                }
-                Ok(idx)
-            };
-            let attachment = match &b.joint {
-                None => {
-                    if let Some(r) = root_body {
-                        return Err((
-                            at(&p, &[Step::Field("name")]),
-                            ErrorKind::TwoRoots(b.name.clone(), spec.bodies[r].name.clone()),
-                        ));
-                    }
-                    root_body = Some(i);
-                    Attachment::Root
-                }
-                Some(JointSpec::Fixed {
-                    parent,
-                    at: pos,
-                    angle,
-                }) => Attachment::Fixed {
-                    parent: parent_of(parent)?,
-                    at: pair(at(&jp, &[Step::Field("at")]), *pos)?,
-                    angle: finite(at(&jp, &[Step::Field("angle")]), angle.radians())?,
-                },
-                Some(JointSpec::Revolute {
-                    name,
-                    parent,
-                    at: pos,
-                    limits,
-                    motor,
-                    servo,
-                }) => {
-                    let np = at(&jp, &[Step::Field("name")]);
-                    identifier(np.clone(), name)?;
-                    if BASE_COORDINATES.contains(&name.as_str()) && base_dof == 3 {
-                        return Err((np, ErrorKind::Reserved(name.clone())));
-                    }
-                    if !joint_names.insert(name) {
-                        return Err((np, ErrorKind::Duplicate(name.clone())));
-                    }
-                    let parent = parent_of(parent)?;
-                    let at_xy = pair(at(&jp, &[Step::Field("at")]), *pos)?;
-                    let lp = at(&jp, &[Step::Field("limits")]);
-                    let lower = finite(at(&lp, &[Step::Field("lower")]), limits.lower.radians())?;
-                    let upper = finite(at(&lp, &[Step::Field("upper")]), limits.upper.radians())?;
-                    if lower > upper {
-                        return Err((lp, ErrorKind::LimitOrder { lower, upper }));
-                    }
-                    let mp = at(&jp, &[Step::Field("motor")]);
-                    let sp = at(&jp, &[Step::Field("servo")]);
-                    joints.push(Joint {
-                        name: name.clone(),
-                        body: i,
-                        lower,
-                        upper,
-                        max_speed: positive(at(&mp, &[Step::Field("max_speed")]), motor.max_speed)?,
-                        max_torque: positive(
-                            at(&mp, &[Step::Field("max_torque")]),
-                            motor.max_torque,
-                        )?,
-                        kp: positive(at(&sp, &[Step::Field("kp")]), servo.kp)?,
-                        kd: positive(at(&sp, &[Step::Field("kd")]), servo.kd)?,
-                    });
-                    Attachment::Revolute {
-                        parent,
-                        at: at_xy,
-                        coordinate: base_dof + joints.len() - 1,
-                    }
-                }
-            };
-            bodies.push(Body {
-                name: b.name.clone(),
-                mass,
-                inertia,
-                com,
-                attachment,
-            });
-        }
-        let Some(root_body) = root_body else {
-            return Err((vec![Step::Field("bodies")], ErrorKind::NoRoot));
-        };
-        let topological_order = Self::order(&bodies, root_body)?;
-        if base_dof == 0 && joints.is_empty() {
-            return Err((vec![Step::Field("bodies")], ErrorKind::NoCoordinates));
-        }
-
-        let mut points = Vec::new();
-        for (i, pt) in spec.points.iter().enumerate() {
-            let p = vec![Step::Field("points"), Step::Index(i)];
-            let np = at(&p, &[Step::Field("name")]);
-            identifier(np.clone(), &pt.name)?;
-            if RESERVED_LINKS.contains(&pt.name.as_str()) {
-                return Err((np, ErrorKind::Reserved(pt.name.clone())));
-            }
-            if pt.name == "com" {
-                return Err((np, ErrorKind::Reserved(pt.name.clone())));
-            }
-            if !link_names.insert(&pt.name) {
-                return Err((np, ErrorKind::Duplicate(pt.name.clone())));
-            }
-            let body = *body_index.get(pt.body.as_str()).ok_or_else(|| {
-                (
-                    at(&p, &[Step::Field("body")]),
-                    ErrorKind::UnknownBody(pt.body.clone()),
-                )
-            })?;
-            points.push(Point {
-                name: pt.name.clone(),
-                body,
-                at: pair(at(&p, &[Step::Field("at")]), pt.at)?,
-                role: pt.role,
-            });
-        }
-
-        Ok(Model {
-            name: spec.name.clone(),
-            gravity,
-            root,
-            bodies,
-            joints,
-            points,
-            topological_order,
-        })
+    };
+    identifier(vec![Step::Field("name")], &spec.name)?;
+    if spec.name.chars().any(|c| c.is_ascii_uppercase()) {
+        return Err((
+            vec![Step::Field("name")],
+            ErrorKind::BadModelName(spec.name.clone()),
+        ));
     }
 
-    /// Parents before children; a body that never reaches the root is on a cycle.
-    fn order(bodies: &[Body], root: usize) -> Result<Vec<usize>, Fail> {
-        let parent = |b: &Body| match b.attachment {
-            Attachment::Root => None,
-            Attachment::Revolute { parent, .. } | Attachment::Fixed { parent, .. } => Some(parent),
+    // Names: bodies and points share the URDF link namespace.
+    let mut link_names: HashSet<&str> = HashSet::new();
+    let mut body_index: HashMap<&str, usize> = HashMap::new();
+    for (i, b) in spec.bodies.iter().enumerate() {
+        let p = vec![Step::Field("bodies"), Step::Index(i), Step::Field("name")];
+        identifier(p.clone(), &b.name)?;
+        if RESERVED_LINKS.contains(&b.name.as_str()) {
+            return Err((p, ErrorKind::Reserved(b.name.clone())));
+        }
+        if !link_names.insert(&b.name) {
+            return Err((p, ErrorKind::Duplicate(b.name.clone())));
+        }
+        body_index.insert(&b.name, i);
+    }
+
+    let base_dof = if root == Root::Floating { 3 } else { 0 };
+    let mut bodies = Vec::new();
+    let mut joints = Vec::new();
+    let mut joint_names: HashSet<&str> = HashSet::new();
+    let mut root_body: Option<usize> = None;
+    for (i, b) in spec.bodies.iter().enumerate() {
+        let p = vec![Step::Field("bodies"), Step::Index(i)];
+        let mass = positive(at(&p, &[Step::Field("mass")]), b.mass)?;
+        let inertia = positive(at(&p, &[Step::Field("inertia")]), b.inertia)?;
+        let com = pair(at(&p, &[Step::Field("com")]), b.com)?;
+        let jp = at(&p, &[Step::Field("joint")]);
+        let parent_of = |parent: &str| -> Result<usize, Fail> {
+            let pp = at(&jp, &[Step::Field("parent")]);
+            let idx = *body_index
+                .get(parent)
+                .ok_or_else(|| (pp.clone(), ErrorKind::UnknownBody(parent.to_string())))?;
+            if idx == i {
+                return Err((pp, ErrorKind::OwnParent));
+            }
+            Ok(idx)
         };
-        let mut order = vec![root];
-        let mut placed = vec![false; bodies.len()];
-        placed[root] = true;
-        let mut changed = true;
-        while changed {
-            changed = false;
-            for (i, b) in bodies.iter().enumerate() {
-                if !placed[i] && parent(b).is_some_and(|p| placed[p]) {
-                    placed[i] = true;
-                    order.push(i);
-                    changed = true;
+        let attachment = match &b.joint {
+            None => {
+                if let Some(r) = root_body {
+                    return Err((
+                        at(&p, &[Step::Field("name")]),
+                        ErrorKind::TwoRoots(b.name.clone(), spec.bodies[r].name.clone()),
+                    ));
+                }
+                root_body = Some(i);
+                Attachment::Root
+            }
+            Some(JointSpec::Fixed {
+                parent,
+                at: pos,
+                angle,
+            }) => Attachment::Fixed {
+                parent: parent_of(parent)?,
+                at: pair(at(&jp, &[Step::Field("at")]), *pos)?,
+                angle: finite(at(&jp, &[Step::Field("angle")]), angle.radians())?,
+            },
+            Some(JointSpec::Revolute {
+                name,
+                parent,
+                at: pos,
+                limits,
+                motor,
+                servo,
+            }) => {
+                let np = at(&jp, &[Step::Field("name")]);
+                identifier(np.clone(), name)?;
+                if BASE_COORDINATES.contains(&name.as_str()) && base_dof == 3 {
+                    return Err((np, ErrorKind::Reserved(name.clone())));
+                }
+                if !joint_names.insert(name) {
+                    return Err((np, ErrorKind::Duplicate(name.clone())));
+                }
+                let parent = parent_of(parent)?;
+                let at_xy = pair(at(&jp, &[Step::Field("at")]), *pos)?;
+                let lp = at(&jp, &[Step::Field("limits")]);
+                let lower = finite(at(&lp, &[Step::Field("lower")]), limits.lower.radians())?;
+                let upper = finite(at(&lp, &[Step::Field("upper")]), limits.upper.radians())?;
+                if lower > upper {
+                    return Err((lp, ErrorKind::LimitOrder { lower, upper }));
+                }
+                let mp = at(&jp, &[Step::Field("motor")]);
+                let sp = at(&jp, &[Step::Field("servo")]);
+                joints.push(Joint {
+                    name: name.clone(),
+                    body: i,
+                    lower,
+                    upper,
+                    max_speed: positive(at(&mp, &[Step::Field("max_speed")]), motor.max_speed)?,
+                    max_torque: positive(at(&mp, &[Step::Field("max_torque")]), motor.max_torque)?,
+                    kp: positive(at(&sp, &[Step::Field("kp")]), servo.kp)?,
+                    kd: positive(at(&sp, &[Step::Field("kd")]), servo.kd)?,
+                });
+                Attachment::Revolute {
+                    parent,
+                    at: at_xy,
+                    coordinate: base_dof + joints.len() - 1,
                 }
             }
+        };
+        bodies.push(Body {
+            name: b.name.clone(),
+            mass,
+            inertia,
+            com,
+            attachment,
+        });
+    }
+    let Some(root_body) = root_body else {
+        return Err((vec![Step::Field("bodies")], ErrorKind::NoRoot));
+    };
+    let topological_order = topological_order(&bodies, root_body)?;
+    if base_dof == 0 && joints.is_empty() {
+        return Err((vec![Step::Field("bodies")], ErrorKind::NoCoordinates));
+    }
+
+    let mut points = Vec::new();
+    for (i, pt) in spec.points.iter().enumerate() {
+        let p = vec![Step::Field("points"), Step::Index(i)];
+        let np = at(&p, &[Step::Field("name")]);
+        identifier(np.clone(), &pt.name)?;
+        if RESERVED_LINKS.contains(&pt.name.as_str()) {
+            return Err((np, ErrorKind::Reserved(pt.name.clone())));
         }
-        if let Some(i) = placed.iter().position(|p| !p) {
-            let path = vec![
+        if pt.name == "com" {
+            return Err((np, ErrorKind::Reserved(pt.name.clone())));
+        }
+        if !link_names.insert(&pt.name) {
+            return Err((np, ErrorKind::Duplicate(pt.name.clone())));
+        }
+        let body = *body_index.get(pt.body.as_str()).ok_or_else(|| {
+            (
+                at(&p, &[Step::Field("body")]),
+                ErrorKind::UnknownBody(pt.body.clone()),
+            )
+        })?;
+        points.push(Point {
+            name: pt.name.clone(),
+            body,
+            at: pair(at(&p, &[Step::Field("at")]), pt.at)?,
+            role: pt.role,
+        });
+    }
+
+    urdf_joint_names_are_free(&bodies, &joints, &points, root)?;
+
+    Ok(Model {
+        name: spec.name.clone(),
+        gravity,
+        root,
+        bodies,
+        joints,
+        points,
+        topological_order,
+    })
+}
+
+/// The URDF export names its own joints `root`, `<body>_weld` and
+/// `<point>_point`; a revolute joint may not take one of those names.
+fn urdf_joint_names_are_free(
+    bodies: &[Body],
+    joints: &[Joint],
+    points: &[Point],
+    root: Root,
+) -> Result<(), Fail> {
+    let mut taken: HashSet<String> = bodies
+        .iter()
+        .filter(|b| matches!(b.attachment, Attachment::Fixed { .. }))
+        .map(|b| format!("{}_weld", b.name))
+        .chain(points.iter().map(|p| format!("{}_point", p.name)))
+        .collect();
+    if matches!(root, Root::Fixed { .. }) {
+        taken.insert("root".into());
+    }
+    match joints.iter().find(|j| taken.contains(&j.name)) {
+        Some(j) => Err((
+            vec![
                 Step::Field("bodies"),
-                Step::Index(i),
+                Step::Index(j.body),
                 Step::Field("joint"),
-                Step::Field("parent"),
-            ];
-            return Err((path, ErrorKind::Cycle(bodies[i].name.clone())));
-        }
-        Ok(order)
+                Step::Field("name"),
+            ],
+            ErrorKind::Reserved(j.name.clone()),
+        )),
+        None => Ok(()),
     }
+}
+
+/// Parents before children; a body that never reaches the root hangs from a
+/// cycle of parents.
+fn topological_order(bodies: &[Body], root: usize) -> Result<Vec<usize>, Fail> {
+    let parent = |b: &Body| match b.attachment {
+        Attachment::Root => None,
+        Attachment::Revolute { parent, .. } | Attachment::Fixed { parent, .. } => Some(parent),
+    };
+    let mut order = vec![root];
+    let mut placed = vec![false; bodies.len()];
+    placed[root] = true;
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for (i, b) in bodies.iter().enumerate() {
+            if !placed[i] && parent(b).is_some_and(|p| placed[p]) {
+                placed[i] = true;
+                order.push(i);
+                changed = true;
+            }
+        }
+    }
+    if let Some(start) = placed.iter().position(|p| !p) {
+        // Follow parents from an unplaced body until one repeats: that
+        // body is on the cycle itself.
+        let mut seen = vec![false; bodies.len()];
+        let mut i = start;
+        while !seen[i] {
+            seen[i] = true;
+            i = parent(&bodies[i]).expect("an unplaced body has a parent");
+        }
+        let path = vec![
+            Step::Field("bodies"),
+            Step::Index(i),
+            Step::Field("joint"),
+            Step::Field("parent"),
+        ];
+        return Err((path, ErrorKind::Cycle(bodies[i].name.clone())));
+    }
+    Ok(order)
 }

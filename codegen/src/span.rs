@@ -149,6 +149,23 @@ fn tokenize(src: &str) -> Vec<(Tok, Position)> {
                     advance(&mut i, &mut line, &mut col, &chars);
                 }
             }
+        } else if c == '#' {
+            // `#![enable(…)]` attributes carry no fields: skip them whole.
+            let mut depth = 0usize;
+            while i < chars.len() {
+                let ch = chars[i];
+                advance(&mut i, &mut line, &mut col, &chars);
+                match ch {
+                    '[' => depth += 1,
+                    ']' => {
+                        depth = depth.saturating_sub(1);
+                        if depth == 0 {
+                            break;
+                        }
+                    }
+                    _ => {}
+                }
+            }
         } else if c == '"' {
             advance(&mut i, &mut line, &mut col, &chars);
             while i < chars.len() && chars[i] != '"' {
@@ -267,6 +284,14 @@ impl Parser {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn attributes_before_the_value_are_skipped() {
+        let src = "#![enable(implicit_some)]\nModel(\n  mass: 1.0,\n)";
+        let tree = SpanTree::scan(src);
+        let p = tree.locate(&[Step::Field("mass")]).unwrap();
+        assert_eq!((p.line, p.column), (3, 3));
+    }
 
     #[test]
     fn locates_nested_fields_and_items() {

@@ -520,3 +520,81 @@ fn load_reports_missing_file() {
         "{err}"
     );
 }
+
+#[test]
+fn a_body_below_a_cycle_reports_the_cycle_itself() {
+    // front_thigh ↔ front_shank form a cycle; the tail hangs below it. The
+    // first unplaced body in file order is the tail (bodies[3]), but the
+    // error names a body on the cycle.
+    let e = edit_after(
+        "name: \"qft\"",
+        "parent: \"chest\"",
+        "parent: \"front_shank\"",
+    );
+    let src = e.src.replace(
+        "joint: Fixed(parent: \"hip\", at: (-0.146, 0.0))",
+        "joint: Fixed(parent: \"front_shank\", at: (-0.146, 0.0))",
+    );
+    let err = Model::parse(&src, FILE).unwrap_err();
+    let ErrorKind::Cycle(name) = &err.kind else {
+        panic!("{err:?}")
+    };
+    assert!(name == "front_thigh" || name == "front_shank", "{err}");
+}
+
+#[test]
+fn numbers_out_of_range() {
+    let e = edit_unique("mass: 1.68", "mass: 1e300");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::OutOfRange(1e300));
+    check_located(&err, "bodies[0].mass", e.position_of("mass: 1e300"));
+}
+
+#[test]
+fn negative_gravity() {
+    let e = edit_unique("gravity: 9.81", "gravity: -9.81");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::Negative(-9.81));
+    check_located(&err, "gravity", e.position_of("gravity"));
+}
+
+#[test]
+fn names_need_a_letter_and_model_names_lower_case() {
+    let e = edit_unique("name: \"tail\"", "name: \"_\"");
+    assert_eq!(parse_err(&e).kind, ErrorKind::BadName("_".into()));
+    let e = edit_unique("name: \"cat7\"", "name: \"Cat7\"");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::BadModelName("Cat7".into()));
+    check_located(&err, "name", e.position_of("name: \"Cat7\""));
+}
+
+#[test]
+fn joint_names_the_urdf_export_uses_are_reserved() {
+    // The tail is welded: the URDF has a joint `tail_weld`.
+    let e = edit_unique("name: \"qbs\"", "name: \"tail_weld\"");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::Reserved("tail_weld".into()));
+    check_located(
+        &err,
+        "bodies[7].joint.name",
+        e.position_of("name: \"tail_weld\""),
+    );
+    let e = edit_unique("name: \"qw\"", "name: \"nose_point\"");
+    assert_eq!(parse_err(&e).kind, ErrorKind::Reserved("nose_point".into()));
+}
+
+#[test]
+fn positions_survive_a_ron_attribute() {
+    let src = format!(
+        "#![enable(implicit_some)]\n{}",
+        CAT7.replace("mass: 0.632", "mass: -0.632")
+    );
+    let err = Model::parse(&src, FILE).unwrap_err();
+    assert_eq!(err.field, "bodies[2].mass");
+    let line = src
+        .lines()
+        .position(|l| l.contains("mass: -0.632"))
+        .unwrap()
+        + 1;
+    assert_eq!(err.position.map(|p| p.line), Some(line), "{err}");
+}

@@ -135,9 +135,8 @@ fn run(cli: Cli) -> Result<(), CliError> {
         None => default_job(),
         Some(Command::Check { file }) => {
             let model = load_for_module(&file)?;
-            print!("{}", summary::summary(&model));
-            println!("{}: ok", file.display());
-            Ok(())
+            let ok = format!("{}: ok\n", file.display());
+            emit_text(&(summary::summary(&model) + &ok))
         }
         Some(Command::Dynamics(args)) => dynamics(args),
         Some(Command::Urdf { source, out }) => {
@@ -146,32 +145,37 @@ fn run(cli: Cli) -> Result<(), CliError> {
             match out {
                 Some(path) => std::fs::write(&path, text)
                     .map_err(|e| CliError::Io(path.display().to_string(), e)),
-                None => {
-                    print!("{text}");
-                    Ok(())
-                }
+                None => emit_text(&text),
             }
         }
-        Some(Command::Models) => {
-            for name in models::MODEL_NAMES {
-                println!("{name}");
-            }
-            Ok(())
-        }
+        Some(Command::Models) => emit_text(&(models::MODEL_NAMES.join("\n") + "\n")),
     }
 }
 
 fn default_job() -> Result<(), CliError> {
     let source = generated_source("cat7").ok_or_else(unknown("cat7"))?;
     let model = Model::parse(source, "models/cat7.ron")?;
-    print!("{}", summary::summary(&model));
-    println!();
-    println!("The landing experiment (pre-landing optimisation, single and double contact on");
-    println!("rigid and deformable ground) is not implemented yet; nothing was simulated.");
-    println!(
-        "Available now: land check FILE, land dynamics, land urdf, land models (see land --help)."
-    );
-    Ok(())
+    let note = "\nThe landing experiment (pre-landing optimisation, single and double contact on\n\
+                rigid and deformable ground) is not implemented yet; nothing was simulated.\n\
+                Available now: land check FILE, land dynamics, land urdf, land models (see land --help).\n";
+    emit_text(&(summary::summary(&model) + note))
+}
+
+/// Writes to standard output; a reader that went away (`land … | head`) is
+/// not an error.
+fn emit_text(text: &str) -> Result<(), CliError> {
+    std::io::stdout()
+        .lock()
+        .write_all(text.as_bytes())
+        .or_else(closed_pipe_is_fine)
+}
+
+fn closed_pipe_is_fine(e: std::io::Error) -> Result<(), CliError> {
+    if e.kind() == std::io::ErrorKind::BrokenPipe {
+        Ok(())
+    } else {
+        Err(CliError::Io("standard output".into(), e))
+    }
 }
 
 fn unknown(name: &str) -> impl FnOnce() -> CliError + '_ {
@@ -202,7 +206,7 @@ fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
     let mut emit = |state: &State| -> Result<(), CliError> {
         let report = dynamics_report(model.as_ref(), state)?;
         let line = serde_json::to_string(&report).expect("reports serialize");
-        writeln!(out, "{line}").map_err(|e| CliError::Io("stdout".into(), e))
+        writeln!(out, "{line}").or_else(closed_pipe_is_fine)
     };
     if let Some(path) = &args.states {
         return for_each_state(path, |s| emit(s));
