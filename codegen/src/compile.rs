@@ -9,7 +9,7 @@ use proc_macro2::{Ident, Span};
 use quote::quote;
 
 use crate::emit::{self, Config};
-use crate::model::{ErrorKind, Model, ModelError};
+use crate::model::{ErrorKind, Model, ModelError, read_text};
 use crate::span::{SpanTree, Step};
 use crate::tmt::Tmt;
 
@@ -48,12 +48,7 @@ pub fn load_for_module(path: &Path) -> Result<Model, ModelError> {
 /// As [`load_for_module`], also returning the text that was read (once).
 fn load_with_source(path: &Path) -> Result<(Model, String), ModelError> {
     let file = path.display().to_string();
-    let src = std::fs::read_to_string(path).map_err(|e| ModelError {
-        file: file.clone(),
-        position: None,
-        field: String::new(),
-        kind: ErrorKind::Io(e.to_string()),
-    })?;
+    let src = read_text(path)?;
     let model = Model::parse(&src, &file)?;
     let stem = path
         .file_stem()

@@ -356,14 +356,7 @@ impl Model {
 
     /// Reads, parses and validates a model file.
     pub fn load(path: &Path) -> Result<Model, ModelError> {
-        let file = path.display().to_string();
-        let src = std::fs::read_to_string(path).map_err(|e| ModelError {
-            file: file.clone(),
-            position: None,
-            field: String::new(),
-            kind: ErrorKind::Io(e.to_string()),
-        })?;
-        Model::parse(&src, &file)
+        Model::parse(&read_text(path)?, &path.display().to_string())
     }
 
     /// Parses and validates model text; `file` names it in errors.
@@ -429,6 +422,16 @@ fn syntax_error(src: &str, file: &str, e: ron::error::SpannedError) -> ModelErro
         field,
         kind,
     }
+}
+
+/// The text of a model file, or an error naming it.
+pub fn read_text(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path).map_err(|e| ModelError {
+        file: path.display().to_string(),
+        position: None,
+        field: String::new(),
+        kind: ErrorKind::Io(e.to_string()),
+    })
 }
 
 fn path_string(path: &[Step]) -> String {
