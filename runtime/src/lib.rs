@@ -1,11 +1,14 @@
 //! catland runtime: generic over any generated planar model.
 //!
 //! [`model::Model`] is the trait the generated code implements, and
-//! [`dynamic::DynModel`] a size-erased view of it for tools. The hybrid
-//! dynamics (constraints, impacts, ground models, servos) are the next issue
-//! and will be generic over [`model::Model`].
+//! [`dynamic::DynModel`] a size-erased view of it for tools. Generic over any
+//! model so far: constrained dynamics (paper Eq. 1, [`constrained`]) and
+//! Newtonian impacts (paper Eq. 3, [`impact`]). Ground models, joint stops as
+//! switching constraints, servos and the hybrid simulator are still to come.
 
+pub mod constrained;
 pub mod dynamic;
+pub mod impact;
 pub mod model;
 
 pub use dynamic::{DynModel, Erased};

@@ -1,0 +1,80 @@
+//! Paper Eq. (1) on cat7: closed contacts hold, and the multipliers are the
+//! ground forces (Newton's law for the centre of mass closes).
+
+use catland::models::cat7;
+use catland_runtime::Model as _;
+use catland_runtime::constrained::{ConstraintRows, solve};
+use nalgebra::{SVector, Vector2};
+
+type V8 = SVector<f64, 8>;
+
+fn state(k: usize) -> (V8, V8) {
+    let q = V8::from([
+        0.02 * k as f64,
+        0.25,
+        0.3,
+        1.2 - 0.1 * k as f64,
+        -0.4,
+        0.6,
+        0.3,
+        -0.8,
+    ]);
+    let qd = V8::from([0.6, -2.0, 0.5, 0.1 * k as f64, 3.0, -2.0, 1.0, 2.5]);
+    (q, qd)
+}
+
+fn tip(name: &str) -> usize {
+    cat7::INFO.point_index(name).unwrap()
+}
+
+#[test]
+fn free_flight_without_constraints_is_m_inverse_d() {
+    let m = cat7::Model;
+    let (q, qd) = state(0);
+    let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+    let sol = solve(&mm, &d, &ConstraintRows::empty()).unwrap();
+    assert!((mm * sol.qdd - d).amax() < 1e-12);
+    // The COM falls at g.
+    let a = m.com_jacobian(&q) * sol.qdd + m.com_jdot_qd(&q, &qd);
+    assert!((a - Vector2::new(0.0, -9.81)).amax() < 1e-10, "{a}");
+}
+
+#[test]
+fn closed_contacts_do_not_accelerate_and_lambda_is_the_ground_force() {
+    let m = cat7::Model;
+    for k in 0..5 {
+        let (q, qd) = state(k);
+        let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+        // Joint torques: any; they are internal and cancel in the COM balance.
+        let tau = V8::from([0.0, 0.0, 0.0, 0.3, -0.5, 0.2, 0.7, -1.0]);
+        let mut rows = ConstraintRows::empty();
+        for name in ["rear_tip", "front_tip"] {
+            let i = tip(name);
+            rows.push(&m.point_jacobian(i, &q), &(-m.point_jdot_qd(i, &q, &qd)));
+        }
+        let sol = solve(&mm, &(d + tau), &rows).unwrap();
+        for name in ["rear_tip", "front_tip"] {
+            let i = tip(name);
+            let a = m.point_jacobian(i, &q) * sol.qdd + m.point_jdot_qd(i, &q, &qd);
+            assert!(a.amax() < 1e-10, "{name} accelerates: {a}");
+        }
+        // m a_com = Σλ + m g.
+        let mass = cat7::INFO.total_mass;
+        let a = m.com_jacobian(&q) * sol.qdd + m.com_jdot_qd(&q, &qd);
+        let forces = Vector2::new(sol.lambda[0] + sol.lambda[2], sol.lambda[1] + sol.lambda[3]);
+        let residual = mass * a - forces - Vector2::new(0.0, -mass * 9.81);
+        assert!(residual.amax() < 1e-9, "{residual}");
+    }
+}
+
+#[test]
+fn dependent_rows_are_an_error_not_nan() {
+    let m = cat7::Model;
+    let (q, qd) = state(1);
+    let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+    let i = tip("rear_tip");
+    let mut rows = ConstraintRows::empty();
+    rows.push(&m.point_jacobian(i, &q), &Vector2::zeros());
+    rows.push(&m.point_jacobian(i, &q), &Vector2::zeros());
+    assert!(solve(&mm, &d, &rows).is_err());
+}
