@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::expr::{Graph, Id, Node};
+use crate::expr::{Graph, Id, Node, OperationCount};
 use crate::model::{Attachment, Model, PointRole, Root};
 use crate::tmt::{Function, Inputs, Shape, Tmt};
 
@@ -420,19 +420,18 @@ fn matrix_value(rows: usize, cols: usize, entries: Vec<syn::Expr>) -> syn::Expr 
     }
     let storage = array(columns.into_iter().map(array).collect());
     // The dimensions follow from the nested array and the return type.
-    let ctor: syn::Expr = parse(quote!(SMatrix::from_array_storage(ArrayStorage(STORAGE))));
-    replace_placeholder(ctor, storage)
+    let storage = call(parse(quote!(ArrayStorage)), storage);
+    call(parse(quote!(SMatrix::from_array_storage)), storage)
 }
 
-/// Puts `value` in place of the `STORAGE` placeholder of a constructor call.
-fn replace_placeholder(mut ctor: syn::Expr, value: syn::Expr) -> syn::Expr {
-    if let syn::Expr::Call(outer) = &mut ctor
-        && let Some(syn::Expr::Call(inner)) = outer.args.first_mut()
-        && let Some(arg) = inner.args.first_mut()
-    {
-        *arg = value;
-    }
-    ctor
+/// `func(arg)`.
+fn call(func: syn::Expr, arg: syn::Expr) -> syn::Expr {
+    syn::Expr::Call(syn::ExprCall {
+        attrs: vec![],
+        func: Box::new(func),
+        paren_token: Default::default(),
+        args: [arg].into_iter().collect(),
+    })
 }
 
 /// The returned value of `shape` from its entries (row-major).
@@ -469,11 +468,10 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
     }
 }
 
-fn function(tmt: &Tmt, f: &Function) -> syn::Item {
+fn function(tmt: &Tmt, f: &Function, ops: OperationCount) -> syn::Item {
     let n = int(tmt.dof);
     let name = format_ident!("{}", f.name);
     let doc = &f.doc;
-    let ops = tmt.operation_count(f);
     let ops_doc = format!(
         "Operations: {} add, {} mul, {} neg, {} trig.",
         ops.adds, ops.muls, ops.negs, ops.trig
@@ -496,7 +494,7 @@ fn function(tmt: &Tmt, f: &Function) -> syn::Item {
     syn::Item::Fn(item)
 }
 
-fn info(model: &Model, tmt: &Tmt) -> TokenStream {
+fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
     let name = &model.name;
     let floating = model.root == Root::Floating;
     let gravity = float(model.gravity);
@@ -555,8 +553,7 @@ fn info(model: &Model, tmt: &Tmt) -> TokenStream {
         };
         quote!(rt::PointInfo { name: #pn, body: #body, at: #at, role: rt::PointRole::#role })
     });
-    let functions = tmt.functions.iter().map(|f| {
-        let o = tmt.operation_count(f);
+    let functions = tmt.functions.iter().zip(counts).map(|(f, o)| {
         let (fname, a, m, ng, t) = (&f.name, int(o.adds), int(o.muls), int(o.negs), int(o.trig));
         quote!(rt::FunctionInfo { name: #fname, operations: rt::OperationCount { adds: #a, muls: #m, negs: #ng, trig: #t } })
     });
@@ -630,7 +627,13 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
     let rt = config.runtime();
     let n = int(tmt.dof);
     let nb = int(tmt.bodies);
-    let info = info(model, tmt);
+    // Counted once: they go into each function's doc and into INFO.
+    let counts: Vec<OperationCount> = tmt
+        .functions
+        .iter()
+        .map(|f| tmt.operation_count(f))
+        .collect();
+    let info = info(model, tmt, &counts);
     let imp = trait_impl(model, tmt);
     let head: syn::File = parse(quote! {
         use #rt::model as rt;
@@ -643,7 +646,12 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         #imp
     });
     let mut items = head.items;
-    items.extend(tmt.functions.iter().map(|f| function(tmt, f)));
+    items.extend(
+        tmt.functions
+            .iter()
+            .zip(&counts)
+            .map(|(f, &ops)| function(tmt, f, ops)),
+    );
     items
 }
 

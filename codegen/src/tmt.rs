@@ -294,7 +294,7 @@ impl Tmt {
             });
             let jac: Vec<Id> = r
                 .iter()
-                .flat_map(|&e| (0..dof).map(|j| (e, j)).collect::<Vec<_>>())
+                .flat_map(|&e| (0..dof).map(move |j| (e, j)))
                 .map(|(e, j)| g.partial(e, j as u32))
                 .collect();
             functions.push(Function {
