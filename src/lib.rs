@@ -4,7 +4,10 @@
 //! built by `build.rs`); [`report`] and [`summary`] serve the `land` CLI.
 
 pub mod interpreted;
+pub mod output;
 pub mod report;
+pub mod run;
+pub mod scenario;
 pub mod summary;
 
 pub mod models {

@@ -4,7 +4,11 @@
 
 use nalgebra::{DMatrix, DVector, SVector, Vector2};
 
-use crate::model::Model;
+use crate::controller::Controller;
+use crate::model::{Model, ModelInfo};
+use crate::record::{Observer, Summary};
+use crate::simulate::{SimConfig, SimError, simulate};
+use crate::surface::Surface;
 
 /// Model quantities with run-time sizes. `q` and `qd` have `dof()` entries.
 pub trait DynModel: Send + Sync {
@@ -26,6 +30,30 @@ pub trait DynModel: Send + Sync {
     fn angular_momentum_row(&self, q: &[f64]) -> DMatrix<f64>;
     fn kinetic_energy(&self, q: &[f64], qd: &[f64]) -> f64;
     fn potential_energy(&self, q: &[f64]) -> f64;
+    /// The static description, for generated models.
+    fn info(&self) -> Option<&'static ModelInfo> {
+        None
+    }
+    /// Runs the hybrid simulator ([`simulate`]) from (q0, q̇0). Only
+    /// generated models can be simulated: the default reports that.
+    fn simulate(
+        &self,
+        q0: &[f64],
+        qd0: &[f64],
+        config: &SimConfig,
+        surface: Option<&dyn Surface>,
+        controller: &mut dyn Controller,
+        observer: &mut dyn Observer,
+    ) -> (Summary, Option<SimError>) {
+        let _ = (q0, qd0, config, surface, controller, observer);
+        let e = SimError::Unsupported(self.name());
+        let summary = Summary {
+            model: self.name(),
+            failure: Some(e.to_string()),
+            ..Summary::default()
+        };
+        (summary, Some(e))
+    }
 }
 
 /// Wraps a generated `Model<N>` as a [`DynModel`].
@@ -95,5 +123,27 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
     }
     fn potential_energy(&self, q: &[f64]) -> f64 {
         self.0.potential_energy(&fixed(q))
+    }
+    fn info(&self) -> Option<&'static ModelInfo> {
+        Some(self.0.info())
+    }
+    fn simulate(
+        &self,
+        q0: &[f64],
+        qd0: &[f64],
+        config: &SimConfig,
+        surface: Option<&dyn Surface>,
+        controller: &mut dyn Controller,
+        observer: &mut dyn Observer,
+    ) -> (Summary, Option<SimError>) {
+        simulate(
+            &self.0,
+            &fixed(q0),
+            &fixed(qd0),
+            config,
+            surface,
+            controller,
+            observer,
+        )
     }
 }

@@ -11,7 +11,11 @@
 //! and right-hand side −(I + E) T_cp q̇⁻, so the same solver serves. A
 //! unilateral constraint whose impulse would pull (a contact's normal
 //! impulse < 0, a joint stop's impulse pointing out of the stop) is released
-//! and the impact solved again.
+//! and the impact solved again. A contact is first allowed to slip: when
+//! its two-row impulse would pull, its tangential row is dropped (a
+//! frictionless impact on that contact) and only if the normal row alone
+//! still pulls is the contact released. A fast-sliding tip otherwise asks
+//! Newton's tangential law for a pulling impulse and would never land.
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
@@ -30,6 +34,9 @@ pub struct ImpactConstraint<const N: usize> {
     /// push (a contact's normal row with +1; a stop's row with the sign that
     /// pushes the joint back inside); `None` for a bilateral constraint.
     pub pushes: Option<(usize, f64)>,
+    /// A row that may be dropped before the whole constraint is released
+    /// (a contact's tangential row).
+    pub slip_row: Option<usize>,
 }
 
 impl<const N: usize> ImpactConstraint<N> {
@@ -45,6 +52,7 @@ impl<const N: usize> ImpactConstraint<N> {
             jacobian: DMatrix::from_iterator(2, N, j.iter().copied()),
             restitution: vec![tangential_restitution, normal_restitution],
             pushes: Some((1, 1.0)),
+            slip_row: Some(0),
         }
     }
 
@@ -59,6 +67,7 @@ impl<const N: usize> ImpactConstraint<N> {
             jacobian,
             restitution: vec![0.0],
             pushes: Some((0, if upper { -1.0 } else { 1.0 })),
+            slip_row: None,
         }
     }
 }
@@ -71,6 +80,27 @@ pub struct ImpactResult<const N: usize> {
     pub impulses: Vec<(String, DVector<f64>)>,
     /// Constraints released because their impulse would pull.
     pub released: Vec<String>,
+    /// Contacts whose tangential row was dropped (their impulse is normal
+    /// only; the entry of the dropped row is 0 in `impulses`).
+    pub slipped: Vec<String>,
+}
+
+impl<const N: usize> ImpactConstraint<N> {
+    /// The constraint without its slip row; `None` if it has none.
+    fn without_slip_row(&self) -> Option<ImpactConstraint<N>> {
+        let r = self.slip_row?;
+        let keep: Vec<usize> = (0..self.jacobian.nrows()).filter(|&i| i != r).collect();
+        let jacobian = DMatrix::from_fn(keep.len(), N, |i, j| self.jacobian[(keep[i], j)]);
+        Some(ImpactConstraint {
+            name: self.name.clone(),
+            jacobian,
+            restitution: keep.iter().map(|&i| self.restitution[i]).collect(),
+            pushes: self
+                .pushes
+                .map(|(row, sign)| (keep.iter().position(|&i| i == row).expect("kept"), sign)),
+            slip_row: None,
+        })
+    }
 }
 
 /// Solves paper Eq. (3) for the constraints, releasing pulling ones.
@@ -79,26 +109,54 @@ pub fn solve_impact<const N: usize>(
     qd_minus: &SVector<f64, N>,
     constraints: &[ImpactConstraint<N>],
 ) -> Result<ImpactResult<N>, SolveError> {
-    let mut active: Vec<&ImpactConstraint<N>> = constraints.iter().collect();
+    // Each active constraint with the rows of the original it still has.
+    let mut active: Vec<(ImpactConstraint<N>, Vec<usize>)> = constraints
+        .iter()
+        .map(|c| (c.clone(), (0..c.jacobian.nrows()).collect()))
+        .collect();
     let mut released = Vec::new();
+    let mut slipped = Vec::new();
     loop {
-        let (delta, impulses) = solve_active(mass_matrix, qd_minus, &active)?;
-        let pulling = active.iter().zip(&impulses).position(|(c, rho)| {
+        let refs: Vec<&ImpactConstraint<N>> = active.iter().map(|(c, _)| c).collect();
+        let (delta, impulses) = solve_active(mass_matrix, qd_minus, &refs)?;
+        let pulling = active.iter().zip(&impulses).position(|((c, _), rho)| {
             c.pushes
                 .is_some_and(|(row, sign)| sign * rho[row] < -1e-12 * rho.amax().max(1e-300))
         });
-        match pulling {
-            Some(i) => released.push(active.remove(i).name.clone()),
-            None => {
-                return Ok(ImpactResult {
-                    qd_plus: qd_minus + delta,
-                    impulses: active
+        let Some(i) = pulling else {
+            let impulses = active
+                .iter()
+                .zip(impulses)
+                .map(|((c, rows), rho)| {
+                    let full = constraints
                         .iter()
-                        .map(|c| c.name.clone())
-                        .zip(impulses)
-                        .collect(),
-                    released,
-                });
+                        .find(|o| o.name == c.name)
+                        .expect("same names");
+                    let mut all = DVector::zeros(full.jacobian.nrows());
+                    for (k, &r) in rows.iter().enumerate() {
+                        all[r] = rho[k];
+                    }
+                    (c.name.clone(), all)
+                })
+                .collect();
+            return Ok(ImpactResult {
+                qd_plus: qd_minus + delta,
+                impulses,
+                released,
+                slipped,
+            });
+        };
+        match active[i].0.without_slip_row() {
+            Some(reduced) => {
+                let slip = active[i].0.slip_row.expect("has a slip row");
+                active[i].1.remove(slip);
+                slipped.push(reduced.name.clone());
+                active[i].0 = reduced;
+            }
+            None => {
+                let (c, _) = active.remove(i);
+                slipped.retain(|n| *n != c.name);
+                released.push(c.name);
             }
         }
     }

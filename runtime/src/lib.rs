@@ -1,15 +1,23 @@
 //! catland runtime: generic over any generated planar model.
 //!
 //! [`model::Model`] is the trait the generated code implements, and
-//! [`dynamic::DynModel`] a size-erased view of it for tools. Generic over any
-//! model so far: constrained dynamics (paper Eq. 1, [`constrained`]) and
-//! Newtonian impacts (paper Eq. 3, [`impact`]). Ground models, joint stops as
-//! switching constraints, servos and the hybrid simulator are still to come.
+//! [`dynamic::DynModel`] a size-erased view of it for tools. On top of it:
+//! constrained dynamics (paper Eq. 1, [`constrained`]), Newtonian impacts
+//! (paper Eq. 3, [`impact`]), ground models ([`surface`]), the servo and
+//! control delay ([`servo`], [`controller`]), and the event-located hybrid
+//! simulator ([`flow`], [`events`], [`simulate`], [`record`]).
 
 pub mod constrained;
+pub mod controller;
 pub mod dynamic;
+pub mod events;
+pub mod flow;
 pub mod impact;
 pub mod model;
+pub mod record;
+pub mod servo;
+pub mod simulate;
+pub mod surface;
 
 pub use dynamic::{DynModel, Erased};
 pub use model::{Model, ModelInfo};

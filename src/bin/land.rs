@@ -6,6 +6,8 @@ use std::process::ExitCode;
 
 use catland::interpreted::InterpretedModel;
 use catland::report::{State, dynamics_report};
+use catland::run::run_scenario;
+use catland::scenario::Scenario;
 use catland::{generated_model, generated_source, models, summary};
 use catland_codegen::compile::load_for_module;
 use catland_codegen::{Interpreter, Model};
@@ -47,6 +49,17 @@ enum Command {
     },
     /// List the models compiled into this binary.
     Models,
+    /// Run a scenario file: writes timeseries.csv, events.jsonl and
+    /// summary.json to DIR. A failed run (crash, singular system,
+    /// non-finite state) exits non-zero and keeps the files up to the failure.
+    Simulate {
+        /// A scenario file (RON), e.g. scenarios/drop_rigid.ron.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long, default_value = "out/simulate")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Args)]
@@ -111,6 +124,10 @@ enum CliError {
     Io(String, std::io::Error),
     #[error("give --model NAME or --file FILE")]
     NoModel,
+    #[error("{0}")]
+    Scenario(Box<catland::scenario::ScenarioError>),
+    #[error("the simulation stopped: {0} (files up to the failure are in {1})")]
+    Simulation(String, String),
 }
 
 impl From<catland_codegen::ModelError> for CliError {
@@ -149,6 +166,34 @@ fn run(cli: Cli) -> Result<(), CliError> {
             }
         }
         Some(Command::Models) => emit_text(&(models::MODEL_NAMES.join("\n") + "\n")),
+        Some(Command::Simulate { scenario, out }) => simulate(&scenario, &out),
+    }
+}
+
+fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {
+    let mut scenario = Scenario::load(path).map_err(|e| CliError::Scenario(Box::new(e)))?;
+    let (summary, failure) =
+        run_scenario(&mut scenario, out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
+    let text = format!(
+        "{}: {} s simulated in {:.3} s wall time, {} events; energy {:.6} J -> {:.6} J, \
+         dissipated {:.6} J (balance residual {:.2e} J); files in {}\n",
+        scenario.name,
+        summary.duration,
+        summary.wall_time,
+        summary.events.values().sum::<usize>(),
+        summary.energy_start,
+        summary.energy_end,
+        summary.dissipated.total(),
+        summary.energy_balance_residual,
+        out.display()
+    );
+    emit_text(&text)?;
+    match failure {
+        Some(e) => Err(CliError::Simulation(
+            e.to_string(),
+            out.display().to_string(),
+        )),
+        None => Ok(()),
     }
 }
 

@@ -1,0 +1,226 @@
+//! Event functions of the hybrid system and their location in time.
+//!
+//! Each mode has a set of scalar functions g(t) of the state; an event is a
+//! sign change of one of them inside a step. The step is bisected (each
+//! trial re-integrates from the step's start with the same modes) until the
+//! crossing is bracketed within the tolerance; the event is handled at the
+//! bracket's right end, where the crossing has happened.
+
+use crate::flow::{ContactMode, Continuous, Flow, JointMode, Modes, System};
+use crate::model::Model;
+
+/// What a sign change means.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum EventKind {
+    /// An open tip reaches the surface (index into the tips).
+    Touchdown(usize),
+    /// A pivot's or slider's normal force reaches zero.
+    Liftoff(usize),
+    /// A sliding tip's tangential velocity reaches zero: it pivots.
+    Stick(usize),
+    /// A pivot that would pull starts sliding (an active-set change, not a
+    /// crossing).
+    Slip(usize),
+    /// An anchored tip's normal force reaches zero while below the surface.
+    Unload(usize),
+    /// An unloaded anchored tip's normal force becomes positive again.
+    Reload(usize),
+    /// An anchored tip comes back above the surface.
+    Leave(usize),
+    /// A protected point reaches the surface (index into the points).
+    Crash(usize),
+    /// A free joint reaches an angle limit (joint index, upper).
+    StopReached(usize, bool),
+    /// A stopped joint's constraint would pull.
+    StopReleased(usize),
+    /// A free joint reaches its speed limit (joint index, positive).
+    SpeedReached(usize, bool),
+    /// A speed-limited joint's constraint would pull.
+    SpeedReleased(usize),
+    /// A servo's demanded torque crosses its limit (joint index).
+    Saturation(usize),
+}
+
+impl EventKind {
+    /// The name used in event files and summaries.
+    pub fn name(&self) -> &'static str {
+        match self {
+            EventKind::Touchdown(_) => "touchdown",
+            EventKind::Liftoff(_) => "liftoff",
+            EventKind::Stick(_) => "stick",
+            EventKind::Slip(_) => "slip",
+            EventKind::Unload(_) => "unload",
+            EventKind::Reload(_) => "reload",
+            EventKind::Leave(_) => "leave",
+            EventKind::Crash(_) => "crash",
+            EventKind::StopReached(..) => "stop_reached",
+            EventKind::StopReleased(_) => "stop_released",
+            EventKind::SpeedReached(..) => "speed_limit_reached",
+            EventKind::SpeedReleased(_) => "speed_limit_released",
+            EventKind::Saturation(_) => "saturation",
+        }
+    }
+}
+
+/// How g must cross zero to be an event.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Crossing {
+    /// From positive to ≤ 0.
+    Falling,
+    /// Either way.
+    Either,
+    /// To ≤ 0 from above, or further down from ≤ 0 (a tip left just below
+    /// the surface by a located event must not sink unnoticed).
+    Entering,
+}
+
+/// The event functions of one state, in a fixed order for given modes.
+#[derive(Clone, Debug, Default)]
+pub struct EventValues {
+    values: Vec<(EventKind, f64, Crossing)>,
+}
+
+fn triggered(crossing: Crossing, before: f64, after: f64) -> bool {
+    match crossing {
+        Crossing::Falling => before > 0.0 && after <= 0.0,
+        Crossing::Either => (before > 0.0) != (after > 0.0),
+        Crossing::Entering => after <= 0.0 && (before > 0.0 || after < before),
+    }
+}
+
+impl EventValues {
+    /// The events between `self` (start of a step) and `after` (same modes).
+    pub fn crossed(&self, after: &EventValues) -> Vec<EventKind> {
+        debug_assert_eq!(self.values.len(), after.values.len());
+        self.values
+            .iter()
+            .zip(&after.values)
+            .filter(|((_, b, c), (_, a, _))| triggered(*c, *b, *a))
+            .map(|((k, ..), _)| *k)
+            .collect()
+    }
+}
+
+/// Which optional events the configuration asks for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EventSwitches {
+    pub joint_stops: bool,
+    pub speed_limit_constraint: bool,
+    pub saturation: bool,
+}
+
+/// g for every event of the current modes.
+pub fn event_values<M: Model<N>, const N: usize>(
+    system: &System<M, N>,
+    x: &Continuous<N>,
+    modes: &Modes,
+    flow: &Flow<N>,
+    switches: EventSwitches,
+) -> EventValues {
+    let mut values = Vec::new();
+    let mut push = |k, g, c| values.push((k, g, c));
+    if let Some(surface) = system.surface {
+        let level = surface.level();
+        for (i, mode) in modes.contacts.iter().enumerate() {
+            let height = system.model.point_position(system.tips[i], &x.q).y - level;
+            match mode {
+                ContactMode::Open => push(EventKind::Touchdown(i), height, Crossing::Entering),
+                ContactMode::Pivot { .. } => push(
+                    EventKind::Liftoff(i),
+                    flow.normal_force[i],
+                    Crossing::Falling,
+                ),
+                ContactMode::Slide { .. } => {
+                    push(
+                        EventKind::Liftoff(i),
+                        flow.normal_force[i],
+                        Crossing::Falling,
+                    );
+                    let v = system.model.point_jacobian(system.tips[i], &x.q) * x.qd;
+                    push(EventKind::Stick(i), v.x, Crossing::Either);
+                }
+                ContactMode::Anchored { loaded, .. } => {
+                    push(EventKind::Leave(i), -height, Crossing::Falling);
+                    if *loaded {
+                        push(
+                            EventKind::Unload(i),
+                            flow.normal_force[i],
+                            Crossing::Falling,
+                        );
+                    } else {
+                        push(
+                            EventKind::Reload(i),
+                            -flow.normal_force[i],
+                            Crossing::Falling,
+                        );
+                    }
+                }
+            }
+        }
+        for (k, &p) in system.protected.iter().enumerate() {
+            let height = system.model.point_position(p, &x.q).y - level;
+            let _ = k;
+            push(EventKind::Crash(p), height, Crossing::Entering);
+        }
+    }
+    for (j, mode) in modes.joints.iter().enumerate() {
+        let joint = &system.info.joints[j];
+        let (q, qd) = (x.q[joint.coordinate], x.qd[joint.coordinate]);
+        match *mode {
+            JointMode::Free => {
+                if switches.joint_stops {
+                    push(
+                        EventKind::StopReached(j, true),
+                        joint.upper - q,
+                        Crossing::Falling,
+                    );
+                    push(
+                        EventKind::StopReached(j, false),
+                        q - joint.lower,
+                        Crossing::Falling,
+                    );
+                }
+                if switches.speed_limit_constraint {
+                    let limit = joint.max_speed;
+                    push(
+                        EventKind::SpeedReached(j, true),
+                        limit - qd,
+                        Crossing::Falling,
+                    );
+                    push(
+                        EventKind::SpeedReached(j, false),
+                        qd + limit,
+                        Crossing::Falling,
+                    );
+                }
+            }
+            // The stop pushes back inside: λ ≤ 0 at an upper stop, ≥ 0 at a lower one.
+            JointMode::AtStop { upper } => {
+                let push_sign = if upper { -1.0 } else { 1.0 };
+                push(
+                    EventKind::StopReleased(j),
+                    push_sign * flow.joint_lambda[j],
+                    Crossing::Falling,
+                )
+            }
+            // The speed limit holds back: λ ≤ 0 at +limit, ≥ 0 at −limit.
+            JointMode::AtSpeed { positive } => {
+                let hold_sign = if positive { -1.0 } else { 1.0 };
+                push(
+                    EventKind::SpeedReleased(j),
+                    hold_sign * flow.joint_lambda[j],
+                    Crossing::Falling,
+                )
+            }
+        }
+        if switches.saturation && system.powered {
+            let tau = flow.torque[j].demanded;
+            push(
+                EventKind::Saturation(j),
+                joint.max_torque - tau.abs(),
+                Crossing::Either,
+            );
+        }
+    }
+    EventValues { values }
+}

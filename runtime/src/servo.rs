@@ -1,0 +1,123 @@
+//! Servo and control delay (SPEC.md §6).
+//!
+//! Commands are joint velocities q̇_d. A command computed from the state
+//! sampled at t_k takes effect at t_k + h (the control delay) and holds
+//! until the next one takes effect (zero-order hold). The servo tracks the
+//! integral of the command: `τ = sat(τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇), ±T_lim)`.
+
+use std::collections::VecDeque;
+
+use crate::controller::Command;
+use crate::model::JointInfo;
+
+/// The reference a servo tracks, piecewise linear in time.
+#[derive(Clone, Debug)]
+pub struct CommandSchedule {
+    /// q_d at `since`, per joint.
+    reference: Vec<f64>,
+    /// Effective command q̇_d, per joint.
+    velocity: Vec<f64>,
+    /// Effective feed-forward torque, per joint.
+    feedforward: Vec<f64>,
+    since: f64,
+    /// Commands waiting for their delay to pass: (time they take effect, command).
+    pending: VecDeque<(f64, Command)>,
+}
+
+impl CommandSchedule {
+    /// Starts holding `posture` (joint angles) with zero velocity command.
+    pub fn holding(posture: &[f64]) -> Self {
+        CommandSchedule {
+            reference: posture.to_vec(),
+            velocity: vec![0.0; posture.len()],
+            feedforward: vec![0.0; posture.len()],
+            since: 0.0,
+            pending: VecDeque::new(),
+        }
+    }
+
+    /// Queues a command that takes effect at `effective_at`.
+    pub fn push(&mut self, effective_at: f64, command: Command) {
+        self.pending.push_back((effective_at, command));
+    }
+
+    /// When the next queued command takes effect.
+    pub fn next_change(&self) -> Option<f64> {
+        self.pending.front().map(|(t, _)| *t)
+    }
+
+    /// Makes every command due at or before `t` effective; q_d stays continuous.
+    pub fn advance_to(&mut self, t: f64) -> bool {
+        let mut changed = false;
+        while self.pending.front().is_some_and(|(at, _)| *at <= t) {
+            let (at, command) = self.pending.pop_front().expect("checked");
+            for (r, v) in self.reference.iter_mut().zip(&self.velocity) {
+                *r += v * (at - self.since);
+            }
+            self.since = at;
+            self.velocity = command.velocity;
+            self.feedforward = command.feedforward;
+            changed = true;
+        }
+        changed
+    }
+
+    /// q_d(t) of joint `j`.
+    pub fn reference(&self, j: usize, t: f64) -> f64 {
+        self.reference[j] + self.velocity[j] * (t - self.since)
+    }
+
+    /// q̇_d of joint `j`.
+    pub fn velocity(&self, j: usize) -> f64 {
+        self.velocity[j]
+    }
+
+    pub fn feedforward(&self, j: usize) -> f64 {
+        self.feedforward[j]
+    }
+}
+
+/// The servo law of one joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Servo {
+    pub kp: f64,
+    pub kd: f64,
+    pub max_torque: f64,
+    /// Commands beyond ±max_speed are clamped (the motor's speed limit).
+    pub max_speed: f64,
+}
+
+/// The torque of one joint before saturation and after.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoTorque {
+    pub demanded: f64,
+    pub applied: f64,
+}
+
+impl Servo {
+    pub fn of(joint: &JointInfo) -> Self {
+        Servo {
+            kp: joint.kp,
+            kd: joint.kd,
+            max_torque: joint.max_torque,
+            max_speed: joint.max_speed,
+        }
+    }
+
+    /// τ = sat(τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇), ±T_lim).
+    pub fn torque(
+        &self,
+        feedforward: f64,
+        q_ref: f64,
+        qd_ref: f64,
+        q: f64,
+        qd: f64,
+    ) -> ServoTorque {
+        let qd_ref = qd_ref.clamp(-self.max_speed, self.max_speed);
+        let demanded = feedforward + self.kp * (q_ref - q) + self.kd * (qd_ref - qd);
+        ServoTorque {
+            demanded,
+            applied: demanded.clamp(-self.max_torque, self.max_torque),
+        }
+    }
+}

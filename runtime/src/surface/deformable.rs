@@ -1,0 +1,76 @@
+//! Deformable ground, paper Eq. (11) and SPEC.md §5.
+//!
+//! At each touching tip a spring-damper anchored at the touchdown point acts
+//! on both axes: `F = −Ks d^ei − C(p) v`, with d the tip's displacement from
+//! the anchor (d^ei read as sign(d)|d|^ei), v its velocity, p the
+//! penetration below the surface and `C(p) = Cvs · s²(3 − 2s)`,
+//! `s = clamp(p / di, 0, 1)` (damping rising smoothly from zero at the
+//! surface to Cvs at depth di). The force acts only while the tip is below
+//! the surface and the normal force is positive (no pulling); the simulator
+//! enforces that rule and locates the instants where it switches.
+
+use nalgebra::Vector2;
+
+use super::{AnchoredForce, Surface, Touchdown};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeformableGround {
+    /// y of the undeformed surface, m.
+    pub level: f64,
+    /// Ks, N/m^ei (paper: 2e3).
+    pub stiffness: f64,
+    /// ei (paper: 1).
+    pub exponent: f64,
+    /// Cvs, N·s/m (paper: 20).
+    pub damping: f64,
+    /// di, the depth at which damping reaches Cvs, m (paper: 0.01).
+    pub damping_depth: f64,
+}
+
+/// The cubic step s²(3 − 2s) of s = x / width clamped to [0, 1].
+pub fn cubic_step(x: f64, width: f64) -> f64 {
+    let s = (x / width).clamp(0.0, 1.0);
+    s * s * (3.0 - 2.0 * s)
+}
+
+impl DeformableGround {
+    /// Spring force −Ks sign(d)|d|^ei on one axis.
+    fn spring(&self, d: f64) -> f64 {
+        -self.stiffness * d.signum() * d.abs().powf(self.exponent)
+    }
+
+    /// Energy Ks |d|^(ei+1) / (ei + 1) on one axis.
+    fn spring_energy(&self, d: f64) -> f64 {
+        self.stiffness * d.abs().powf(self.exponent + 1.0) / (self.exponent + 1.0)
+    }
+}
+
+impl Surface for DeformableGround {
+    fn kind(&self) -> &'static str {
+        "deformable"
+    }
+
+    fn level(&self) -> f64 {
+        self.level
+    }
+
+    fn touchdown(&self, _normal_speed: f64) -> Touchdown {
+        Touchdown::Anchor
+    }
+
+    fn anchored_force(
+        &self,
+        anchor: Vector2<f64>,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> AnchoredForce {
+        let d = position - anchor;
+        let c = self.damping * cubic_step(self.level - position.y, self.damping_depth);
+        let damper = -c * velocity;
+        AnchoredForce {
+            force: Vector2::new(self.spring(d.x), self.spring(d.y)) + damper,
+            damper_power: damper.dot(&velocity),
+            stored_energy: self.spring_energy(d.x) + self.spring_energy(d.y),
+        }
+    }
+}

@@ -1,0 +1,63 @@
+//! Ground models (SPEC.md §5), behind one trait.
+//!
+//! The surface is the horizontal line `y = level`. A tip that reaches it is
+//! handed to the surface: a [`RigidGround`] answers with a Newtonian impact
+//! after which the tip pivots; a [`DeformableGround`] anchors a
+//! spring-damper at the touch point (paper Eq. 11) and never impulses.
+
+pub mod deformable;
+pub mod rigid;
+
+pub use deformable::DeformableGround;
+use nalgebra::Vector2;
+pub use rigid::RigidGround;
+
+/// What happens when a tip reaches the surface moving down.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Touchdown {
+    /// Newtonian impact (paper Eq. 3) with these restitution coefficients on
+    /// the contact's tangential and normal rows; the tip then pivots unless
+    /// it leaves the surface.
+    Impact { tangential: f64, normal: f64 },
+    /// A spring-damper is anchored at the touch point; no impulse.
+    Anchor,
+}
+
+/// The force of an anchored spring-damper on a tip, before the
+/// no-pulling rule is applied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnchoredForce {
+    /// Force on the robot at the tip [Fx, Fy], N.
+    pub force: Vector2<f64>,
+    /// Power of the damping part on the robot (≤ 0), W.
+    pub damper_power: f64,
+    /// Energy stored in the spring, J.
+    pub stored_energy: f64,
+}
+
+/// A flat ground at `y = level()`.
+pub trait Surface: Send + Sync {
+    /// `"rigid"` or `"deformable"`, as in outputs.
+    fn kind(&self) -> &'static str;
+    /// Height of the surface, m.
+    fn level(&self) -> f64;
+    /// How a tip arriving with downward normal speed `normal_speed` (> 0,
+    /// m/s) is received.
+    fn touchdown(&self, normal_speed: f64) -> Touchdown;
+    /// The spring-damper force on a tip anchored at `anchor`, at `position`
+    /// moving with `velocity`. Only deformable surfaces anchor tips; the
+    /// default is no force.
+    fn anchored_force(
+        &self,
+        anchor: Vector2<f64>,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> AnchoredForce {
+        let _ = (anchor, position, velocity);
+        AnchoredForce {
+            force: Vector2::zeros(),
+            damper_power: 0.0,
+            stored_energy: 0.0,
+        }
+    }
+}

@@ -1,0 +1,48 @@
+//! Rigid ground (SPEC.md §5): a touching tip is a pivot.
+//!
+//! Every touchdown is a Newtonian impact (paper Eq. 3) with restitution
+//! E = diag(e_t, e_n) on the contact's rows. A tip arriving slower than
+//! `bounce_threshold` gets a plastic impact (E = 0) and stays closed, so a
+//! sequence of bounces ends after finitely many (no Zeno loop). The pivot
+//! holds any tangential force (unlimited friction, as in the paper); the
+//! simulator reports the friction ratio |λx|/λy. It is released when its
+//! normal force would become negative.
+
+use super::{Surface, Touchdown};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RigidGround {
+    /// y of the surface, m.
+    pub level: f64,
+    /// Restitution of the normal row e_n (paper: 0.05).
+    pub normal_restitution: f64,
+    /// Restitution of the tangential row e_t. With e_t ≠ e_n Newton's law
+    /// can gain kinetic energy (Kane's paradox); e_t = e_n never does.
+    pub tangential_restitution: f64,
+    /// Normal arrival speed below which the impact is plastic, m/s.
+    pub bounce_threshold: f64,
+}
+
+impl Surface for RigidGround {
+    fn kind(&self) -> &'static str {
+        "rigid"
+    }
+
+    fn level(&self) -> f64 {
+        self.level
+    }
+
+    fn touchdown(&self, normal_speed: f64) -> Touchdown {
+        if normal_speed < self.bounce_threshold {
+            Touchdown::Impact {
+                tangential: 0.0,
+                normal: 0.0,
+            }
+        } else {
+            Touchdown::Impact {
+                tangential: self.tangential_restitution,
+                normal: self.normal_restitution,
+            }
+        }
+    }
+}

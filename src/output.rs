@@ -1,0 +1,147 @@
+//! Files of a simulation run: `timeseries.csv`, `events.jsonl` and
+//! `summary.json` in one directory, written as the run goes so that a
+//! failed run leaves everything up to the failure.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use catland_runtime::ModelInfo;
+use catland_runtime::record::{Event, Observer, Sample, Summary};
+
+pub const TIMESERIES: &str = "timeseries.csv";
+pub const EVENTS: &str = "events.jsonl";
+pub const SUMMARY: &str = "summary.json";
+
+/// Writes samples as CSV rows and events as JSON lines.
+pub struct RunFiles {
+    csv: BufWriter<File>,
+    events: BufWriter<File>,
+    dir: PathBuf,
+}
+
+fn create(path: &Path) -> std::io::Result<BufWriter<File>> {
+    File::create(path)
+        .map(BufWriter::new)
+        .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))
+}
+
+/// The CSV header: names follow the model's coordinates, joints and tips.
+pub fn csv_header(info: &ModelInfo, tips: &[usize]) -> Vec<String> {
+    let mut h = vec!["t".to_string()];
+    for prefix in ["q", "qd", "qdd"] {
+        h.extend(info.coordinates.iter().map(|c| format!("{prefix}_{c}")));
+    }
+    for prefix in ["tau", "cmd", "ref"] {
+        h.extend(info.joints.iter().map(|j| format!("{prefix}_{}", j.name)));
+    }
+    for &p in tips {
+        let n = info.points[p].name;
+        for s in ["fx", "fy", "mode", "x", "y", "vx", "vy"] {
+            h.push(format!("{n}_{s}"));
+        }
+    }
+    for s in [
+        "com_x",
+        "com_y",
+        "com_vx",
+        "com_vy",
+        "com_ax",
+        "com_ay",
+        "kinetic_energy",
+        "potential_energy",
+        "elastic_energy",
+        "work_servo",
+        "work_damper",
+        "work_speed_limit",
+        "work_constraint",
+        "impact_loss",
+        "released_elastic",
+        "drift",
+        "active",
+    ] {
+        h.push(s.to_string());
+    }
+    h
+}
+
+fn csv_row(s: &Sample) -> String {
+    let mut cells: Vec<String> = vec![format!("{}", s.t)];
+    let num = |v: &f64| format!("{v}");
+    for v in [&s.q, &s.qd, &s.qdd, &s.torque, &s.command, &s.reference] {
+        cells.extend(v.iter().map(num));
+    }
+    for i in 0..s.contact_force.len() {
+        let (f, p, v) = (s.contact_force[i], s.tip_position[i], s.tip_velocity[i]);
+        cells.extend([num(&f[0]), num(&f[1]), s.contact_mode[i].to_string()]);
+        cells.extend([p[0], p[1], v[0], v[1]].iter().map(num));
+    }
+    let w = s.work;
+    for v in [
+        s.com_position[0],
+        s.com_position[1],
+        s.com_velocity[0],
+        s.com_velocity[1],
+        s.com_acceleration[0],
+        s.com_acceleration[1],
+        s.kinetic_energy,
+        s.potential_energy,
+        s.elastic_energy,
+        w.servo,
+        w.damper,
+        w.speed_limit,
+        w.constraint,
+        s.impact_loss,
+        s.released_elastic,
+        s.drift,
+    ] {
+        cells.push(num(&v));
+    }
+    cells.push(s.active.join("|"));
+    cells.join(",")
+}
+
+impl RunFiles {
+    /// Creates the directory and the files, with the CSV header.
+    pub fn create(dir: &Path, info: &ModelInfo, tips: &[usize]) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", dir.display())))?;
+        let mut csv = create(&dir.join(TIMESERIES))?;
+        writeln!(csv, "{}", csv_header(info, tips).join(","))?;
+        let events = create(&dir.join(EVENTS))?;
+        Ok(RunFiles {
+            csv,
+            events,
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    /// Flushes the series and writes the summary.
+    pub fn finish(mut self, summary: &serde_json::Value) -> std::io::Result<()> {
+        self.csv.flush()?;
+        self.events.flush()?;
+        let text = serde_json::to_string_pretty(summary).expect("summaries serialize");
+        std::fs::write(self.dir.join(SUMMARY), text + "\n")
+    }
+}
+
+impl Observer for RunFiles {
+    fn sample(&mut self, sample: &Sample) -> std::io::Result<()> {
+        writeln!(self.csv, "{}", csv_row(sample))
+    }
+
+    fn event(&mut self, event: &Event) -> std::io::Result<()> {
+        let line = serde_json::to_string(event).expect("events serialize");
+        writeln!(self.events, "{line}")?;
+        self.events.flush()
+    }
+}
+
+/// The summary file: the runtime's summary plus what the run was.
+pub fn summary_json(scenario: &str, summary: &Summary) -> serde_json::Value {
+    let mut v = serde_json::to_value(summary).expect("summaries serialize");
+    v["scenario"] = serde_json::Value::String(scenario.to_string());
+    v["completed"] = serde_json::Value::Bool(summary.failure.is_none());
+    v["dissipated_total"] = summary.dissipated.total().into();
+    v
+}

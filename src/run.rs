@@ -1,0 +1,29 @@
+//! Runs a scenario and writes its files (`land simulate`).
+
+use std::path::Path;
+
+use catland_runtime::record::Summary;
+use catland_runtime::simulate::SimError;
+
+use crate::output::{RunFiles, summary_json};
+use crate::scenario::Scenario;
+
+/// Simulates `scenario` into `dir`. The files are complete up to the end
+/// or the failure; the failure is returned beside the summary.
+pub fn run_scenario(
+    scenario: &mut Scenario,
+    dir: &Path,
+) -> std::io::Result<(Summary, Option<SimError>)> {
+    let model = crate::generated_model(&scenario.spec.model).expect("validated model name");
+    let mut files = RunFiles::create(dir, scenario.info, &scenario.config.tips)?;
+    let (summary, error) = model.simulate(
+        &scenario.q0,
+        &scenario.qd0,
+        &scenario.config,
+        scenario.surface.as_deref(),
+        scenario.controller.as_mut(),
+        &mut files,
+    );
+    files.finish(&summary_json(&scenario.name, &summary))?;
+    Ok((summary, error))
+}

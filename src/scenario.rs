@@ -1,0 +1,717 @@
+//! Scenario files (`scenarios/*.ron`): what to simulate, on which ground,
+//! with which controller, and every numerical choice of the run.
+//!
+//! Errors name the file, the line:column, the field and what was expected,
+//! as for model files.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use catland_codegen::model::Angle;
+use catland_codegen::span::{Position, SpanTree, Step};
+use catland_runtime::ModelInfo;
+use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable};
+use catland_runtime::flow::Stabilization;
+use catland_runtime::model::PointRole;
+use catland_runtime::simulate::{SimConfig, SpeedLimit};
+use catland_runtime::surface::{DeformableGround, RigidGround, Surface};
+use serde::Deserialize;
+
+/// The scenario file as written.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(rename = "Scenario", deny_unknown_fields)]
+pub struct ScenarioSpec {
+    /// A model compiled into the binary (`models/NAME.ron`).
+    pub model: String,
+    pub initial: InitialSpec,
+    pub ground: GroundSpec,
+    /// Tips that may touch the ground; default: every `Tip` point.
+    #[serde(default)]
+    pub contacts: Option<Vec<String>>,
+    pub controller: ControllerSpec,
+    #[serde(default)]
+    pub motors: MotorSpec,
+    /// Simulated time, s.
+    pub duration: f64,
+    #[serde(default)]
+    pub control: ControlSpec,
+    #[serde(default)]
+    pub integrator: IntegratorSpec,
+    #[serde(default)]
+    pub stabilization: StabilizationSpec,
+    #[serde(default)]
+    pub output: OutputSpec,
+    #[serde(default)]
+    pub limits: LimitSpec,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum InitialSpec {
+    /// Released at rest (or with a COM velocity) with the lowest tip or
+    /// protected point `clearance` above the ground (floating base only).
+    Drop {
+        clearance: f64,
+        /// Every joint's angle.
+        posture: BTreeMap<String, Angle>,
+        /// The root body's absolute angle θ.
+        #[serde(default = "zero_angle")]
+        inclination: Angle,
+        /// x of the root's reference point, m.
+        #[serde(default)]
+        x: f64,
+        /// Initial velocity of every point (no rotation), m/s.
+        #[serde(default)]
+        velocity: (f64, f64),
+    },
+    /// q and q̇ in the model's coordinate order.
+    State { q: Vec<f64>, qd: Vec<f64> },
+}
+
+fn zero_angle() -> Angle {
+    Angle::Rad(0.0)
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum GroundSpec {
+    /// No ground: nothing touches, nothing crashes.
+    None,
+    Rigid {
+        #[serde(default)]
+        level: f64,
+        /// Normal restitution e_n (paper: 0.05).
+        restitution: f64,
+        /// Tangential restitution e_t; default e_n (E = e·I never gains energy).
+        #[serde(default)]
+        tangential_restitution: Option<f64>,
+        /// Arrival speed below which an impact is plastic, m/s.
+        bounce_threshold: f64,
+    },
+    Deformable {
+        #[serde(default)]
+        level: f64,
+        /// Ks, N/m^ei.
+        stiffness: f64,
+        /// ei.
+        exponent: f64,
+        /// Cvs, N·s/m.
+        damping: f64,
+        /// di, m.
+        damping_depth: f64,
+    },
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub enum ControllerSpec {
+    /// Servos hold the initial posture (zero velocity command).
+    Hold,
+    /// Motors off.
+    Passive,
+    /// Velocity commands from a CSV file (`t,<joint>,…`), relative to the
+    /// scenario file.
+    Replay(String),
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorSpec {
+    #[serde(default = "default_speed_limit")]
+    pub speed_limit: SpeedLimitSpec,
+    /// Angle limits as switching constraints.
+    #[serde(default = "yes")]
+    pub joint_stops: bool,
+}
+
+impl Default for MotorSpec {
+    fn default() -> Self {
+        MotorSpec {
+            speed_limit: SpeedLimitSpec::Constraint,
+            joint_stops: true,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+pub enum SpeedLimitSpec {
+    Constraint,
+    ServoOnly,
+    Off,
+}
+
+fn default_speed_limit() -> SpeedLimitSpec {
+    SpeedLimitSpec::Constraint
+}
+
+fn yes() -> bool {
+    true
+}
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// Time between control updates, s; default: the model's control delay.
+    #[serde(default)]
+    pub period: Option<f64>,
+    /// Control delay h, s; default: the model's.
+    #[serde(default)]
+    pub delay: Option<f64>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntegratorSpec {
+    /// RK4 step, s.
+    #[serde(default = "default_step")]
+    pub step: f64,
+    /// Event location bracket, s.
+    #[serde(default = "default_event_tolerance")]
+    pub event_tolerance: f64,
+    /// Locate torque-saturation switches as events.
+    #[serde(default = "yes")]
+    pub locate_saturation: bool,
+}
+
+fn default_step() -> f64 {
+    5e-5
+}
+fn default_event_tolerance() -> f64 {
+    1e-9
+}
+
+impl Default for IntegratorSpec {
+    fn default() -> Self {
+        IntegratorSpec {
+            step: default_step(),
+            event_tolerance: default_event_tolerance(),
+            locate_saturation: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StabilizationSpec {
+    /// Baumgarte kv, 1/s.
+    #[serde(default = "default_kv")]
+    pub velocity_gain: f64,
+    /// Baumgarte kp, 1/s².
+    #[serde(default = "default_kp")]
+    pub position_gain: f64,
+}
+
+fn default_kv() -> f64 {
+    20.0
+}
+fn default_kp() -> f64 {
+    100.0
+}
+
+impl Default for StabilizationSpec {
+    fn default() -> Self {
+        StabilizationSpec {
+            velocity_gain: default_kv(),
+            position_gain: default_kp(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Time between CSV rows, s (events add rows).
+    #[serde(default = "default_interval")]
+    pub interval: f64,
+}
+
+fn default_interval() -> f64 {
+    1e-3
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            interval: default_interval(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitSpec {
+    #[serde(default = "default_max_events")]
+    pub max_events: usize,
+    #[serde(default = "default_chatter_events")]
+    pub chatter_events: usize,
+    /// s
+    #[serde(default = "default_chatter_window")]
+    pub chatter_window: f64,
+}
+
+fn default_max_events() -> usize {
+    100_000
+}
+fn default_chatter_events() -> usize {
+    200
+}
+fn default_chatter_window() -> f64 {
+    1e-3
+}
+
+impl Default for LimitSpec {
+    fn default() -> Self {
+        LimitSpec {
+            max_events: default_max_events(),
+            chatter_events: default_chatter_events(),
+            chatter_window: default_chatter_window(),
+        }
+    }
+}
+
+/// A scenario-file error, with where it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioError {
+    pub file: String,
+    pub position: Option<Position>,
+    pub field: String,
+    pub message: String,
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file)?;
+        if let Some(p) = self.position {
+            write!(f, ":{}:{}", p.line, p.column)?;
+        }
+        if self.field.is_empty() {
+            write!(f, ": {}", self.message)
+        } else {
+            write!(f, ": `{}`: {}", self.field, self.message)
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+/// A validated scenario, ready to run on its model.
+pub struct Scenario {
+    pub name: String,
+    pub spec: ScenarioSpec,
+    pub info: &'static ModelInfo,
+    pub q0: Vec<f64>,
+    pub qd0: Vec<f64>,
+    pub config: SimConfig,
+    pub surface: Option<Box<dyn Surface>>,
+    pub controller: Box<dyn Controller>,
+}
+
+type Fail = (Vec<Step>, String);
+
+fn field(name: &'static str) -> Vec<Step> {
+    vec![Step::Field(name)]
+}
+
+fn at(path: &[Step], more: &[Step]) -> Vec<Step> {
+    path.iter().chain(more).cloned().collect()
+}
+
+fn finite(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    if v.is_finite() && v.abs() <= 1e12 {
+        Ok(v)
+    } else {
+        Err((
+            path,
+            format!("expected a finite number of magnitude ≤ 1e12, found {v}"),
+        ))
+    }
+}
+
+fn positive(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    let v = finite(path.clone(), v)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err((path, format!("expected a positive number, found {v}")))
+    }
+}
+
+fn non_negative(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    let v = finite(path.clone(), v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err((path, format!("expected a number ≥ 0, found {v}")))
+    }
+}
+
+fn fraction(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    let v = finite(path.clone(), v)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err((
+            path,
+            format!("expected a restitution coefficient in [0, 1], found {v}"),
+        ))
+    }
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file against the compiled models.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+            file: file.clone(),
+            position: None,
+            field: String::new(),
+            message: format!("cannot read the file: {e}"),
+        })?;
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        Scenario::parse(&text, &file, &name, &base)
+    }
+
+    /// Parses scenario text; `file` names it in errors and `base` is the
+    /// directory relative file names (command tables) are read from.
+    pub fn parse(
+        text: &str,
+        file: &str,
+        name: &str,
+        base: &Path,
+    ) -> Result<Scenario, ScenarioError> {
+        let options = ron::Options::default()
+            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+        let spec: ScenarioSpec = options.from_str(text).map_err(|e| {
+            let position = Position {
+                line: e.span.start.line,
+                column: e.span.start.col,
+            };
+            ScenarioError {
+                file: file.to_string(),
+                position: Some(position),
+                field: SpanTree::scan(text).path_at(position),
+                message: e.code.to_string(),
+            }
+        })?;
+        validate(spec, name, base).map_err(|(path, message)| ScenarioError {
+            file: file.to_string(),
+            position: SpanTree::scan(text).locate(&path),
+            field: path_string(&path),
+            message,
+        })
+    }
+}
+
+fn path_string(path: &[Step]) -> String {
+    let mut s = String::new();
+    for step in path {
+        match step {
+            Step::Field(f) => {
+                if !s.is_empty() {
+                    s.push('.');
+                }
+                s.push_str(f);
+            }
+            Step::Index(i) => s.push_str(&format!("[{i}]")),
+        }
+    }
+    s
+}
+
+fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fail> {
+    let model = crate::generated_model(&spec.model).ok_or_else(|| {
+        (
+            field("model"),
+            format!(
+                "unknown model `{}`; compiled models: {}",
+                spec.model,
+                crate::models::MODEL_NAMES.join(", ")
+            ),
+        )
+    })?;
+    let info = model.info().expect("generated models have static info");
+    let duration = positive(field("duration"), spec.duration)?;
+    let tips = contact_tips(&spec, info)?;
+    let surface = ground(&spec.ground)?;
+    let (q0, qd0) = initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?;
+    let config = sim_config(&spec, info, duration, tips)?;
+    let controller = controller(&spec.controller, info, base)?;
+    Ok(Scenario {
+        name: name.to_string(),
+        info,
+        q0,
+        qd0,
+        config,
+        surface,
+        controller,
+        spec,
+    })
+}
+
+fn contact_tips(spec: &ScenarioSpec, info: &ModelInfo) -> Result<Vec<usize>, Fail> {
+    let Some(names) = &spec.contacts else {
+        return Ok((0..info.points.len())
+            .filter(|&i| info.points[i].role == PointRole::Tip)
+            .collect());
+    };
+    let mut tips = Vec::new();
+    for (k, name) in names.iter().enumerate() {
+        let path = vec![Step::Field("contacts"), Step::Index(k)];
+        let i = info.point_index(name).ok_or_else(|| {
+            let tips: Vec<_> = info
+                .points
+                .iter()
+                .filter(|p| p.role == PointRole::Tip)
+                .map(|p| p.name)
+                .collect();
+            (
+                path.clone(),
+                format!(
+                    "unknown point `{name}`; the model's tips: {}",
+                    tips.join(", ")
+                ),
+            )
+        })?;
+        if info.points[i].role != PointRole::Tip {
+            return Err((
+                path,
+                format!("`{name}` is not a tip (role Tip) of the model"),
+            ));
+        }
+        if tips.contains(&i) {
+            return Err((path, format!("`{name}` is listed twice")));
+        }
+        tips.push(i);
+    }
+    Ok(tips)
+}
+
+fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
+    let g = |f: &'static str| vec![Step::Field("ground"), Step::Field(f)];
+    Ok(match *spec {
+        GroundSpec::None => None,
+        GroundSpec::Rigid {
+            level,
+            restitution,
+            tangential_restitution,
+            bounce_threshold,
+        } => {
+            let normal = fraction(g("restitution"), restitution)?;
+            let tangential = match tangential_restitution {
+                Some(e) => fraction(g("tangential_restitution"), e)?,
+                None => normal,
+            };
+            Some(Box::new(RigidGround {
+                level: finite(g("level"), level)?,
+                normal_restitution: normal,
+                tangential_restitution: tangential,
+                bounce_threshold: non_negative(g("bounce_threshold"), bounce_threshold)?,
+            }))
+        }
+        GroundSpec::Deformable {
+            level,
+            stiffness,
+            exponent,
+            damping,
+            damping_depth,
+        } => Some(Box::new(DeformableGround {
+            level: finite(g("level"), level)?,
+            stiffness: positive(g("stiffness"), stiffness)?,
+            exponent: positive(g("exponent"), exponent)?,
+            damping: non_negative(g("damping"), damping)?,
+            damping_depth: positive(g("damping_depth"), damping_depth)?,
+        })),
+    })
+}
+
+fn initial_state(
+    spec: &InitialSpec,
+    info: &ModelInfo,
+    model: &dyn catland_runtime::DynModel,
+    surface: Option<&dyn Surface>,
+) -> Result<(Vec<f64>, Vec<f64>), Fail> {
+    let dof = info.dof();
+    let path = field("initial");
+    let (q, qd) = match spec {
+        InitialSpec::State { q, qd } => {
+            for (name, v) in [("q", q), ("qd", qd)] {
+                if v.len() != dof {
+                    return Err((
+                        at(&path, &[Step::Field(name)]),
+                        format!(
+                            "{} values; expected {dof} ({})",
+                            v.len(),
+                            info.coordinates.join(", ")
+                        ),
+                    ));
+                }
+                for (i, x) in v.iter().enumerate() {
+                    finite(at(&path, &[Step::Field(name), Step::Index(i)]), *x)?;
+                }
+            }
+            (q.clone(), qd.clone())
+        }
+        InitialSpec::Drop {
+            clearance,
+            posture,
+            inclination,
+            x,
+            velocity,
+        } => {
+            if !info.floating_base {
+                return Err((
+                    path,
+                    format!(
+                        "`Drop` needs a floating base; model `{}` is fixed: use `State`",
+                        info.name
+                    ),
+                ));
+            }
+            let clearance = non_negative(at(&path, &[Step::Field("clearance")]), *clearance)?;
+            let mut q = vec![0.0; dof];
+            q[0] = finite(at(&path, &[Step::Field("x")]), *x)?;
+            q[2] = finite(
+                at(&path, &[Step::Field("inclination")]),
+                inclination.radians(),
+            )?;
+            let posture_path = at(&path, &[Step::Field("posture")]);
+            if let Some(extra) = posture.keys().find(|k| info.joint_index(k).is_none()) {
+                let names: Vec<_> = info.joints.iter().map(|j| j.name).collect();
+                return Err((
+                    posture_path,
+                    format!(
+                        "unknown joint `{extra}`; the model's joints: {}",
+                        names.join(", ")
+                    ),
+                ));
+            }
+            for joint in info.joints {
+                let angle = posture.get(joint.name).ok_or_else(|| {
+                    (
+                        posture_path.clone(),
+                        format!("missing joint `{}`; give every joint's angle", joint.name),
+                    )
+                })?;
+                q[joint.coordinate] = finite(posture_path.clone(), angle.radians())?;
+            }
+            let level = surface.map_or(0.0, |s| s.level());
+            let lowest = (0..info.points.len())
+                .filter(|&i| info.points[i].role != PointRole::Marker)
+                .map(|i| model.point_position(i, &q).y)
+                .fold(f64::INFINITY, f64::min);
+            q[1] = level + clearance - if lowest.is_finite() { lowest } else { 0.0 };
+            let mut qd = vec![0.0; dof];
+            qd[0] = finite(at(&path, &[Step::Field("velocity")]), velocity.0)?;
+            qd[1] = finite(at(&path, &[Step::Field("velocity")]), velocity.1)?;
+            (q, qd)
+        }
+    };
+    for joint in info.joints {
+        let v = q[joint.coordinate];
+        if v < joint.lower - 1e-12 || v > joint.upper + 1e-12 {
+            return Err((
+                path,
+                format!(
+                    "joint `{}` starts at {:.4} rad, outside its limits [{:.4}, {:.4}]",
+                    joint.name, v, joint.lower, joint.upper
+                ),
+            ));
+        }
+    }
+    Ok((q, qd))
+}
+
+fn sim_config(
+    spec: &ScenarioSpec,
+    info: &ModelInfo,
+    duration: f64,
+    tips: Vec<usize>,
+) -> Result<SimConfig, Fail> {
+    let sub = |a: &'static str, b: &'static str| vec![Step::Field(a), Step::Field(b)];
+    let delay = match spec.control.delay {
+        Some(d) => positive(sub("control", "delay"), d)?,
+        None => model_control_delay(info),
+    };
+    let period = match spec.control.period {
+        Some(p) => positive(sub("control", "period"), p)?,
+        None => delay,
+    };
+    let step = positive(sub("integrator", "step"), spec.integrator.step)?;
+    let event_tolerance = positive(
+        sub("integrator", "event_tolerance"),
+        spec.integrator.event_tolerance,
+    )?;
+    if event_tolerance >= step {
+        return Err((
+            sub("integrator", "event_tolerance"),
+            format!("expected a tolerance below the step {step} s, found {event_tolerance}"),
+        ));
+    }
+    let limits = &spec.limits;
+    if limits.chatter_events == 0 || limits.max_events == 0 {
+        return Err((field("limits"), "event limits must be at least 1".into()));
+    }
+    Ok(SimConfig {
+        duration,
+        step,
+        event_tolerance,
+        output_interval: positive(sub("output", "interval"), spec.output.interval)?,
+        control_period: period,
+        control_delay: delay,
+        joint_stops: spec.motors.joint_stops,
+        speed_limit: match spec.motors.speed_limit {
+            SpeedLimitSpec::Constraint => SpeedLimit::Constraint,
+            SpeedLimitSpec::ServoOnly => SpeedLimit::ServoOnly,
+            SpeedLimitSpec::Off => SpeedLimit::Off,
+        },
+        locate_saturation: spec.integrator.locate_saturation,
+        stabilization: Stabilization {
+            velocity_gain: non_negative(
+                sub("stabilization", "velocity_gain"),
+                spec.stabilization.velocity_gain,
+            )?,
+            position_gain: non_negative(
+                sub("stabilization", "position_gain"),
+                spec.stabilization.position_gain,
+            )?,
+        },
+        tips,
+        max_events: limits.max_events,
+        chatter_events: limits.chatter_events,
+        chatter_window: positive(sub("limits", "chatter_window"), limits.chatter_window)?,
+    })
+}
+
+/// The model's control delay h.
+fn model_control_delay(_info: &ModelInfo) -> f64 {
+    0.01
+}
+
+fn controller(
+    spec: &ControllerSpec,
+    info: &ModelInfo,
+    base: &Path,
+) -> Result<Box<dyn Controller>, Fail> {
+    let joints = info.joints.len();
+    Ok(match spec {
+        ControllerSpec::Hold => Box::new(HoldPosture { joints }),
+        ControllerSpec::Passive => Box::new(Passive { joints }),
+        ControllerSpec::Replay(file) => {
+            let path: PathBuf = base.join(file);
+            let text = std::fs::read_to_string(&path).map_err(|e| {
+                (
+                    field("controller"),
+                    format!("cannot read {}: {e}", path.display()),
+                )
+            })?;
+            let names: Vec<&str> = info.joints.iter().map(|j| j.name).collect();
+            let table = ReplayTable::parse_csv(&text, &names)
+                .map_err(|e| (field("controller"), format!("{}: {e}", path.display())))?;
+            Box::new(table)
+        }
+    })
+}
