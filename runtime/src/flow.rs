@@ -325,16 +325,17 @@ pub fn rk4_step<M: Model<N>, const N: usize>(
     modes: &Modes,
     schedule: &CommandSchedule,
 ) -> Result<Continuous<N>, SolveError> {
-    let stage = |x: &Continuous<N>, f: &Flow<N>, a: f64| Continuous {
-        q: x.q + x.qd * a,
+    // Stage i moves q with the velocity of stage i − 1 and q̇ with its q̈.
+    let stage = |from: &Continuous<N>, f: &Flow<N>, a: f64| Continuous {
+        q: x.q + from.qd * a,
         qd: x.qd + f.qdd * a,
         work: x.work + f.work_rate * a,
     };
     let x2 = stage(x, k1, h / 2.0);
     let k2 = system.flow(t + h / 2.0, &x2, modes, schedule)?;
-    let x3 = stage(x, &k2, h / 2.0);
+    let x3 = stage(&x2, &k2, h / 2.0);
     let k3 = system.flow(t + h / 2.0, &x3, modes, schedule)?;
-    let x4 = stage(x, &k3, h);
+    let x4 = stage(&x3, &k3, h);
     let k4 = system.flow(t + h, &x4, modes, schedule)?;
     let w = h / 6.0;
     Ok(Continuous {

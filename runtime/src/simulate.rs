@@ -303,7 +303,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         let points = self.system.tips.iter().chain(&self.system.protected);
         for &p in points {
             let depth = surface.level() - self.system.model.point_position(p, &self.x.q).y;
-            if depth > 0.0 {
+            if depth > POSITION_TOLERANCE {
                 let point = self.system.info.points[p].name.to_string();
                 return Err(SimError::InitialPenetration { point, depth });
             }

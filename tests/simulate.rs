@@ -1,0 +1,266 @@
+//! The hybrid simulator on whole runs: located events, energy balance,
+//! drift, convergence order, stops, Zeno and chatter limits.
+
+use std::path::Path;
+
+use catland::generated_model;
+use catland::scenario::Scenario;
+use catland_runtime::record::{Recorder, Summary};
+use catland_runtime::simulate::SimError;
+
+fn scenario(text: &str) -> Scenario {
+    Scenario::parse(text, "test.ron", "test", Path::new(".")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(s: &mut Scenario) -> (Summary, Option<SimError>, Recorder) {
+    let model = generated_model(&s.spec.model).unwrap();
+    let mut rec = Recorder::default();
+    let (summary, error) = model.simulate(
+        &s.q0,
+        &s.qd0,
+        &s.config,
+        s.surface.as_deref(),
+        s.controller.as_mut(),
+        &mut rec,
+    );
+    (summary, error, rec)
+}
+
+fn shipped(name: &str) -> Scenario {
+    Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap_or_else(|e| panic!("{e}"))
+}
+
+const POSTURE: &str =
+    r#"{"qw": Deg(0.0), "qft": Deg(20.0), "qfs": Deg(-10.0), "qbt": Deg(-10.0), "qbs": Deg(10.0)}"#;
+
+#[test]
+fn touchdown_of_a_free_fall_is_located_to_a_microsecond() {
+    // Zero joint speeds, zero rotation, servos at their reference: the cat
+    // falls as one rigid body, so the lowest tip lands at √(2h/g).
+    for (clearance, step) in [(0.1, 5e-5), (0.37, 1e-4), (0.05, 3e-5)] {
+        let mut s = scenario(&format!(
+            "Scenario(model: \"cat7\", initial: Drop(clearance: {clearance}, posture: {POSTURE}),
+             ground: Rigid(restitution: 0.05, bounce_threshold: 0.05), controller: Hold,
+             duration: {}, integrator: (step: {step}))",
+            (2.0 * clearance / 9.81_f64).sqrt() + 0.01
+        ));
+        let (_, error, rec) = run(&mut s);
+        assert!(error.is_none(), "{error:?}");
+        let first = rec
+            .events
+            .iter()
+            .find(|e| e.kind == "touchdown")
+            .expect("lands");
+        let exact = (2.0 * clearance / 9.81_f64).sqrt();
+        assert!(
+            (first.t - exact).abs() < 1e-6,
+            "touchdown at {} s, closed form {exact} s",
+            first.t
+        );
+        let v = first.values["normal_speed"];
+        assert!((v - 9.81 * exact).abs() < 1e-6, "arrival speed {v}");
+    }
+}
+
+#[test]
+fn passive_drops_balance_energy_and_rigid_contacts_do_not_drift() {
+    for name in ["drop_rigid", "drop_deformable"] {
+        let mut s = shipped(name);
+        let (summary, error, rec) = run(&mut s);
+        assert!(error.is_none(), "{name}: {error:?}");
+        assert!((summary.duration - 1.0).abs() < 1e-9);
+        // RK4 at 5e-5 s: the step study in the README puts the integration
+        // error of this run near 1e-7 relative; 1e-6 leaves a margin.
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+        assert!(relative < 1e-6, "{name}: balance residual {relative:e}");
+        let d = summary.dissipated;
+        assert!(
+            d.impacts >= 0.0 && d.dampers >= 0.0 && d.speed_limits >= -1e-12,
+            "{d:?}"
+        );
+        assert!(summary.energy_end < summary.energy_start);
+        // Every sample closes the same balance, not only the last.
+        for sample in rec.samples.iter().step_by(50) {
+            let e = sample.kinetic_energy + sample.potential_energy + sample.elastic_energy;
+            let w = sample.work;
+            let balance = summary.energy_start + w.servo + w.damper + w.speed_limit + w.constraint
+                - sample.impact_loss
+                - sample.released_elastic
+                - e;
+            assert!(
+                balance.abs() < 1e-6 * summary.energy_start,
+                "{name} at {}: {balance}",
+                sample.t
+            );
+        }
+        if name == "drop_rigid" {
+            assert!(summary.events["impact"] > 0);
+            assert!(summary.max_drift < 1e-6, "drift {}", summary.max_drift);
+            assert!(
+                summary.max_penetration < 1e-6,
+                "penetration {}",
+                summary.max_penetration
+            );
+        } else {
+            assert!(
+                !summary.events.contains_key("impact")
+                    || rec.events.iter().all(|e| {
+                        e.impact
+                            .as_ref()
+                            .is_none_or(|i| i.contact_impulses.is_empty())
+                    }),
+                "no contact impulses on the deformable ground"
+            );
+            assert!(summary.max_penetration > 1e-3, "the ground deforms");
+        }
+    }
+}
+
+#[test]
+fn deformable_ground_at_rest_carries_the_weight() {
+    // A block on two feet (cat7's weak servos never come to rest) dropped
+    // off-centre with a spin, until it rests on both springs.
+    let mut s = scenario(
+        "Scenario(model: \"block2\", initial: State(q: [0.0, 0.02, 0.1], qd: [0.3, 0.0, 1.0]),
+         ground: Deformable(stiffness: 2e3, exponent: 1.0, damping: 20.0, damping_depth: 0.01),
+         controller: Passive, duration: 8.0, output: (interval: 0.01))",
+    );
+    let (summary, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{error:?}");
+    let last = rec.samples.last().unwrap();
+    let weight = 2.0 * 9.81;
+    let normal: f64 = last.contact_force.iter().map(|f| f[1]).sum();
+    let speed = last.com_velocity[0].hypot(last.com_velocity[1]);
+    assert!(speed < 1e-6, "not at rest: COM speed {speed}");
+    assert!(
+        (normal - weight).abs() < 1e-6 * weight,
+        "normal forces {normal} N, weight {weight} N"
+    );
+    assert!(
+        last.contact_mode.iter().all(|m| *m == "anchored"),
+        "{:?}",
+        last.contact_mode
+    );
+    assert!(summary.energy_balance_residual.abs() < 1e-6 * summary.energy_start.abs().max(1.0));
+}
+
+fn pendulum_swing(step: f64) -> Vec<f64> {
+    let mut s = scenario(&format!(
+        "Scenario(model: \"pendulum2\", initial: State(q: [1.0, 0.5], qd: [0.0, 2.0]),
+         ground: None, controller: Passive, duration: 0.4, motors: (joint_stops: false,
+         speed_limit: Off), integrator: (step: {step}), output: (interval: 0.4))"
+    ));
+    let (_, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{error:?}");
+    let last = rec.samples.last().unwrap();
+    assert!((last.t - 0.4).abs() < 1e-12);
+    last.q.iter().chain(&last.qd).copied().collect()
+}
+
+#[test]
+fn integrator_converges_with_order_four() {
+    let reference = pendulum_swing(1e-4 / 16.0);
+    let error = |h: f64| {
+        let x = pendulum_swing(h);
+        x.iter()
+            .zip(&reference)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    };
+    let (e1, e2, e3) = (error(4e-3), error(2e-3), error(1e-3));
+    let (p1, p2) = ((e1 / e2).log2(), (e2 / e3).log2());
+    assert!(
+        p1 > 3.5 && p2 > 3.8,
+        "observed orders {p1:.2}, {p2:.2} (errors {e1:e}, {e2:e}, {e3:e})"
+    );
+}
+
+#[test]
+fn pendulum_hits_its_elbow_stop_plastically_and_stays() {
+    let mut s = shipped("pendulum_stop");
+    let (summary, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{error:?}");
+    let stop = rec
+        .events
+        .iter()
+        .find(|e| e.kind == "stop_reached")
+        .expect("reaches the stop");
+    assert_eq!(stop.subject, "q2");
+    let impact = rec
+        .events
+        .iter()
+        .find(|e| e.kind == "impact")
+        .unwrap()
+        .impact
+        .as_ref()
+        .unwrap();
+    let (joint, rho) = &impact.stop_impulses[0];
+    assert_eq!(joint, "q2");
+    // The lower stop pushes the joint up: a positive generalized impulse,
+    // and after it the joint does not move inward (plastic).
+    assert!(*rho > 0.0, "{rho}");
+    assert!(impact.qd_plus[1].abs() < 1e-12, "{:?}", impact.qd_plus);
+    assert!(impact.kinetic_energy_after < impact.kinetic_energy_before);
+    let lower = -5f64.to_radians();
+    for sample in &rec.samples {
+        assert!(
+            sample.q[1] > lower - 1e-6,
+            "q2 = {} beyond the stop at t = {}",
+            sample.q[1],
+            sample.t
+        );
+    }
+    assert!(summary.energy_balance_residual.abs() < 1e-6);
+}
+
+#[test]
+fn bounces_end_in_a_plastic_impact() {
+    // e = 0.6: a rigid body would bounce forever (Zeno); the threshold ends it.
+    let mut s = scenario(&format!(
+        "Scenario(model: \"cat7\", initial: Drop(clearance: 0.05, posture: {POSTURE}, inclination: Deg(5.0)),
+         ground: Rigid(restitution: 0.6, bounce_threshold: 0.1), controller: Hold,
+         duration: 0.3)"
+    ));
+    let (summary, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{error:?}");
+    let plastic = rec
+        .events
+        .iter()
+        .filter_map(|e| e.impact.as_ref())
+        .any(|i| i.restitution.iter().any(|(_, e)| *e == [0.0, 0.0]) && i.bounced.is_empty());
+    assert!(plastic, "no plastic impact");
+    assert!(summary.events["touchdown"] < 100, "{:?}", summary.events);
+}
+
+#[test]
+fn chatter_limit_stops_the_run_with_the_reason() {
+    let mut s = scenario(&format!(
+        "Scenario(model: \"cat7\", initial: Drop(clearance: 0.05, posture: {POSTURE}, inclination: Deg(5.0)),
+         ground: Rigid(restitution: 0.6, bounce_threshold: 0.0), controller: Hold,
+         duration: 0.6, limits: (chatter_events: 3, chatter_window: 0.05))"
+    ));
+    let (summary, error, _) = run(&mut s);
+    assert!(matches!(error, Some(SimError::Chatter { .. })), "{error:?}");
+    assert!(summary.failure.unwrap().contains("chattering"));
+    assert!(summary.duration < 0.6);
+}
+
+#[test]
+fn a_crash_stops_the_run_and_says_which_point() {
+    let mut s = scenario(
+        "Scenario(model: \"cat7\", initial: Drop(clearance: 0.3, posture: {\"qw\": Deg(20.0),
+         \"qft\": Deg(-10.0), \"qfs\": Deg(20.0), \"qbt\": Deg(10.0), \"qbs\": Deg(-20.0)},
+         inclination: Deg(-5.0)), ground: Rigid(restitution: 0.05, bounce_threshold: 0.05),
+         controller: Hold, duration: 1.0)",
+    );
+    let (summary, error, rec) = run(&mut s);
+    match error {
+        Some(SimError::Crash { point, t }) => {
+            assert_eq!(point, "nose");
+            assert!((summary.duration - t).abs() < 1e-12);
+        }
+        other => panic!("expected a crash, got {other:?}"),
+    }
+    assert!(summary.crashed);
+    assert_eq!(rec.events.last().unwrap().kind, "crash");
+}
