@@ -3,17 +3,26 @@
 //! the same report code as the generated models.
 
 use catland_codegen::Interpreter;
-use catland_runtime::DynModel;
-use nalgebra::{DMatrix, DVector, Vector2};
+use catland_codegen::model::{Attachment, PointRole, Root};
+use catland_runtime::model::{BodyInfo, JointInfo, JointKind, PointInfo, PointRole as Role};
+use catland_runtime::{DynModel, ModelInfo};
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 
 /// A model file evaluated at run time, without a rebuild.
 pub struct InterpretedModel {
     interpreter: Interpreter,
+    info: &'static ModelInfo,
 }
 
 impl InterpretedModel {
+    /// Builds the model's [`ModelInfo`] as well. Its names must be
+    /// `'static` like a generated model's, so this leaks a few hundred bytes
+    /// per model: meant for tools that load a handful of models, not for a
+    /// loop. `functions` (operation counts) is left empty: `land check` has
+    /// them.
     pub fn new(interpreter: Interpreter) -> Self {
-        InterpretedModel { interpreter }
+        let info = Box::leak(Box::new(model_info(&interpreter.model)));
+        InterpretedModel { interpreter, info }
     }
 
     pub fn interpreter(&self) -> &Interpreter {
@@ -39,7 +48,101 @@ impl InterpretedModel {
     }
 }
 
+fn leak(s: &str) -> &'static str {
+    Box::leak(s.to_string().into_boxed_str())
+}
+
+/// The same description the generator writes into a model's `INFO`.
+pub fn model_info(model: &catland_codegen::Model) -> ModelInfo {
+    let coordinates: Vec<&'static str> = model.coordinate_names().iter().map(|c| leak(c)).collect();
+    let bodies: Vec<BodyInfo> = model
+        .bodies
+        .iter()
+        .map(|b| {
+            let (parent, joint) = match b.attachment {
+                Attachment::Root => (None, JointKind::Root),
+                Attachment::Revolute {
+                    parent,
+                    at,
+                    coordinate,
+                } => (Some(parent), JointKind::Revolute { coordinate, at }),
+                Attachment::Fixed { parent, at, angle } => {
+                    (Some(parent), JointKind::Fixed { at, angle })
+                }
+            };
+            BodyInfo {
+                name: leak(&b.name),
+                mass: b.mass,
+                inertia: b.inertia,
+                com: b.com,
+                parent,
+                joint,
+                axis: b.axis,
+            }
+        })
+        .collect();
+    let joints: Vec<JointInfo> = model
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(k, j)| JointInfo {
+            name: leak(&j.name),
+            coordinate: model.base_dof() + k,
+            body: j.body,
+            lower: j.lower,
+            upper: j.upper,
+            max_speed: j.max_speed,
+            max_torque: j.max_torque,
+            kp: j.kp,
+            kd: j.kd,
+        })
+        .collect();
+    let points: Vec<PointInfo> = model
+        .points
+        .iter()
+        .map(|p| PointInfo {
+            name: leak(&p.name),
+            body: p.body,
+            at: p.at,
+            role: match p.role {
+                PointRole::Tip => Role::Tip,
+                PointRole::Protected => Role::Protected,
+                PointRole::Marker => Role::Marker,
+            },
+        })
+        .collect();
+    ModelInfo {
+        name: leak(&model.name),
+        floating_base: model.root == Root::Floating,
+        gravity: model.gravity,
+        control_delay: model.control_delay,
+        total_mass: model.total_mass(),
+        mobile_mass: model.mobile_mass(),
+        coordinates: Box::leak(coordinates.into_boxed_slice()),
+        bodies: Box::leak(bodies.into_boxed_slice()),
+        joints: Box::leak(joints.into_boxed_slice()),
+        points: Box::leak(points.into_boxed_slice()),
+        functions: &[],
+    }
+}
+
 impl DynModel for InterpretedModel {
+    fn info(&self) -> &ModelInfo {
+        self.info
+    }
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>> {
+        self.eval("body_poses", q, &[])
+            .chunks(3)
+            .map(Vector3::from_column_slice)
+            .collect()
+    }
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>> {
+        let n = q.len();
+        self.eval("body_jacobians", q, &[])
+            .chunks(3 * n)
+            .map(|c| DMatrix::from_row_slice(3, n, c))
+            .collect()
+    }
     fn name(&self) -> String {
         self.interpreter.model.name.clone()
     }

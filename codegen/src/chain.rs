@@ -31,11 +31,13 @@ pub fn chain_spec(links: usize) -> ModelSpec {
                 },
                 servo: ServoSpec { kp: 1.0, kd: 0.1 },
             }),
+            axis: Some((0.0, -1.0)),
         })
         .collect();
     ModelSpec {
         name: format!("chain{links}"),
         gravity: 9.81,
+        control_delay: crate::model::DEFAULT_CONTROL_DELAY,
         root: RootSpec::Floating,
         bodies,
         points: vec![PointSpec {

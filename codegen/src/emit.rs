@@ -498,6 +498,7 @@ fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
     let name = &model.name;
     let floating = model.root == Root::Floating;
     let gravity = float(model.gravity);
+    let delay = float(model.control_delay);
     let total = float(model.total_mass());
     let mobile = float(model.mobile_mass());
     let coords = model.coordinate_names();
@@ -507,6 +508,7 @@ fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
     };
     let bodies = model.bodies.iter().map(|b| {
         let (bn, m, i, c) = (&b.name, float(b.mass), float(b.inertia), pair(b.com));
+        let axis = pair(b.axis);
         let (parent, joint) = match b.attachment {
             Attachment::Root => (quote!(None), quote!(rt::JointKind::Root)),
             Attachment::Revolute {
@@ -528,7 +530,7 @@ fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
                 )
             }
         };
-        quote!(rt::BodyInfo { name: #bn, mass: #m, inertia: #i, com: #c, parent: #parent, joint: #joint })
+        quote!(rt::BodyInfo { name: #bn, mass: #m, inertia: #i, com: #c, parent: #parent, joint: #joint, axis: #axis })
     });
     let base = model.base_dof();
     let joints = model.joints.iter().enumerate().map(|(k, j)| {
@@ -563,6 +565,7 @@ fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
             name: #name,
             floating_base: #floating,
             gravity: #gravity,
+            control_delay: #delay,
             total_mass: #total,
             mobile_mass: #mobile,
             coordinates: &[#(#coords),*],

@@ -111,6 +111,11 @@ pub struct BodySpec {
     /// Absent for the root body.
     #[serde(default)]
     pub joint: Option<JointSpec>,
+    /// Link axis in the body's frame (non-zero; normalised on load), used to
+    /// split in-joint impulses into parallel and perpendicular components.
+    /// Default (1, 0).
+    #[serde(default)]
+    pub axis: Option<(f64, f64)>,
 }
 
 /// What a named point is for.
@@ -147,11 +152,24 @@ pub struct ModelSpec {
     pub bodies: Vec<BodySpec>,
     #[serde(default)]
     pub points: Vec<PointSpec>,
+    /// Control delay h, s (> 0). Default 0.01 (the paper's value).
+    #[serde(default = "default_control_delay")]
+    pub control_delay: f64,
 }
 
 fn default_gravity() -> f64 {
     9.81
 }
+
+/// The paper's control delay h, s (§2.4: Dynamixel RX-64).
+pub const DEFAULT_CONTROL_DELAY: f64 = 0.01;
+
+fn default_control_delay() -> f64 {
+    DEFAULT_CONTROL_DELAY
+}
+
+/// A body's link axis when the file gives none.
+pub const DEFAULT_AXIS: [f64; 2] = [1.0, 0.0];
 
 /// What went wrong in a model file.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -174,6 +192,8 @@ pub enum ErrorKind {
     OutOfRange(f64),
     #[error("expected a number ≥ 0, found {0}")]
     Negative(f64),
+    #[error("expected a non-zero direction (x, y), found ({0}, {1})")]
+    ZeroAxis(f64, f64),
     #[error("the lower limit {lower} rad is above the upper limit {upper} rad")]
     LimitOrder { lower: f64, upper: f64 },
     #[error("unknown body `{0}`; expected the name of a body in `bodies`")]
@@ -255,6 +275,8 @@ pub struct Body {
     pub inertia: f64,
     pub com: [f64; 2],
     pub attachment: Attachment,
+    /// Unit link axis in the body frame (default [`DEFAULT_AXIS`]).
+    pub axis: [f64; 2],
 }
 
 /// A revolute joint's data, in coordinate order.
@@ -290,6 +312,8 @@ pub enum Root {
 pub struct Model {
     pub name: String,
     pub gravity: f64,
+    /// Control delay h, s.
+    pub control_delay: f64,
     pub root: Root,
     pub bodies: Vec<Body>,
     pub joints: Vec<Joint>,
@@ -484,6 +508,17 @@ fn pair(path: Vec<Step>, v: (f64, f64)) -> Result<[f64; 2], Fail> {
     Ok([finite(path.clone(), v.0)?, finite(path, v.1)?])
 }
 
+/// A direction: finite, non-zero, returned normalised.
+fn unit(path: Vec<Step>, v: (f64, f64)) -> Result<[f64; 2], Fail> {
+    let [x, y] = pair(path.clone(), v)?;
+    let norm = x.hypot(y);
+    if norm > 0.0 && norm.is_finite() {
+        Ok([x / norm, y / norm])
+    } else {
+        Err((path, ErrorKind::ZeroAxis(x, y)))
+    }
+}
+
 fn identifier(path: Vec<Step>, name: &str) -> Result<(), Fail> {
     let ok = name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
         && name.starts_with(|c: char| c.is_ascii_alphabetic());
@@ -511,6 +546,7 @@ fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
             }
         }
     };
+    let control_delay = positive(vec![Step::Field("control_delay")], spec.control_delay)?;
     identifier(vec![Step::Field("name")], &spec.name)?;
     if spec.name.chars().any(|c| c.is_ascii_uppercase()) {
         return Err((
@@ -618,12 +654,17 @@ fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
                 }
             }
         };
+        let axis = match b.axis {
+            None => DEFAULT_AXIS,
+            Some(v) => unit(at(&p, &[Step::Field("axis")]), v)?,
+        };
         bodies.push(Body {
             name: b.name.clone(),
             mass,
             inertia,
             com,
             attachment,
+            axis,
         });
     }
     let Some(root_body) = root_body else {
@@ -667,6 +708,7 @@ fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
     Ok(Model {
         name: spec.name.clone(),
         gravity,
+        control_delay,
         root,
         bodies,
         joints,

@@ -598,3 +598,59 @@ fn positions_survive_a_ron_attribute() {
         + 1;
     assert_eq!(err.position.map(|p| p.line), Some(line), "{err}");
 }
+
+#[test]
+fn link_axes_are_normalised_and_default_to_x() {
+    let m = Model::parse(CAT7, FILE).unwrap();
+    assert_eq!(m.bodies[body(&m, "chest")].axis, [1.0, 0.0]);
+    assert_eq!(m.bodies[body(&m, "tail")].axis, [0.0, 1.0]);
+    assert_eq!(m.bodies[body(&m, "back_shank")].axis, [0.0, -1.0]);
+    let e = edit_unique("axis: (0.0, 1.0)", "axis: (3.0, 4.0)");
+    let m = Model::parse(&e.src, FILE).unwrap();
+    assert_eq!(m.bodies[body(&m, "tail")].axis, [0.6, 0.8]);
+    // Absent: (1, 0).
+    let e = edit_unique("axis: (0.0, 1.0), // ours: along the upright tail", "");
+    let m = Model::parse(&e.src, FILE).unwrap();
+    assert_eq!(m.bodies[body(&m, "tail")].axis, [1.0, 0.0]);
+}
+
+#[test]
+fn zero_or_non_finite_axis() {
+    let e = edit_unique("axis: (0.0, 1.0)", "axis: (0.0, 0.0)");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::ZeroAxis(0.0, 0.0));
+    check_located(&err, "bodies[3].axis", e.position_of("axis"));
+    assert!(err.to_string().contains("non-zero direction"), "{err}");
+    let e = edit_unique("axis: (0.0, 1.0)", "axis: (NaN, 1.0)");
+    let err = parse_err(&e);
+    assert!(
+        matches!(err.kind, ErrorKind::NonFinite(v) if v.is_nan()),
+        "{err:?}"
+    );
+    check_located(&err, "bodies[3].axis", e.position_of("axis"));
+    // Tiny but non-zero is a direction.
+    let e = edit_unique("axis: (0.0, 1.0)", "axis: (0.0, 1e-300)");
+    let m = Model::parse(&e.src, FILE).unwrap();
+    assert_eq!(m.bodies[body(&m, "tail")].axis, [0.0, 1.0]);
+}
+
+#[test]
+fn control_delay_positive_with_the_paper_default() {
+    assert_eq!(Model::parse(CAT7, FILE).unwrap().control_delay, 0.01);
+    assert_eq!(
+        Model::parse(HOPPER3, "hopper3.ron").unwrap().control_delay,
+        0.01
+    );
+    let e = edit_unique("control_delay: 0.01", "control_delay: 0.02");
+    assert_eq!(Model::parse(&e.src, FILE).unwrap().control_delay, 0.02);
+    for bad in ["0.0", "-0.01"] {
+        let e = edit_unique("control_delay: 0.01", &format!("control_delay: {bad}"));
+        let err = parse_err(&e);
+        assert_eq!(err.kind, ErrorKind::NotPositive(bad.parse().unwrap()));
+        check_located(&err, "control_delay", e.position_of("control_delay"));
+    }
+    let e = edit_unique("control_delay: 0.01", "control_delay: inf");
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::NonFinite(f64::INFINITY));
+    check_located(&err, "control_delay", e.position_of("control_delay"));
+}

@@ -2,9 +2,9 @@
 //! (the CLI, cross-checks against the interpreter). Per-step algorithms use
 //! the fixed-size [`Model`] trait instead.
 
-use nalgebra::{DMatrix, DVector, SVector, Vector2};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
-use crate::model::Model;
+use crate::model::{Model, ModelInfo};
 
 /// Model quantities with run-time sizes. `q` and `qd` have `dof()` entries.
 pub trait DynModel: Send + Sync {
@@ -14,6 +14,12 @@ pub trait DynModel: Send + Sync {
     fn dof(&self) -> usize {
         self.coordinates().len()
     }
+    /// The model's static description (bodies, joints, points, limits).
+    fn info(&self) -> &ModelInfo;
+    /// T(q): per body [x, y, φ] of the centre of mass.
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>>;
+    /// T̄(q) per body, each 3 × dof.
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>>;
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64>;
     fn d_eom(&self, q: &[f64], qd: &[f64]) -> DVector<f64>;
     fn point_position(&self, point: usize, q: &[f64]) -> Vector2<f64>;
@@ -59,6 +65,19 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
             .iter()
             .map(|p| p.name.to_string())
             .collect()
+    }
+    fn info(&self) -> &ModelInfo {
+        self.0.info()
+    }
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>> {
+        let mut out = vec![Vector3::zeros(); self.0.info().bodies.len()];
+        self.0.body_poses(&fixed(q), &mut out);
+        out
+    }
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>> {
+        let mut out = vec![SMatrix::<f64, 3, N>::zeros(); self.0.info().bodies.len()];
+        self.0.body_jacobians(&fixed(q), &mut out);
+        out.iter().map(dynamic).collect()
     }
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
         dynamic(&self.0.mass_matrix(&fixed(q)))

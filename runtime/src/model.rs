@@ -44,6 +44,10 @@ pub struct BodyInfo {
     pub com: [f64; 2],
     pub parent: Option<usize>,
     pub joint: JointKind,
+    /// Unit link axis in the body frame: in-joint impulses are split into
+    /// components parallel and perpendicular to it (rotated by the body's
+    /// absolute angle). Default (1, 0).
+    pub axis: [f64; 2],
 }
 
 /// A revolute joint, in coordinate order.
@@ -100,6 +104,9 @@ pub struct ModelInfo {
     pub floating_base: bool,
     /// m/s², along −y.
     pub gravity: f64,
+    /// Control delay h, s (paper §2.4: 0.01 s): a command computed from the
+    /// state at t_k takes effect at t_k + h (SPEC.md §6).
+    pub control_delay: f64,
     /// Mass of every body in the file, kg.
     pub total_mass: f64,
     /// Mass of the bodies that move (bodies welded to the world excluded;
