@@ -100,3 +100,28 @@ pub fn solve<const N: usize>(
     let qdd = free + SVector::<f64, N>::from_column_slice(correction.as_slice());
     Ok(ConstrainedAcceleration { qdd, lambda })
 }
+
+/// [`solve`] with run-time sizes, for size-erased models (tools, the CLI):
+/// `jacobian` is k × dof, `rhs` has k entries. Returns (q̈, λ).
+pub fn solve_dyn(
+    mass_matrix: &DMatrix<f64>,
+    forces: &DVector<f64>,
+    jacobian: &DMatrix<f64>,
+    rhs: &DVector<f64>,
+) -> Result<(DVector<f64>, DVector<f64>), SolveError> {
+    let chol = mass_matrix
+        .clone()
+        .cholesky()
+        .ok_or(SolveError::MassMatrix)?;
+    let free = chol.solve(forces);
+    if jacobian.nrows() == 0 {
+        return Ok((free, DVector::zeros(0)));
+    }
+    let m_inv_tt = chol.solve(&jacobian.transpose());
+    let schur = jacobian * &m_inv_tt;
+    let lambda = schur
+        .cholesky()
+        .map(|c| c.solve(&(rhs - jacobian * &free)))
+        .ok_or(SolveError::DependentConstraints(jacobian.nrows()))?;
+    Ok((free + m_inv_tt * &lambda, lambda))
+}

@@ -134,3 +134,115 @@ fn solve_active<const N: usize>(
     }
     Ok((solution.qdd, impulses))
 }
+
+/// An [`ImpactConstraint`] with run-time sizes: `jacobian` is r × dof.
+#[derive(Clone, Debug)]
+pub struct DynImpactConstraint {
+    pub name: String,
+    pub jacobian: DMatrix<f64>,
+    pub restitution: Vec<f64>,
+    pub pushes: Option<(usize, f64)>,
+}
+
+impl DynImpactConstraint {
+    /// A contact point with Jacobian `j` (2 × dof, rows x, y): y is the normal.
+    pub fn contact(
+        name: &str,
+        j: &DMatrix<f64>,
+        normal_restitution: f64,
+        tangential_restitution: f64,
+    ) -> Self {
+        DynImpactConstraint {
+            name: name.to_string(),
+            jacobian: j.clone(),
+            restitution: vec![tangential_restitution, normal_restitution],
+            pushes: Some((1, 1.0)),
+        }
+    }
+
+    /// A joint at its stop (plastic), as [`ImpactConstraint::joint_stop`].
+    pub fn joint_stop(name: &str, coordinate: usize, dof: usize, upper: bool) -> Self {
+        let mut jacobian = DMatrix::zeros(1, dof);
+        jacobian[(0, coordinate)] = 1.0;
+        DynImpactConstraint {
+            name: name.to_string(),
+            jacobian,
+            restitution: vec![0.0],
+            pushes: Some((0, if upper { -1.0 } else { 1.0 })),
+        }
+    }
+}
+
+impl<const N: usize> From<&ImpactConstraint<N>> for DynImpactConstraint {
+    fn from(c: &ImpactConstraint<N>) -> Self {
+        DynImpactConstraint {
+            name: c.name.clone(),
+            jacobian: c.jacobian.clone(),
+            restitution: c.restitution.clone(),
+            pushes: c.pushes,
+        }
+    }
+}
+
+/// The outcome of [`solve_impact_dyn`].
+#[derive(Clone, Debug)]
+pub struct DynImpactResult {
+    pub qd_plus: DVector<f64>,
+    /// (name, impulse rows) of every constraint still closed after release.
+    pub impulses: Vec<(String, DVector<f64>)>,
+    /// Constraints released because their impulse would pull.
+    pub released: Vec<String>,
+}
+
+/// [`solve_impact`] with run-time sizes, for size-erased models (tools, the
+/// CLI, interpreted models): paper Eq. (3), releasing pulling constraints.
+pub fn solve_impact_dyn(
+    mass_matrix: &DMatrix<f64>,
+    qd_minus: &DVector<f64>,
+    constraints: &[DynImpactConstraint],
+) -> Result<DynImpactResult, SolveError> {
+    let mut active: Vec<&DynImpactConstraint> = constraints.iter().collect();
+    let mut released = Vec::new();
+    loop {
+        let rows: usize = active.iter().map(|c| c.jacobian.nrows()).sum();
+        let mut jacobian = DMatrix::zeros(rows, qd_minus.len());
+        let mut rhs = DVector::zeros(rows);
+        let mut k = 0;
+        for c in &active {
+            let r = c.jacobian.nrows();
+            jacobian.rows_mut(k, r).copy_from(&c.jacobian);
+            let v = &c.jacobian * qd_minus;
+            for i in 0..r {
+                rhs[k + i] = -(1.0 + c.restitution[i]) * v[i];
+            }
+            k += r;
+        }
+        let zero = DVector::zeros(qd_minus.len());
+        let (delta, lambda) = crate::constrained::solve_dyn(mass_matrix, &zero, &jacobian, &rhs)?;
+        let mut impulses = Vec::with_capacity(active.len());
+        let mut k = 0;
+        for c in &active {
+            let r = c.jacobian.nrows();
+            impulses.push(lambda.rows(k, r).into_owned());
+            k += r;
+        }
+        let pulling = active.iter().zip(&impulses).position(|(c, rho)| {
+            c.pushes
+                .is_some_and(|(row, sign)| sign * rho[row] < -1e-12 * rho.amax().max(1e-300))
+        });
+        match pulling {
+            Some(i) => released.push(active.remove(i).name.clone()),
+            None => {
+                return Ok(DynImpactResult {
+                    qd_plus: qd_minus + delta,
+                    impulses: active
+                        .iter()
+                        .map(|c| c.name.clone())
+                        .zip(impulses)
+                        .collect(),
+                    released,
+                });
+            }
+        }
+    }
+}

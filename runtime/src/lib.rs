@@ -3,12 +3,14 @@
 //! [`model::Model`] is the trait the generated code implements, and
 //! [`dynamic::DynModel`] a size-erased view of it for tools. Generic over any
 //! model so far: constrained dynamics (paper Eq. 1, [`constrained`]) and
-//! Newtonian impacts (paper Eq. 3, [`impact`]). Ground models, joint stops as
+//! Newtonian impacts (paper Eq. 3, [`impact`]), in-joint impulses (paper
+//! Eq. 4/8, [`in_joint`]). Ground models, joint stops as
 //! switching constraints, servos and the hybrid simulator are still to come.
 
 pub mod constrained;
 pub mod dynamic;
 pub mod impact;
+pub mod in_joint;
 pub mod model;
 
 pub use dynamic::{DynModel, Erased};
