@@ -3,6 +3,7 @@
 //! The generated models live in [`models`] (one module per `models/*.ron`,
 //! built by `build.rs`); [`report`] and [`summary`] serve the `land` CLI.
 
+pub mod contact;
 pub mod interpreted;
 pub mod report;
 pub mod summary;

@@ -3,6 +3,8 @@
 use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
+
+use crate::contact::{Constraints, ContactError, constrained_acceleration};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +37,12 @@ pub struct DynamicsReport {
     pub kinetic_energy: f64,
     /// Zero at y = 0.
     pub potential_energy: f64,
+    /// q̈ of paper Eq. (1) with the active constraints and torques (free
+    /// flight, zero torques by default).
+    pub qdd: Vec<f64>,
+    /// Constraint name → multipliers ([x, y] for a contact, one number for a
+    /// held joint); `{}` without constraints.
+    pub lambda: BTreeMap<String, crate::contact::Multiplier>,
 }
 
 /// A user's state, checked against the model.
@@ -92,10 +100,24 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     m.row_iter().map(|r| r.iter().copied().collect()).collect()
 }
 
-/// Evaluates every quantity of `model` at a checked state.
-pub fn dynamics_report(model: &dyn DynModel, state: &State) -> Result<DynamicsReport, StateError> {
+/// Evaluates every quantity of `model` at a checked state, with q̈ in free
+/// flight and zero torques.
+pub fn dynamics_report(
+    model: &dyn DynModel,
+    state: &State,
+) -> Result<DynamicsReport, ContactError> {
+    dynamics_report_with(model, state, &Constraints::default())
+}
+
+/// [`dynamics_report`] with contacts, held joints and torques (paper Eq. 1).
+pub fn dynamics_report_with(
+    model: &dyn DynModel,
+    state: &State,
+    constraints: &Constraints,
+) -> Result<DynamicsReport, ContactError> {
     let coordinates = model.coordinates();
     state.check(&coordinates)?;
+    let (qdd, lambda) = constrained_acceleration(model, state, constraints)?;
     let (q, qd) = (&state.q[..], &state.qd[..]);
     let points = model
         .point_names()
@@ -129,5 +151,7 @@ pub fn dynamics_report(model: &dyn DynModel, state: &State) -> Result<DynamicsRe
         angular_momentum_row: model.angular_momentum_row(q).iter().copied().collect(),
         kinetic_energy: model.kinetic_energy(q, qd),
         potential_energy: model.potential_energy(q),
+        qdd,
+        lambda,
     })
 }

@@ -354,7 +354,7 @@ fn check_rejects_a_missing_file_and_a_misnamed_one() {
 // dynamics
 // ---------------------------------------------------------------------------
 
-const REPORT_KEYS: [&str; 11] = [
+const REPORT_KEYS: [&str; 13] = [
     "coordinates",
     "q",
     "qd",
@@ -366,6 +366,8 @@ const REPORT_KEYS: [&str; 11] = [
     "angular_momentum_row",
     "kinetic_energy",
     "potential_energy",
+    "qdd",
+    "lambda",
 ];
 
 fn dynamics_json(args: &[&str]) -> Value {
@@ -397,6 +399,8 @@ fn check_report_shape(v: &Value, coordinates: &[&str], points: &[&str]) {
     assert_eq!(v["q"].as_array().unwrap().len(), n);
     assert_eq!(v["qd"].as_array().unwrap().len(), n);
     assert_eq!(v["d_eom"].as_array().unwrap().len(), n);
+    assert_eq!(v["qdd"].as_array().unwrap().len(), n);
+    assert!(v["lambda"].is_object());
     assert_eq!(v["angular_momentum_row"].as_array().unwrap().len(), n);
     assert!(v["kinetic_energy"].is_number() && v["potential_energy"].is_number());
     assert_eq!(

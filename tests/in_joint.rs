@@ -53,6 +53,14 @@ fn random_state<const N: usize>(
     (q, qd)
 }
 
+/// Δq̇, contact impulses, stop impulses and the in-joint impulses.
+type Outcome<const N: usize> = (
+    SVector<f64, N>,
+    Vec<(usize, Vector2<f64>)>,
+    Vec<(usize, f64)>,
+    InJointImpulses,
+);
+
 /// Impact at `tips` (with a stop on `stop` if given), then the in-joint
 /// impulses from its Δq̇, contact and stop impulses.
 fn impact_and_joints<const N: usize>(
@@ -62,12 +70,7 @@ fn impact_and_joints<const N: usize>(
     tips: &[&str],
     stop: Option<usize>,
     e: f64,
-) -> (
-    SVector<f64, N>,
-    Vec<(usize, Vector2<f64>)>,
-    Vec<(usize, f64)>,
-    InJointImpulses,
-) {
+) -> Outcome<N> {
     let info = m.info();
     let mut c: Vec<ImpactConstraint<N>> = tips
         .iter()

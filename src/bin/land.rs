@@ -4,8 +4,9 @@ use std::io::{BufRead, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use catland::contact::{Constraints, impact_report, joint_indices, restitution, tip_indices};
 use catland::interpreted::InterpretedModel;
-use catland::report::{State, dynamics_report};
+use catland::report::{State, StateError, dynamics_report_with};
 use catland::{generated_model, generated_source, models, summary};
 use catland_codegen::compile::load_for_module;
 use catland_codegen::{Interpreter, Model};
@@ -36,6 +37,10 @@ enum Command {
     /// Print M̄, d_EOM, point and COM kinematics, momenta and energies at a
     /// state, as one JSON object (one per line with --states).
     Dynamics(DynamicsArgs),
+    /// Solve a Newtonian impact (paper Eq. 3) at q with q̇⁻, the named tips
+    /// closing and the named joints hitting their nearest stop; print q̇⁺,
+    /// the contact impulses and the in-joint impulses (paper Eq. 4/8) as JSON.
+    Impact(ImpactArgs),
     /// Print the model as URDF (floating base as prismatic x, prismatic y and
     /// continuous theta joints). URDF has no gravity: load it with (0, -g, 0).
     Urdf {
@@ -90,6 +95,57 @@ struct DynamicsArgs {
     /// JSON-lines file of {"q": [...], "qd": [...]}; prints one object per line.
     #[arg(long)]
     states: Option<PathBuf>,
+    /// Tips pinned to the ground (constraint J q̈ = −J̇ q̇), comma-separated;
+    /// adds their multipliers [x, y] (N) to `lambda`.
+    #[arg(long, value_delimiter = ',')]
+    contacts: Vec<String>,
+    /// Revolute joints held still (q̈_j = 0), comma-separated; adds the
+    /// holding torque (N·m) to `lambda`.
+    #[arg(long, value_delimiter = ',')]
+    hold: Vec<String>,
+    /// Joint torques, N·m, one per revolute joint in joint order (default
+    /// zeros), added to the equations of motion as Q_nc.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    tau: Option<Vec<f64>>,
+}
+
+#[derive(Args)]
+struct ImpactArgs {
+    /// Generated model (default: cat7).
+    #[arg(long, conflicts_with = "file")]
+    model: Option<String>,
+    /// Model file to evaluate with the interpreter (requires --interpreted).
+    #[arg(long, requires = "interpreted")]
+    file: Option<PathBuf>,
+    /// Evaluate the expression DAG at run time instead of the generated code.
+    #[arg(long, requires = "file")]
+    interpreted: bool,
+    /// Generalized coordinates at the impact, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
+    q: Vec<f64>,
+    /// Generalized velocities just before the impact, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
+    qd_minus: Vec<f64>,
+    /// Tips that hit the ground, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    contacts: Vec<String>,
+    /// Revolute joints hitting a stop (the nearer of their limits; plastic).
+    #[arg(long, value_delimiter = ',')]
+    stops: Vec<String>,
+    /// Restitution: E for both rows, or e_t,e_n (tangential, normal), in
+    /// [0, 1] (default: the paper's 0.05).
+    #[arg(long, value_delimiter = ',', default_value = "0.05")]
+    restitution: Vec<f64>,
 }
 
 /// A failure the user can act on.
@@ -111,6 +167,10 @@ enum CliError {
     Io(String, std::io::Error),
     #[error("give --model NAME or --file FILE")]
     NoModel,
+    #[error("{0}")]
+    Contact(#[from] catland::contact::ContactError),
+    #[error("`land impact` needs at least one of --contacts and --stops")]
+    NothingHits,
 }
 
 impl From<catland_codegen::ModelError> for CliError {
@@ -139,6 +199,7 @@ fn run(cli: Cli) -> Result<(), CliError> {
             emit_text(&(summary::summary(&model) + &ok))
         }
         Some(Command::Dynamics(args)) => dynamics(args),
+        Some(Command::Impact(args)) => impact(args),
         Some(Command::Urdf { source, out }) => {
             let model = load_source(&source)?;
             let text = catland_codegen::urdf::to_urdf(&model);
@@ -193,18 +254,30 @@ fn load_source(source: &ModelSource) -> Result<Model, CliError> {
     }
 }
 
-fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
-    let model: Box<dyn DynModel> = match (&args.file, &args.model) {
+/// The interpreted model of `file`, or the generated one named `name`
+/// (default cat7).
+fn dyn_model(file: &Option<PathBuf>, name: &Option<String>) -> Result<Box<dyn DynModel>, CliError> {
+    Ok(match (file, name) {
         (Some(file), _) => Box::new(InterpretedModel::new(Interpreter::from_file(file)?)),
         (None, name) => {
             let name = name.as_deref().unwrap_or("cat7");
             generated_model(name).ok_or_else(unknown(name))?
         }
-    };
+    })
+}
+
+fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
+    let model = dyn_model(&args.file, &args.model)?;
+    let constraints = Constraints::resolve(
+        model.info(),
+        &args.contacts,
+        &args.hold,
+        args.tau.as_deref(),
+    )?;
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut emit = |state: &State| -> Result<(), CliError> {
-        let report = dynamics_report(model.as_ref(), state)?;
+        let report = dynamics_report_with(model.as_ref(), state, &constraints)?;
         let line = serde_json::to_string(&report).expect("reports serialize");
         writeln!(out, "{line}").or_else(closed_pipe_is_fine)
     };
@@ -214,6 +287,30 @@ fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
     let q = args.q.unwrap_or_default();
     let qd = args.qd.unwrap_or_else(|| vec![0.0; q.len()]);
     emit(&State { q, qd })
+}
+
+fn impact(args: ImpactArgs) -> Result<(), CliError> {
+    let model = dyn_model(&args.file, &args.model)?;
+    let info = model.info();
+    let contacts = tip_indices(info, &args.contacts)?;
+    let stops = joint_indices(info, &args.stops)?;
+    if contacts.is_empty() && stops.is_empty() {
+        return Err(CliError::NothingHits);
+    }
+    let e = restitution(&args.restitution)?;
+    let state = State {
+        q: args.q,
+        qd: args.qd_minus,
+    };
+    state.check(&model.coordinates()).map_err(|mut e| {
+        // Name the flags the user typed.
+        let (StateError::Length { field, .. } | StateError::NonFinite { field, .. }) = &mut e;
+        *field = if *field == "q" { "--q" } else { "--qd-minus" };
+        CliError::State(e)
+    })?;
+    let report = impact_report(model.as_ref(), &state, &contacts, &stops, e)?;
+    let line = serde_json::to_string(&report).expect("reports serialize");
+    emit_text(&(line + "\n"))
 }
 
 fn for_each_state(
@@ -236,6 +333,7 @@ fn for_each_state(
             .map_err(|e| fail(format!("expected {{\"q\": [...], \"qd\": [...]}}: {e}")))?;
         f(&state).map_err(|e| match e {
             CliError::State(s) => fail(s.to_string()),
+            CliError::Contact(c) => fail(c.to_string()),
             other => other,
         })?;
     }
