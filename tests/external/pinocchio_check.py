@@ -30,6 +30,17 @@ For each model this script
        potential energy     computePotentialEnergy (sign/zero convention checked
                             against an explicit sum of m g y over all bodies)
 
+     and, for cat7 with the tips rear_tip, front_tip and both (random states,
+     random joint torques, random restitution in [0, 0.5]):
+
+       dynamics --contacts --tau   qdd, lambda: forwardDynamics(q, v, tau, J, gamma)
+                            with J the tips' LOCAL_WORLD_ALIGNED frame Jacobians
+                            and gamma their classical acceleration at qdd = 0
+       impact --contacts    qd_plus, contact impulses: impulseDynamics(q, v, J, e)
+                            (states whose impact releases a pulling contact are
+                            skipped: Pinocchio keeps every contact); land's
+                            rotational residual (should be 0)
+
 Error measure: for every entry, |ours - pinocchio| / max(1, |pinocchio|) (an
 absolute error for entries of magnitude < 1, a relative one above); the script
 prints the maximum over all entries and states per quantity and exits with
@@ -80,15 +91,21 @@ def run_land(land, args):
     return proc.stdout
 
 
-def land_dynamics(land, model, states, interpreted):
+def model_args(model, interpreted):
+    """land arguments selecting the generated model, or its file through the interpreter."""
+    if interpreted:
+        return ["--file", os.path.join(REPO_ROOT, "models", f"{model}.ron"), "--interpreted"]
+    return ["--model", model]
+
+
+def land_dynamics(land, model, states, interpreted, extra=()):
     """Evaluate a list of (q, qd) states (catland order) with one land call."""
     with tempfile.NamedTemporaryFile("w", suffix=".jsonl", delete=False) as f:
         for q, qd in states:
             f.write(json.dumps({"q": list(map(float, q)), "qd": list(map(float, qd))}) + "\n")
         path = f.name
     try:
-        extra = ["--interpreted"] if interpreted else []
-        out = run_land(land, ["dynamics", "--model", model, "--states", path] + extra)
+        out = run_land(land, ["dynamics"] + model_args(model, interpreted) + ["--states", path] + list(extra))
     finally:
         os.unlink(path)
     rows = [json.loads(line) for line in out.splitlines() if line.strip()]
@@ -278,6 +295,93 @@ def check_model(name, args, rng):
     return errors
 
 
+# ------------------------------------------ contacts: Eq. (1) and impacts Eq. (3)
+
+CONTACT_SETS = {"cat7": [["rear_tip"], ["front_tip"], ["rear_tip", "front_tip"]]}
+
+
+def csv(v):
+    return ",".join(repr(float(x)) for x in v)
+
+
+def check_contacts(name, args, rng):
+    """`land dynamics --contacts --tau` against pinocchio.forwardDynamics with the
+    tips' Jacobians and drift, and `land impact` against pinocchio.impulseDynamics,
+    for single and double contact at random states; return {quantity: max error}."""
+    urdf = run_land(args.land, ["urdf", "--model", name])
+    model = pin.buildModelFromXML(urdf)
+    model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])
+    data = model.createData()
+    probe = json.loads(run_land(args.land, ["dynamics", "--model", name, "--q", ",".join(["0"] * model.nv)]))
+    cmap = CoordinateMap(model, probe["coordinates"])
+    ix = cmap.v_index
+    joints = [c for c in cmap.coords if c not in ("x", "y", "theta")]
+    errors, skipped = {}, 0
+
+    def record(key, ours_val, ref):
+        errors[key] = max(errors.get(key, 0.0), rel_err(ours_val, ref))
+
+    def contact_terms(qp, vp, tips):
+        """Stacked world-aligned tip Jacobians (Pinocchio v order) and drift J̇q̇."""
+        fids = [model.getFrameId(t, pin.FrameType.BODY) for t in tips]
+        J = np.vstack([pin.computeFrameJacobian(model, data, qp, f, pin.LOCAL_WORLD_ALIGNED)[:2] for f in fids])
+        pin.forwardKinematics(model, data, qp, vp, np.zeros(model.nv))
+        pin.updateFramePlacements(model, data)
+        gamma = np.concatenate(
+            [pin.getFrameClassicalAcceleration(model, data, f, pin.LOCAL_WORLD_ALIGNED).linear[:2] for f in fids]
+        )
+        return J, gamma
+
+    for tips in CONTACT_SETS.get(name, []):
+        label = "+".join(tips)
+        states = [cmap.sample(rng) for _ in range(args.contact_states)]
+        tau = rng.uniform(-1.0, 1.0, len(joints))
+        # Eq. (1): one batch call with the same contacts and torques.
+        rows = land_dynamics(
+            args.land, name, states, args.interpreted, ["--contacts", ",".join(tips), "--tau", csv(tau)]
+        )
+        for (q, qd), row in zip(states, rows):
+            qp, vp = cmap.to_pinocchio(q, qd)
+            tau_p = np.zeros(model.nv)
+            tau_p[ix[len(cmap.coords) - len(joints):]] = tau
+            J, gamma = contact_terms(qp, vp, tips)
+            ddq = pin.forwardDynamics(model, data, qp, vp, tau_p, J, gamma)
+            lam = data.lambda_c.copy()
+            record(f"{label} dynamics qdd", np.array(row["qdd"]), ddq[ix])
+            for k, t in enumerate(tips):
+                record(f"{label} dynamics lambda", np.array(row["lambda"][t]), lam[2 * k : 2 * k + 2])
+        # Eq. (3): one call per state, falling so that the tips push.
+        for q, qd in states:
+            if "y" in cmap.coords:
+                qd[cmap.coords.index("y")] = rng.uniform(-5.0, -3.0)
+            e = float(rng.uniform(0.0, 0.5))
+            out = json.loads(
+                run_land(
+                    args.land,
+                    ["impact"]
+                    + model_args(name, args.interpreted)
+                    + ["--q", csv(q), "--qd-minus", csv(qd), "--contacts", ",".join(tips), "--restitution", repr(e)],
+                )
+            )
+            if out["released"]:
+                skipped += 1  # Pinocchio does not release pulling contacts
+                continue
+            qp, vp = cmap.to_pinocchio(q, qd)
+            J, _ = contact_terms(qp, vp, tips)
+            v_after = pin.impulseDynamics(model, data, qp, vp, J, e)
+            imp = data.impulse_c.copy()
+            record(f"{label} impact qd_plus", np.array(out["qd_plus"]), v_after[ix])
+            for k, t in enumerate(tips):
+                record(f"{label} impact impulse", np.array(out["contact_impulses"][t]), imp[2 * k : 2 * k + 2])
+            record(f"{label} impact rotational_residual", np.array([out["rotational_residual"]]), np.zeros(1))
+    if errors:
+        print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released)")
+        for key, err in errors.items():
+            flag = "ok" if err <= args.tol else "FAIL"
+            print(f"   {key:<40s} {err:10.3e}  {flag}")
+    return errors
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("models", nargs="*", default=DEFAULT_MODELS, help="models (default: %(default)s)")
@@ -287,6 +391,9 @@ def main():
         help="land binary (default: $LAND or target/debug/land in the repo root)",
     )
     parser.add_argument("--states", type=int, default=50, help="random states per model (default 50)")
+    parser.add_argument(
+        "--contact-states", type=int, default=20, help="random states per contact set (default 20)"
+    )
     parser.add_argument("--seed", type=int, default=20240601, help="random seed")
     parser.add_argument("--tol", type=float, default=1e-9, help="failure threshold (default 1e-9)")
     parser.add_argument("--interpreted", action="store_true", help="check land's interpreter instead")
@@ -298,6 +405,7 @@ def main():
     try:
         for name in args.models:
             errors = check_model(name, args, rng)
+            errors.update(check_contacts(name, args, rng))
             worst[name] = max(errors.values())
     except StructuralError as e:
         print(f"STRUCTURAL MISMATCH: {e}", file=sys.stderr)
