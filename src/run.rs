@@ -14,9 +14,8 @@ pub fn run_scenario(
     scenario: &mut Scenario,
     dir: &Path,
 ) -> std::io::Result<(Summary, Option<SimError>)> {
-    let model = crate::generated_model(&scenario.spec.model).expect("validated model name");
-    let mut files = RunFiles::create(dir, scenario.info, &scenario.config.tips)?;
-    let (summary, error) = model.simulate(
+    let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
+    let (summary, error) = scenario.model.simulate(
         &scenario.q0,
         &scenario.qd0,
         &scenario.config,

@@ -298,7 +298,8 @@ impl std::error::Error for ScenarioError {}
 pub struct Scenario {
     pub name: String,
     pub spec: ScenarioSpec,
-    pub info: &'static ModelInfo,
+    /// The generated model it runs on.
+    pub model: Box<dyn catland_runtime::DynModel>,
     pub q0: Vec<f64>,
     pub qd0: Vec<f64>,
     pub config: SimConfig,
@@ -433,7 +434,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
             ),
         )
     })?;
-    let info = model.info().expect("generated models have static info");
+    let info = model.info();
     let duration = positive(field("duration"), spec.duration)?;
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;
@@ -442,7 +443,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let controller = controller(&spec.controller, info, base)?;
     Ok(Scenario {
         name: name.to_string(),
-        info,
+        model,
         q0,
         qd0,
         config,
@@ -686,9 +687,9 @@ fn sim_config(
     })
 }
 
-/// The model's control delay h.
-fn model_control_delay(_info: &ModelInfo) -> f64 {
-    0.01
+/// The model's control delay h (model file `control_delay`).
+fn model_control_delay(info: &ModelInfo) -> f64 {
+    info.control_delay
 }
 
 fn controller(

@@ -95,6 +95,14 @@ fn passive_drops_balance_energy_and_rigid_contacts_do_not_drift() {
         }
         if name == "drop_rigid" {
             assert!(summary.events["impact"] > 0);
+            for i in rec.events.iter().filter_map(|e| e.impact.as_ref()) {
+                assert!(
+                    i.rotational_residual < 1e-9,
+                    "residual {}",
+                    i.rotational_residual
+                );
+                assert!(!i.joint_impulses.is_empty());
+            }
             assert!(summary.max_drift < 1e-6, "drift {}", summary.max_drift);
             assert!(
                 summary.max_penetration < 1e-6,

@@ -2,7 +2,7 @@
 //! (the CLI, cross-checks against the interpreter). Per-step algorithms use
 //! the fixed-size [`Model`] trait instead.
 
-use nalgebra::{DMatrix, DVector, SVector, Vector2};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
 use crate::controller::Controller;
 use crate::model::{Model, ModelInfo};
@@ -18,6 +18,12 @@ pub trait DynModel: Send + Sync {
     fn dof(&self) -> usize {
         self.coordinates().len()
     }
+    /// The model's static description (bodies, joints, points, limits).
+    fn info(&self) -> &ModelInfo;
+    /// T(q): per body [x, y, φ] of the centre of mass.
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>>;
+    /// T̄(q) per body, each 3 × dof.
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>>;
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64>;
     fn d_eom(&self, q: &[f64], qd: &[f64]) -> DVector<f64>;
     fn point_position(&self, point: usize, q: &[f64]) -> Vector2<f64>;
@@ -30,10 +36,6 @@ pub trait DynModel: Send + Sync {
     fn angular_momentum_row(&self, q: &[f64]) -> DMatrix<f64>;
     fn kinetic_energy(&self, q: &[f64], qd: &[f64]) -> f64;
     fn potential_energy(&self, q: &[f64]) -> f64;
-    /// The static description, for generated models.
-    fn info(&self) -> Option<&'static ModelInfo> {
-        None
-    }
     /// Runs the hybrid simulator ([`simulate`]) from (q0, q̇0). Only
     /// generated models can be simulated: the default reports that.
     fn simulate(
@@ -88,6 +90,19 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
             .map(|p| p.name.to_string())
             .collect()
     }
+    fn info(&self) -> &ModelInfo {
+        self.0.info()
+    }
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>> {
+        let mut out = vec![Vector3::zeros(); self.0.info().bodies.len()];
+        self.0.body_poses(&fixed(q), &mut out);
+        out
+    }
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>> {
+        let mut out = vec![SMatrix::<f64, 3, N>::zeros(); self.0.info().bodies.len()];
+        self.0.body_jacobians(&fixed(q), &mut out);
+        out.iter().map(dynamic).collect()
+    }
     fn mass_matrix(&self, q: &[f64]) -> DMatrix<f64> {
         dynamic(&self.0.mass_matrix(&fixed(q)))
     }
@@ -123,9 +138,6 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
     }
     fn potential_energy(&self, q: &[f64]) -> f64 {
         self.0.potential_energy(&fixed(q))
-    }
-    fn info(&self) -> Option<&'static ModelInfo> {
-        Some(self.0.info())
     }
     fn simulate(
         &self,

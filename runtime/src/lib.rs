@@ -3,9 +3,10 @@
 //! [`model::Model`] is the trait the generated code implements, and
 //! [`dynamic::DynModel`] a size-erased view of it for tools. On top of it:
 //! constrained dynamics (paper Eq. 1, [`constrained`]), Newtonian impacts
-//! (paper Eq. 3, [`impact`]), ground models ([`surface`]), the servo and
-//! control delay ([`servo`], [`controller`]), and the event-located hybrid
-//! simulator ([`flow`], [`events`], [`simulate`], [`record`]).
+//! (paper Eq. 3, [`impact`]), in-joint impulses (paper Eq. 4/8,
+//! [`in_joint`]), ground models ([`surface`]), the servo and control delay
+//! ([`servo`], [`controller`]), and the event-located hybrid simulator
+//! ([`flow`], [`events`], [`simulate`], [`record`]).
 
 pub mod constrained;
 pub mod controller;
@@ -13,6 +14,7 @@ pub mod dynamic;
 pub mod events;
 pub mod flow;
 pub mod impact;
+pub mod in_joint;
 pub mod model;
 pub mod record;
 pub mod servo;

@@ -67,6 +67,27 @@ pub struct ImpactRecord {
     pub kinetic_energy_after: f64,
     pub qd_minus: Vec<f64>,
     pub qd_plus: Vec<f64>,
+    /// Per joint (revolute and welded), paper Eq. (4)/(8).
+    pub joint_impulses: Vec<JointImpulseRecord>,
+    /// Largest rotational residual of a revolute joint, N·m·s (0 for ideal joints).
+    pub rotational_residual: f64,
+}
+
+/// The force impulse a joint transmits in an impact (parent on child), N·s.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointImpulseRecord {
+    pub joint: String,
+    /// World frame.
+    pub x: f64,
+    pub y: f64,
+    /// Along and across the child link's axis ("harmful" = perpendicular).
+    pub parallel: f64,
+    pub perpendicular: f64,
+    /// Along and across the parent link's axis.
+    pub parent_parallel: f64,
+    pub parent_perpendicular: f64,
+    /// Moment impulse, N·m·s (the stop's impulse, or the weld's).
+    pub moment: f64,
 }
 
 /// One event.

@@ -23,8 +23,11 @@ use crate::flow::{
     ContactMode, Continuous, Flow, JointMode, Modes, Stabilization, System, Work, rk4_step,
 };
 use crate::impact::{ImpactConstraint, solve_impact};
+use crate::in_joint::in_joint_impulses;
 use crate::model::Model;
-use crate::record::{Dissipation, Event, ImpactRecord, Observer, Sample, Summary};
+use crate::record::{
+    Dissipation, Event, ImpactRecord, JointImpulseRecord, Observer, Sample, Summary,
+};
 use crate::servo::{CommandSchedule, Servo};
 use crate::surface::{Surface, Touchdown};
 
@@ -642,6 +645,8 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             kinetic_energy_after: ke_after,
             qd_minus: qd_minus.as_slice().to_vec(),
             qd_plus: result.qd_plus.as_slice().to_vec(),
+            joint_impulses: Vec::new(),
+            rotational_residual: 0.0,
         };
         for i in tips_in {
             let name = self.tip_name(i);
@@ -687,9 +692,58 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 *mode = JointMode::Free;
             }
         }
+        self.joint_impulses(&q, &(self.x.qd - qd_minus), &mut record)?;
         let mut values = BTreeMap::new();
         values.insert("energy_loss", ke_before - ke_after);
         self.emit_impact(values, record)
+    }
+
+    /// In-joint impulses of an impact (paper Eq. 4/8) into its record.
+    fn joint_impulses(
+        &self,
+        q: &SVector<f64, N>,
+        delta: &SVector<f64, N>,
+        record: &mut ImpactRecord,
+    ) -> Result<(), SimError> {
+        let info = self.system.info;
+        let contacts: Vec<(usize, Vector2<f64>)> = record
+            .contact_impulses
+            .iter()
+            .map(|(n, r)| (info.point_index(n).expect("tip"), Vector2::new(r[0], r[1])))
+            .collect();
+        let stops: Vec<(usize, f64)> = record
+            .stop_impulses
+            .iter()
+            .map(|(n, r)| {
+                (
+                    info.joints[info.joint_index(n).expect("joint")].coordinate,
+                    *r,
+                )
+            })
+            .collect();
+        let result =
+            in_joint_impulses(self.system.model, q, delta, &contacts, &stops).map_err(|e| {
+                SimError::NonFinite {
+                    t: self.t,
+                    what: format!("in-joint impulses: {e}"),
+                }
+            })?;
+        record.rotational_residual = result.rotational_residual;
+        record.joint_impulses = result
+            .joints
+            .iter()
+            .map(|j| JointImpulseRecord {
+                joint: j.name.clone(),
+                x: j.force.x,
+                y: j.force.y,
+                parallel: j.child_axis.parallel,
+                perpendicular: j.child_axis.perpendicular,
+                parent_parallel: j.parent_axis.parallel,
+                parent_perpendicular: j.parent_axis.perpendicular,
+                moment: j.moment,
+            })
+            .collect();
+        Ok(())
     }
 
     /// Makes the active set consistent: releases pulling constraints and

@@ -1,0 +1,175 @@
+//! Scenario files: the shipped ones load; bad input gets file, line:column,
+//! field and expectation; `land simulate` exits non-zero on a failed run
+//! and keeps its files.
+
+use std::path::Path;
+use std::process::Command;
+
+use catland::scenario::Scenario;
+
+fn error(text: &str) -> String {
+    match Scenario::parse(text, "bad.ron", "bad", Path::new(".")) {
+        Ok(_) => panic!("accepted: {text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const GOOD: &str = r#"Scenario(
+    model: "cat7",
+    initial: Drop(clearance: 0.05, posture: {"qw": Deg(0.0), "qft": Deg(0.0), "qfs": Deg(0.0), "qbt": Deg(0.0), "qbs": Deg(0.0)}),
+    ground: Rigid(restitution: 0.05, bounce_threshold: 0.05),
+    controller: Hold,
+    duration: 0.5,
+)"#;
+
+#[test]
+fn shipped_scenarios_load() {
+    for name in ["drop_rigid", "drop_deformable", "pendulum_stop"] {
+        Scenario::load(Path::new(&format!("scenarios/{name}.ron")))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+    Scenario::parse(GOOD, "good.ron", "good", Path::new(".")).unwrap();
+}
+
+#[test]
+fn bad_scenarios_say_where_and_what() {
+    let cases = [
+        (
+            GOOD.replace("cat7", "dog9"),
+            "bad.ron:2:5: `model`: unknown model `dog9`",
+        ),
+        (
+            GOOD.replace("restitution: 0.05", "restitution: 1.5"),
+            "`ground.restitution`: expected a restitution coefficient in [0, 1], found 1.5",
+        ),
+        (
+            GOOD.replace("duration: 0.5", "duration: -1.0"),
+            "`duration`: expected a positive number",
+        ),
+        (
+            GOOD.replace("\"qbs\": Deg(0.0)", "\"qxx\": Deg(0.0)"),
+            "`initial.posture`: unknown joint `qxx`",
+        ),
+        (
+            GOOD.replace(", \"qbs\": Deg(0.0)", ""),
+            "missing joint `qbs`",
+        ),
+        (
+            GOOD.replace("\"qfs\": Deg(0.0)", "\"qfs\": Deg(170.0)"),
+            "joint `qfs` starts at 2.9671 rad, outside its limits",
+        ),
+        (
+            GOOD.replace("controller: Hold", "controller: Hold, speed: 3"),
+            "bad.ron",
+        ),
+        (
+            GOOD.replace(
+                "duration: 0.5,",
+                "duration: 0.5, integrator: (step: 1e-4, event_tolerance: 1e-3),",
+            ),
+            "`integrator.event_tolerance`: expected a tolerance below the step",
+        ),
+        (
+            GOOD.replace("model: \"cat7\"", "model: \"pendulum2\""),
+            "`Drop` needs a floating base",
+        ),
+        (
+            GOOD.replace("controller: Hold", "controller: Replay(\"nope.csv\")"),
+            "`controller`: cannot read ./nope.csv",
+        ),
+        (
+            GOOD.replace(
+                "Rigid(restitution: 0.05, bounce_threshold: 0.05)",
+                "Deformable(stiffness: 0.0, exponent: 1.0, damping: 20.0, damping_depth: 0.01)",
+            ),
+            "`ground.stiffness`: expected a positive number, found 0",
+        ),
+    ];
+    for (text, expected) in cases {
+        let e = error(&text);
+        assert!(e.contains(expected), "`{e}` lacks `{expected}`");
+    }
+    assert!(
+        error("Scenario(model: \"cat7\"").starts_with("bad.ron:1:"),
+        "syntax errors have a position"
+    );
+}
+
+fn land() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_land"))
+}
+
+#[test]
+fn simulate_writes_its_files_and_a_failed_run_keeps_them() {
+    let dir = std::env::temp_dir().join(format!("catland-sim-{}", std::process::id()));
+    let out = land()
+        .args([
+            "simulate",
+            "--scenario",
+            "scenarios/pendulum_stop.ron",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["completed"], true);
+    assert!(summary["events"]["stop_reached"].as_u64().unwrap() >= 1);
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    assert_eq!(header[..3], ["t", "q_q1", "q_q2"]);
+    assert!(csv.lines().count() > 1000);
+    assert!(!csv.contains("NaN") && !csv.contains("inf"));
+    // A crash: non-zero exit, the reason, the files up to the failure.
+    let crash = dir.join("crash.ron");
+    std::fs::write(
+        &crash,
+        GOOD.replace("clearance: 0.05", "clearance: 0.3")
+            .replace("\"qw\": Deg(0.0)", "\"qw\": Deg(20.0)")
+            .replace("\"qfs\": Deg(0.0)", "\"qfs\": Deg(20.0)")
+            .replace("\"qbs\": Deg(0.0)", "\"qbs\": Deg(-20.0)")
+            .replace("duration: 0.5", "duration: 2.0"),
+    )
+    .unwrap();
+    let out_dir = dir.join("crash");
+    let out = land()
+        .args(["simulate", "--scenario"])
+        .arg(&crash)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("crash at t =") && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["completed"], false);
+    assert_eq!(summary["crashed"], true);
+    let events = std::fs::read_to_string(out_dir.join("events.jsonl")).unwrap();
+    assert!(events.lines().last().unwrap().contains("\"crash\""));
+    let rows = std::fs::read_to_string(out_dir.join("timeseries.csv"))
+        .unwrap()
+        .lines()
+        .count();
+    assert!(rows > 100, "{rows} rows");
+    // Bad input: a clear error, no files.
+    let out = land()
+        .args(["simulate", "--scenario", "models/cat7.ron"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.starts_with("error: models/cat7.ron:"), "{stderr}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
