@@ -2,8 +2,8 @@
 //!
 //! [`model::Model`] is the trait the generated code implements, and
 //! [`dynamic::DynModel`] a size-erased view of it for tools. Generic over any
-//! model so far: constrained dynamics (paper Eq. 1, [`constrained`]) and
-//! Newtonian impacts (paper Eq. 3, [`impact`]), in-joint impulses (paper
+//! model so far: constrained dynamics (paper Eq. 1, [`constrained`]),
+//! Newtonian impacts (paper Eq. 3, [`impact`]) and in-joint impulses (paper
 //! Eq. 4/8, [`in_joint`]). Ground models, joint stops as
 //! switching constraints, servos and the hybrid simulator are still to come.
 
