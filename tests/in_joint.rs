@@ -328,7 +328,12 @@ fn size_erased_paths_agree() {
             let mm = dm.mass_matrix(q.as_slice());
             let rd = solve_impact_dyn(&mm, &DVector::from_column_slice(qd.as_slice()), &c).unwrap();
             let dd = &rd.qd_plus - DVector::from_column_slice(qd.as_slice());
-            assert!((dd - DVector::from_column_slice(delta.as_slice())).amax() < 1e-12);
+            // Only when nothing pulled: the generic solver lets a pulling
+            // contact slip before releasing it, the size-erased one (land
+            // impact) releases it.
+            if rd.released.is_empty() {
+                assert!((dd - DVector::from_column_slice(delta.as_slice())).amax() < 1e-12);
+            }
             let rj = in_joint_impulses_dyn(dm, q.as_slice(), delta.as_slice(), &contacts, &stops)
                 .unwrap();
             assert_eq!(rj.joints.len(), r.joints.len());
