@@ -11,6 +11,21 @@ pub struct Observation<'a> {
     pub t: f64,
     pub q: &'a [f64],
     pub qd: &'a [f64],
+    /// One per contact tip, in the scenario's order.
+    pub contacts: &'a [ContactState],
+}
+
+/// A contact tip as a controller sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactState {
+    /// Point index in the model.
+    pub point: usize,
+    /// `"open"`, `"pivot"`, `"slide"`, `"anchored"` or `"unloaded"`.
+    pub mode: &'static str,
+    /// Ground force on the robot at the tip [Fx, Fy], N.
+    pub force: [f64; 2],
+    /// Where a pivot or a deformable spring is anchored.
+    pub anchor: Option<[f64; 2]>,
 }
 
 /// One command: per revolute joint, in joint order.

@@ -17,7 +17,7 @@ use std::time::Instant;
 use nalgebra::{SVector, Vector2};
 
 use crate::constrained::SolveError;
-use crate::controller::{Controller, Observation};
+use crate::controller::{ContactState, Controller, Observation};
 use crate::events::{EventKind, EventSwitches, EventValues, event_values};
 use crate::flow::{
     ContactMode, Continuous, Flow, JointMode, Modes, Stabilization, System, Work, rk4_step,
@@ -426,10 +426,12 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         let t = self.t;
         if due(self.next_control as f64 * self.config.control_period, t) {
             self.next_control += 1;
+            let contacts = self.contact_states();
             let obs = Observation {
                 t,
                 q: self.x.q.as_slice(),
                 qd: self.x.qd.as_slice(),
+                contacts: &contacts,
             };
             let command = self
                 .controller
@@ -447,6 +449,32 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             self.record()?;
         }
         Ok(())
+    }
+
+    fn contact_states(&self) -> Vec<ContactState> {
+        self.modes
+            .contacts
+            .iter()
+            .enumerate()
+            .map(|(i, mode)| {
+                let (name, anchor) = match *mode {
+                    ContactMode::Open => ("open", None),
+                    ContactMode::Pivot { anchor } => ("pivot", Some([anchor.x, anchor.y])),
+                    ContactMode::Slide { .. } => ("slide", None),
+                    ContactMode::Anchored { anchor, loaded } => (
+                        if loaded { "anchored" } else { "unloaded" },
+                        Some([anchor.x, anchor.y]),
+                    ),
+                };
+                let f = self.flow.contact_force[i];
+                ContactState {
+                    point: self.system.tips[i],
+                    mode: name,
+                    force: [f.x, f.y],
+                    anchor,
+                }
+            })
+            .collect()
     }
 
     fn tip_name(&self, i: usize) -> String {
