@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
 use catland_runtime::constrained::solve_dyn;
-use catland_runtime::impact::{DynImpactConstraint, solve_impact_dyn};
+use catland_runtime::impact::{ImpactConstraint, solve_impact_dyn};
 use catland_runtime::in_joint::{AxisComponents, in_joint_impulses_dyn};
 use catland_runtime::model::{ModelInfo, PointRole};
 use nalgebra::{DMatrix, DVector, Vector2};
@@ -251,6 +251,9 @@ pub struct ImpactReport {
     pub stop_impulses: BTreeMap<String, f64>,
     /// Contacts and stops released because their impulse would pull.
     pub released: Vec<String>,
+    /// Contacts whose two-row impulse would pull, solved with the normal row
+    /// only (their tangential impulse is 0).
+    pub slipped: Vec<String>,
     pub joint_impulses: BTreeMap<String, JointImpulseReport>,
     /// max |rotational residual| (revolute joints, and a floating root's
     /// angular balance), N·m·s.
@@ -274,17 +277,22 @@ pub fn impact_report(
     let info = model.info();
     let (q, qd) = (&state.q[..], &state.qd[..]);
     let n = q.len();
-    let mut constraints: Vec<DynImpactConstraint> = contacts
+    let mut constraints: Vec<ImpactConstraint> = contacts
         .iter()
         .map(|&p| {
-            DynImpactConstraint::contact(info.points[p].name, &model.point_jacobian(p, q), e_n, e_t)
+            ImpactConstraint::contact_dyn(
+                info.points[p].name,
+                &model.point_jacobian(p, q),
+                e_n,
+                e_t,
+            )
         })
         .collect();
     for &j in stops {
         let joint = &info.joints[j];
         let x = q[joint.coordinate];
         let upper = (x - joint.upper).abs() <= (x - joint.lower).abs();
-        constraints.push(DynImpactConstraint::joint_stop(
+        constraints.push(ImpactConstraint::joint_stop(
             joint.name,
             joint.coordinate,
             n,
@@ -340,6 +348,7 @@ pub fn impact_report(
         contact_impulses,
         stop_impulses,
         released: r.released,
+        slipped: r.slipped,
         joint_impulses,
         rotational_residual: joints.rotational_residual,
         root_residual: joints.root_residual.map(|v| [v.x, v.y, v.z]),

@@ -203,7 +203,7 @@ fn dynamics_constraint_errors_are_clear() {
 // impact
 // ---------------------------------------------------------------------------
 
-const IMPACT_KEYS: [&str; 10] = [
+const IMPACT_KEYS: [&str; 11] = [
     "coordinates",
     "contact_impulses",
     "joint_impulses",
@@ -211,6 +211,7 @@ const IMPACT_KEYS: [&str; 10] = [
     "kinetic_energy_before",
     "qd_plus",
     "released",
+    "slipped",
     "root_residual",
     "rotational_residual",
     "stop_impulses",

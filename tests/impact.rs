@@ -26,7 +26,7 @@ fn state(k: usize) -> (V8, V8) {
 }
 
 /// A contact with the same restitution on both rows (E = e·I).
-fn contact(name: &str, q: &V8, e: f64) -> ImpactConstraint<8> {
+fn contact(name: &str, q: &V8, e: f64) -> ImpactConstraint {
     let i = cat7::INFO.point_index(name).unwrap();
     ImpactConstraint::contact(name, &cat7::Model.point_jacobian(i, q), e, e)
 }
@@ -91,7 +91,7 @@ fn a_joint_stop_is_a_plastic_row() {
     let (q, qd) = state(1);
     let mm = m.mass_matrix(&q);
     // qft (coordinate 4) runs into its upper stop at +2 rad/s.
-    let c = [ImpactConstraint::joint_stop("qft", 4, true)];
+    let c = [ImpactConstraint::joint_stop("qft", 4, 8, true)];
     let r = solve_impact(&mm, &qd, &c).unwrap();
     assert!(r.qd_plus[4].abs() < 1e-12, "stopped: {}", r.qd_plus[4]);
     let rho = r.impulses[0].1[0];
@@ -100,4 +100,47 @@ fn a_joint_stop_is_a_plastic_row() {
     let p = |qd: &V8| m.linear_momentum_rows(&q) * qd;
     assert!((p(&r.qd_plus) - p(&qd)).amax() < 1e-12);
     assert!(m.kinetic_energy(&q, &r.qd_plus) <= m.kinetic_energy(&q, &qd));
+}
+
+#[test]
+fn a_sliding_tip_whose_impulse_would_pull_slips_instead() {
+    // Fast tangential, slow normal arrival: Newton's two-row law wants a
+    // pulling normal impulse; the contact then takes a normal impulse only.
+    let m = cat7::Model;
+    let mut found = 0;
+    for k in 0..200 {
+        let f = k as f64;
+        let (q, mut qd) = state(k % 5);
+        qd[0] = 3.0 * (0.7 * f).sin();
+        qd[1] = -0.2 - 0.3 * (1.3 * f).cos().abs();
+        qd[2] = 4.0 * (0.3 * f).cos();
+        let i = cat7::INFO.point_index("front_tip").unwrap();
+        let jac = m.point_jacobian(i, &q);
+        let v = jac * qd;
+        if v.y >= 0.0 {
+            continue;
+        }
+        let r = solve_impact(&m.mass_matrix(&q), &qd, &[contact("front_tip", &q, 0.05)]).unwrap();
+        if r.slipped.is_empty() {
+            continue;
+        }
+        found += 1;
+        assert!(
+            r.released.is_empty(),
+            "an approaching tip is never released alone"
+        );
+        let rho = &r.impulses[0].1;
+        assert_eq!(rho[0], 0.0, "no tangential impulse when slipping");
+        assert!(rho[1] > 0.0, "the normal impulse pushes: {rho}");
+        let v_plus = jac * r.qd_plus;
+        assert!(
+            (v_plus.y + 0.05 * v.y).abs() < 1e-10,
+            "normal restitution law {v_plus}"
+        );
+        let mm = m.mass_matrix(&q);
+        let jump = mm * (r.qd_plus - qd) - jac.transpose() * nalgebra::Vector2::new(0.0, rho[1]);
+        assert!(jump.amax() < 1e-10, "momentum balance {jump}");
+        assert!(m.kinetic_energy(&q, &r.qd_plus) <= m.kinetic_energy(&q, &qd) + 1e-12);
+    }
+    assert!(found > 0, "no sliding case among the states tried");
 }

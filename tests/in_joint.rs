@@ -7,9 +7,7 @@
 use catland::interpreted::InterpretedModel;
 use catland::models::{cat7, hopper3, pendulum2};
 use catland_codegen::Interpreter;
-use catland_runtime::impact::{
-    DynImpactConstraint, ImpactConstraint, solve_impact, solve_impact_dyn,
-};
+use catland_runtime::impact::{ImpactConstraint, solve_impact, solve_impact_dyn};
 use catland_runtime::in_joint::{
     InJointImpulses, JointType, in_joint_impulses, in_joint_impulses_dyn,
 };
@@ -72,7 +70,7 @@ fn impact_and_joints<const N: usize>(
     e: f64,
 ) -> Outcome<N> {
     let info = m.info();
-    let mut c: Vec<ImpactConstraint<N>> = tips
+    let mut c: Vec<ImpactConstraint> = tips
         .iter()
         .map(|t| {
             let i = info.point_index(t).unwrap();
@@ -84,6 +82,7 @@ fn impact_and_joints<const N: usize>(
         c.push(ImpactConstraint::joint_stop(
             "stop",
             coordinate,
+            N,
             qd[coordinate] > 0.0,
         ));
     }
@@ -317,23 +316,23 @@ fn size_erased_paths_agree() {
         let (delta, contacts, stops, r) =
             impact_and_joints(&m, &q, &qd, &["rear_tip", "front_tip"], Some(6), 0.05);
         for dm in [&erased as &dyn DynModel, &interp] {
-            let c: Vec<DynImpactConstraint> = ["rear_tip", "front_tip"]
+            let c: Vec<ImpactConstraint> = ["rear_tip", "front_tip"]
                 .iter()
                 .map(|t| {
                     let i = cat7::INFO.point_index(t).unwrap();
-                    DynImpactConstraint::contact(t, &dm.point_jacobian(i, q.as_slice()), 0.05, 0.05)
+                    ImpactConstraint::contact_dyn(
+                        t,
+                        &dm.point_jacobian(i, q.as_slice()),
+                        0.05,
+                        0.05,
+                    )
                 })
-                .chain([DynImpactConstraint::joint_stop("stop", 6, 8, qd[6] > 0.0)])
+                .chain([ImpactConstraint::joint_stop("stop", 6, 8, qd[6] > 0.0)])
                 .collect();
             let mm = dm.mass_matrix(q.as_slice());
             let rd = solve_impact_dyn(&mm, &DVector::from_column_slice(qd.as_slice()), &c).unwrap();
             let dd = &rd.qd_plus - DVector::from_column_slice(qd.as_slice());
-            // Only when nothing pulled: the generic solver lets a pulling
-            // contact slip before releasing it, the size-erased one (land
-            // impact) releases it.
-            if rd.released.is_empty() {
-                assert!((dd - DVector::from_column_slice(delta.as_slice())).amax() < 1e-12);
-            }
+            assert!((dd - DVector::from_column_slice(delta.as_slice())).amax() < 1e-12);
             let rj = in_joint_impulses_dyn(dm, q.as_slice(), delta.as_slice(), &contacts, &stops)
                 .unwrap();
             assert_eq!(rj.joints.len(), r.joints.len());

@@ -645,6 +645,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             constraints.push(ImpactConstraint::joint_stop(
                 &name,
                 info.joints[j].coordinate,
+                N,
                 upper,
             ));
         }

@@ -363,8 +363,8 @@ def check_contacts(name, args, rng):
                     + ["--q", csv(q), "--qd-minus", csv(qd), "--contacts", ",".join(tips), "--restitution", repr(e)],
                 )
             )
-            if out["released"]:
-                skipped += 1  # Pinocchio does not release pulling contacts
+            if out["released"] or out["slipped"]:
+                skipped += 1  # Pinocchio neither releases nor slips pulling contacts
                 continue
             qp, vp = cmap.to_pinocchio(q, qd)
             J, _ = contact_terms(qp, vp, tips)
@@ -375,7 +375,7 @@ def check_contacts(name, args, rng):
                 record(f"{label} impact impulse", np.array(out["contact_impulses"][t]), imp[2 * k : 2 * k + 2])
             record(f"{label} impact rotational_residual", np.array([out["rotational_residual"]]), np.zeros(1))
     if errors:
-        print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released)")
+        print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released or slipped)")
         for key, err in errors.items():
             flag = "ok" if err <= args.tol else "FAIL"
             print(f"   {key:<40s} {err:10.3e}  {flag}")
