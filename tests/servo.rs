@@ -1,0 +1,72 @@
+//! Servo law and command schedule (SPEC.md §6): saturation, command
+//! clamping, zero-order hold, delay, continuity of the reference.
+
+use catland_runtime::controller::Command;
+use catland_runtime::servo::{CommandSchedule, Servo};
+
+fn servo() -> Servo {
+    Servo {
+        kp: 1.2,
+        kd: 1.2,
+        max_torque: 1.67,
+        max_speed: 6.2,
+    }
+}
+
+fn command(v: f64) -> Command {
+    Command {
+        velocity: vec![v],
+        feedforward: vec![0.1],
+    }
+}
+
+#[test]
+fn pd_law_with_feedforward_and_saturation() {
+    let s = servo();
+    // τ = τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇)
+    let t = s.torque(0.1, 0.5, 1.0, 0.2, 0.4);
+    assert!((t.demanded - (0.1 + 1.2 * 0.3 + 1.2 * 0.6)).abs() < 1e-15);
+    assert_eq!(t.applied, t.demanded);
+    let big = s.torque(0.0, 3.0, 0.0, 0.0, 0.0);
+    assert!((big.demanded - 3.6).abs() < 1e-15);
+    assert_eq!(big.applied, 1.67);
+    assert_eq!(s.torque(0.0, -3.0, 0.0, 0.0, 0.0).applied, -1.67);
+    // A command beyond the motor's speed limit is clamped before the law.
+    let fast = s.torque(0.0, 0.0, 100.0, 0.0, 0.0);
+    assert!((fast.demanded - 1.2 * 6.2).abs() < 1e-12);
+}
+
+#[test]
+fn commands_take_effect_after_the_delay_and_hold() {
+    let mut sched = CommandSchedule::holding(&[0.3]);
+    assert_eq!(sched.reference(0, 0.5), 0.3);
+    assert_eq!(sched.velocity(0), 0.0);
+    // Computed at 0.00, effective at 0.01 (delay h = 0.01).
+    sched.push(0.01, command(2.0));
+    sched.push(0.02, command(-1.0));
+    assert_eq!(sched.next_change(), Some(0.01));
+    assert!(!sched.advance_to(0.005), "nothing due yet");
+    assert_eq!(sched.velocity(0), 0.0);
+    assert!(sched.advance_to(0.01));
+    assert_eq!(sched.velocity(0), 2.0);
+    assert_eq!(sched.feedforward(0), 0.1);
+    assert_eq!(sched.next_change(), Some(0.02));
+    // q_d integrates the held command: 0.3 + 2 (t − 0.01).
+    assert!((sched.reference(0, 0.015) - 0.31).abs() < 1e-15);
+    assert!(sched.advance_to(0.02));
+    // Continuous across the change, then slope −1.
+    assert!((sched.reference(0, 0.02) - 0.32).abs() < 1e-15);
+    assert!((sched.reference(0, 0.03) - 0.31).abs() < 1e-15);
+    assert_eq!(sched.next_change(), None);
+}
+
+#[test]
+fn several_due_commands_apply_in_order() {
+    let mut sched = CommandSchedule::holding(&[0.0]);
+    sched.push(0.01, command(1.0));
+    sched.push(0.02, command(3.0));
+    assert!(sched.advance_to(0.025));
+    assert_eq!(sched.velocity(0), 3.0);
+    // 1 rad/s for 0.01 s, then 3 rad/s from 0.02.
+    assert!((sched.reference(0, 0.03) - (0.01 + 0.03)).abs() < 1e-15);
+}
