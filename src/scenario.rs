@@ -9,7 +9,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use catland_codegen::model::Angle;
-use catland_codegen::span::{Position, SpanTree, Step};
+use catland_codegen::span::{Position, SpanTree, Step, path_string};
 use catland_runtime::ModelInfo;
 use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable};
 use catland_runtime::flow::Stabilization;
@@ -405,22 +405,6 @@ impl Scenario {
             message,
         })
     }
-}
-
-fn path_string(path: &[Step]) -> String {
-    let mut s = String::new();
-    for step in path {
-        match step {
-            Step::Field(f) => {
-                if !s.is_empty() {
-                    s.push('.');
-                }
-                s.push_str(f);
-            }
-            Step::Index(i) => s.push_str(&format!("[{i}]")),
-        }
-    }
-    s
 }
 
 fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fail> {

@@ -3,7 +3,7 @@
 
 use catland::models::cat7;
 use catland_runtime::Model as _;
-use catland_runtime::constrained::{ConstraintRows, solve};
+use catland_runtime::constrained::{ConstraintRows, SolveError, solve};
 use nalgebra::{SVector, Vector2};
 
 type V8 = SVector<f64, 8>;
@@ -77,4 +77,34 @@ fn dependent_rows_are_an_error_not_nan() {
     rows.push(&m.point_jacobian(i, &q), &Vector2::zeros());
     rows.push(&m.point_jacobian(i, &q), &Vector2::zeros());
     assert!(solve(&mm, &d, &rows).is_err());
+}
+
+#[test]
+fn repeated_rows_and_more_rows_than_coordinates_are_dependent() {
+    let m = cat7::Model;
+    let (q, qd) = state(1);
+    let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+    // The same tip twice: 4 rows of rank 2.
+    let mut twice = ConstraintRows::empty();
+    for _ in 0..2 {
+        twice.push(&m.point_jacobian(tip("rear_tip"), &q), &Vector2::zeros());
+    }
+    assert!(matches!(
+        solve(&mm, &d, &twice),
+        Err(SolveError::DependentConstraints(4))
+    ));
+    // Both tips pinned and every joint held: 9 rows on 8 coordinates.
+    let mut all = ConstraintRows::empty();
+    for t in ["rear_tip", "front_tip"] {
+        all.push(&m.point_jacobian(tip(t), &q), &Vector2::zeros());
+    }
+    for c in 3..8 {
+        let mut row = nalgebra::SMatrix::<f64, 1, 8>::zeros();
+        row[c] = 1.0;
+        all.push(&row, &nalgebra::SVector::<f64, 1>::zeros());
+    }
+    assert!(matches!(
+        solve(&mm, &d, &all),
+        Err(SolveError::DependentConstraints(9))
+    ));
 }

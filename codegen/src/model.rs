@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde::Deserialize;
 
-use crate::span::{Position, SpanTree, Step};
+use crate::span::{Position, SpanTree, Step, path_string};
 
 /// An angle in a model file: `Rad(1.2)` or `Deg(30.0)`; stored in radians.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
@@ -456,22 +456,6 @@ pub fn read_text(path: &Path) -> Result<String, ModelError> {
         field: String::new(),
         kind: ErrorKind::Io(e.to_string()),
     })
-}
-
-fn path_string(path: &[Step]) -> String {
-    let mut s = String::new();
-    for step in path {
-        match step {
-            Step::Field(f) => {
-                if !s.is_empty() {
-                    s.push('.');
-                }
-                s.push_str(f);
-            }
-            Step::Index(i) => s.push_str(&format!("[{i}]")),
-        }
-    }
-    s
 }
 
 type Fail = (Vec<Step>, ErrorKind);

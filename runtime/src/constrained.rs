@@ -70,6 +70,11 @@ pub struct ConstrainedAcceleration<const N: usize> {
 }
 
 /// Solves paper Eq. (1) for q̈ and λ. `forces` is d_EOM + Q_nc.
+///
+/// Allocation-free apart from λ: the k ≤ N rows are padded to an N × N
+/// block (padding rows get an identity in the Schur complement and a zero
+/// multiplier), so both Cholesky factorisations are fixed-size. More than N
+/// rows are always dependent.
 pub fn solve<const N: usize>(
     mass_matrix: &SMatrix<f64, N, N>,
     forces: &SVector<f64, N>,
@@ -77,28 +82,46 @@ pub fn solve<const N: usize>(
 ) -> Result<ConstrainedAcceleration<N>, SolveError> {
     let chol = mass_matrix.cholesky().ok_or(SolveError::MassMatrix)?;
     let free = chol.solve(forces);
-    if constraints.is_empty() {
+    let k = constraints.len();
+    if k == 0 {
         return Ok(ConstrainedAcceleration {
             qdd: free,
             lambda: DVector::zeros(0),
         });
     }
-    let t = &constraints.jacobian;
-    // M̄⁻¹ Tᵀ, column by column.
-    let mut m_inv_tt = DMatrix::zeros(N, t.nrows());
-    for (i, row) in t.row_iter().enumerate() {
-        let col = SVector::<f64, N>::from_iterator(row.iter().copied());
-        m_inv_tt.set_column(i, &chol.solve(&col));
+    if k > N {
+        return Err(SolveError::DependentConstraints(k));
     }
-    let schur = t * &m_inv_tt;
-    let rhs = &constraints.rhs - t * DVector::from_column_slice(free.as_slice());
+    let mut t = SMatrix::<f64, N, N>::zeros();
+    let mut rhs = SVector::<f64, N>::zeros();
+    for i in 0..k {
+        for j in 0..N {
+            t[(i, j)] = constraints.jacobian[(i, j)];
+        }
+        rhs[i] = constraints.rhs[i];
+    }
+    // M̄⁻¹ Tᵀ and the Schur complement T M̄⁻¹ Tᵀ, identity on the padding.
+    let m_inv_tt = chol.solve(&t.transpose());
+    let mut schur = t * m_inv_tt;
+    for i in k..N {
+        schur[(i, i)] = 1.0;
+    }
+    let rhs = rhs - t * free;
     let lambda = schur
         .cholesky()
+        .filter(|c| {
+            // A pivot far below the matrix's scale is a dependent row.
+            let l = c.l_dirty();
+            let scale = (0..k).map(|i| schur[(i, i)]).fold(0.0, f64::max);
+            (0..k).all(|i| l[(i, i)] * l[(i, i)] > 1e-12 * scale)
+        })
         .map(|c| c.solve(&rhs))
-        .ok_or(SolveError::DependentConstraints(t.nrows()))?;
-    let correction = &m_inv_tt * &lambda;
-    let qdd = free + SVector::<f64, N>::from_column_slice(correction.as_slice());
-    Ok(ConstrainedAcceleration { qdd, lambda })
+        .ok_or(SolveError::DependentConstraints(k))?;
+    let qdd = free + m_inv_tt * lambda;
+    Ok(ConstrainedAcceleration {
+        qdd,
+        lambda: DVector::from_iterator(k, lambda.iter().take(k).copied()),
+    })
 }
 
 /// [`solve`] with run-time sizes, for size-erased models (tools, the CLI):

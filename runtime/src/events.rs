@@ -157,9 +157,8 @@ pub fn event_values<M: Model<N>, const N: usize>(
                 }
             }
         }
-        for (k, &p) in system.protected.iter().enumerate() {
+        for &p in &system.protected {
             let height = system.model.point_position(p, &x.q).y - level;
-            let _ = k;
             push(EventKind::Crash(p), height, Crossing::Entering);
         }
     }

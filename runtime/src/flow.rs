@@ -114,6 +114,13 @@ pub struct Stabilization {
     pub position_gain: f64,
 }
 
+/// Position and Jacobian of a tip, computed once per evaluation.
+#[derive(Clone, Copy, Debug)]
+struct TipKinematics<const N: usize> {
+    position: Vector2<f64>,
+    jacobian: SMatrix<f64, 2, N>,
+}
+
 /// Everything fixed during a simulation.
 pub struct System<'a, M, const N: usize> {
     pub model: &'a M,
@@ -189,6 +196,18 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             torque.push(tau);
         }
         let tips = self.tips.len();
+        // Position and Jacobian of every tip touching the ground, once.
+        let kinematics: Vec<Option<TipKinematics<N>>> = modes
+            .contacts
+            .iter()
+            .zip(&self.tips)
+            .map(|(mode, &p)| {
+                (*mode != ContactMode::Open).then(|| TipKinematics {
+                    position: self.model.point_position(p, q),
+                    jacobian: self.model.point_jacobian(p, q),
+                })
+            })
+            .collect();
         let mut contact_force = vec![Vector2::zeros(); tips];
         let mut normal_force = vec![0.0; tips];
         let mut stored_energy = 0.0;
@@ -199,9 +218,10 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 ContactMode::Pivot { .. } => rows += 2,
                 ContactMode::Slide { .. } => rows += 1,
                 ContactMode::Anchored { anchor, loaded } => {
-                    let p = self.tips[i];
-                    let jac = self.model.point_jacobian(p, q);
-                    let position = self.model.point_position(p, q);
+                    let TipKinematics {
+                        position,
+                        jacobian: jac,
+                    } = kinematics[i].expect("touching tips have kinematics");
                     let surface = self.surface.expect("anchored tips need a surface");
                     let f = surface.anchored_force(*anchor, position, jac * qd);
                     normal_force[i] = f.force.y;
@@ -219,7 +239,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             .iter()
             .filter(|m| **m != JointMode::Free)
             .count();
-        let system = self.constraint_rows(rows, q, qd, modes);
+        let system = self.constraint_rows(rows, q, qd, modes, &kinematics);
         let solution = solve(&mass, &forces, &system)?;
         let lambda = &solution.lambda;
         let mut joint_lambda = vec![0.0; joints.len()];
@@ -231,7 +251,10 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 _ => continue,
             };
             k += rows;
-            let v = self.model.point_jacobian(self.tips[i], q) * qd;
+            let v = kinematics[i]
+                .expect("touching tips have kinematics")
+                .jacobian
+                * qd;
             work_rate.constraint += f.dot(&v);
             contact_force[i] = f;
             normal_force[i] = f.y;
@@ -264,6 +287,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
         modes: &Modes,
+        kinematics: &[Option<TipKinematics<N>>],
     ) -> ConstraintRows<N> {
         let Stabilization {
             velocity_gain: kv,
@@ -273,10 +297,13 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         let mut rhs = DVector::zeros(rows);
         let mut k = 0;
         for (i, mode) in modes.contacts.iter().enumerate() {
+            let p = self.tips[i];
             if let ContactMode::Pivot { anchor } = mode {
-                let p = self.tips[i];
-                let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(p, q);
-                let drift = self.model.point_position(p, q) - anchor;
+                let TipKinematics {
+                    position,
+                    jacobian: jac,
+                } = kinematics[i].expect("touching tips have kinematics");
+                let drift = position - anchor;
                 let b = -self.model.point_jdot_qd(p, q, qd) - kv * (jac * qd) - kp * drift;
                 jacobian.rows_mut(k, 2).copy_from(&jac);
                 rhs[k] = b.x;
@@ -284,9 +311,11 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 k += 2;
             }
             if let ContactMode::Slide { height } = mode {
-                let p = self.tips[i];
-                let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(p, q);
-                let drift = self.model.point_position(p, q).y - height;
+                let TipKinematics {
+                    position,
+                    jacobian: jac,
+                } = kinematics[i].expect("touching tips have kinematics");
+                let drift = position.y - height;
                 let b =
                     -self.model.point_jdot_qd(p, q, qd).y - kv * (jac.row(1) * qd)[0] - kp * drift;
                 jacobian.row_mut(k).copy_from(&jac.row(1));
