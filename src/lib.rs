@@ -4,9 +4,12 @@
 //! built by `build.rs`); [`report`] and [`summary`] serve the `land` CLI.
 
 pub mod contact;
+pub mod animation;
+pub mod figures;
 pub mod interpreted;
 pub mod output;
 pub mod report;
+pub mod report_html;
 pub mod run;
 pub mod scenario;
 pub mod summary;
