@@ -86,7 +86,10 @@ pub fn write_gif(
             let x_range = (cx - 0.35)..(cx + 0.35);
             let y_range = (clip.level - 0.05)..(clip.level + 0.55);
             let mut chart = ChartBuilder::on(&area)
-                .caption(format!("{}  t = {:.3} s", clip.title, s.t), ("sans-serif", 18))
+                .caption(
+                    format!("{}  t = {:.3} s", clip.title, s.t),
+                    ("sans-serif", 18),
+                )
                 .margin(6)
                 .build_cartesian_2d(x_range.clone(), y_range)
                 .map_err(|e| fail(&e))?;

@@ -65,7 +65,9 @@ pub fn figure_size(panels: usize) -> (u32, u32) {
 fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
@@ -90,7 +92,12 @@ where
             .flat_map(|p| p.lines.iter().flat_map(|l| l.points.iter().map(|p| p.0))),
     );
     for (panel, area) in figure.panels.iter().zip(areas) {
-        let y_range = range(panel.lines.iter().flat_map(|l| l.points.iter().map(|p| p.1)));
+        let y_range = range(
+            panel
+                .lines
+                .iter()
+                .flat_map(|l| l.points.iter().map(|p| p.1)),
+        );
         let mut chart = ChartBuilder::on(&area)
             .caption(&panel.title, ("sans-serif", 18))
             .margin(8)
@@ -114,12 +121,16 @@ where
                     .draw_series(LineSeries::new(points, RED.stroke_width(1)))
                     .map_err(|e| e.to_string())?
                     .label(&line.label)
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))),
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], RED.stroke_width(2))
+                    }),
                 LineKind::Deformable => chart
                     .draw_series(DashedLineSeries::new(points, 3, 3, BLUE.stroke_width(1)))
                     .map_err(|e| e.to_string())?
                     .label(&line.label)
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2))),
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2))
+                    }),
             };
         }
         chart
@@ -191,15 +202,19 @@ pub fn landing_figures(
     runs: &[Run],
 ) -> Vec<Figure> {
     let joints = info.joints;
-    let per_joint = |name: &str, title: &str, unit: &str, f: &dyn Fn(&catland_runtime::record::Sample, usize) -> f64| Figure {
-        name: name.to_string(),
-        title: title.to_string(),
-        panels: joints
-            .iter()
-            .enumerate()
-            .map(|(j, joint)| panel(joint.name.to_string(), unit, runs, |s| f(s, j)))
-            .collect(),
-    };
+    let per_joint =
+        |name: &str,
+         title: &str,
+         unit: &str,
+         f: &dyn Fn(&catland_runtime::record::Sample, usize) -> f64| Figure {
+            name: name.to_string(),
+            title: title.to_string(),
+            panels: joints
+                .iter()
+                .enumerate()
+                .map(|(j, joint)| panel(joint.name.to_string(), unit, runs, |s| f(s, j)))
+                .collect(),
+        };
     let mut figures = vec![
         per_joint("joint_speeds", "Joint speeds", "rad/s", &|s, j| {
             s.qd[joints[j].coordinate]
@@ -208,15 +223,25 @@ pub fn landing_figures(
             s.q[joints[j].coordinate].to_degrees()
         }),
         per_joint("torques", "Servo torques", "N·m", &|s, j| s.torque[j]),
-        per_joint("commands", "Velocity commands", "rad/s", &|s, j| s.command[j]),
+        per_joint("commands", "Velocity commands", "rad/s", &|s, j| {
+            s.command[j]
+        }),
     ];
     let mut tip_panels = Vec::new();
     let mut force_panels = Vec::new();
     for (i, tip) in tips.iter().enumerate() {
-        tip_panels.push(panel(format!("{tip} height"), "m", runs, |s| s.tip_position[i][1]));
-        tip_panels.push(panel(format!("{tip} x"), "m", runs, |s| s.tip_position[i][0]));
-        tip_panels.push(panel(format!("{tip} vy"), "m/s", runs, |s| s.tip_velocity[i][1]));
-        tip_panels.push(panel(format!("{tip} vx"), "m/s", runs, |s| s.tip_velocity[i][0]));
+        tip_panels.push(panel(format!("{tip} height"), "m", runs, |s| {
+            s.tip_position[i][1]
+        }));
+        tip_panels.push(panel(format!("{tip} x"), "m", runs, |s| {
+            s.tip_position[i][0]
+        }));
+        tip_panels.push(panel(format!("{tip} vy"), "m/s", runs, |s| {
+            s.tip_velocity[i][1]
+        }));
+        tip_panels.push(panel(format!("{tip} vx"), "m/s", runs, |s| {
+            s.tip_velocity[i][0]
+        }));
         force_panels.push(panel(format!("{tip} normal force"), "BW", runs, |s| {
             s.contact_force[i][1] / weight
         }));
@@ -245,7 +270,9 @@ pub fn landing_figures(
                 s.com_acceleration[0].hypot(s.com_acceleration[1])
             }),
             panel("COM height".into(), "m", runs, |s| s.com_position[1]),
-            panel("COM vertical velocity".into(), "m/s", runs, |s| s.com_velocity[1]),
+            panel("COM vertical velocity".into(), "m/s", runs, |s| {
+                s.com_velocity[1]
+            }),
         ],
     });
     figures

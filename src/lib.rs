@@ -3,8 +3,8 @@
 //! The generated models live in [`models`] (one module per `models/*.ron`,
 //! built by `build.rs`); [`report`] and [`summary`] serve the `land` CLI.
 
-pub mod contact;
 pub mod animation;
+pub mod contact;
 pub mod figures;
 pub mod interpreted;
 pub mod output;

@@ -69,7 +69,12 @@ pub fn write_report(
     }
     html.push_str("</table>\n");
     for (heading, text) in sections {
-        let _ = writeln!(html, "<h2>{}</h2>\n<p>{}</p>", escape(heading), escape(text));
+        let _ = writeln!(
+            html,
+            "<h2>{}</h2>\n<p>{}</p>",
+            escape(heading),
+            escape(text)
+        );
     }
     if let Some(gif) = animation {
         let _ = writeln!(

@@ -7,6 +7,7 @@ fn at(t: f64) -> Observation<'static> {
         t,
         q: &[],
         qd: &[],
+        qdd: &[],
         contacts: &[],
     }
 }

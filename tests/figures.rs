@@ -27,7 +27,11 @@ fn run(name: &str, duration: f64) -> (Scenario, Vec<Sample>) {
 fn ink(path: &Path) -> (u32, u32, f64) {
     let img = image::open(path).unwrap().to_rgb8();
     let inked = img.pixels().filter(|p| p.0 != [255, 255, 255]).count();
-    (img.width(), img.height(), inked as f64 / (img.width() * img.height()) as f64)
+    (
+        img.width(),
+        img.height(),
+        inked as f64 / (img.width() * img.height()) as f64,
+    )
 }
 
 #[test]
@@ -36,12 +40,29 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
     let (_, deformable) = run("drop_deformable", 0.3);
     let info = s.model.info();
     let runs = [
-        Run { kind: LineKind::Rigid, samples: &rigid },
-        Run { kind: LineKind::Deformable, samples: &deformable },
+        Run {
+            kind: LineKind::Rigid,
+            samples: &rigid,
+        },
+        Run {
+            kind: LineKind::Deformable,
+            samples: &deformable,
+        },
     ];
     let figures = landing_figures(info, &["rear_tip", "front_tip"], 2.865 * 9.81, &runs);
     let names: Vec<_> = figures.iter().map(|f| f.name.as_str()).collect();
-    assert_eq!(names, ["joint_speeds", "joint_angles", "torques", "commands", "tips", "contact_forces", "com"]);
+    assert_eq!(
+        names,
+        [
+            "joint_speeds",
+            "joint_angles",
+            "torques",
+            "commands",
+            "tips",
+            "contact_forces",
+            "com"
+        ]
+    );
     let dir = std::env::temp_dir().join(format!("catland-fig-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     for f in &figures {
@@ -60,8 +81,18 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
     }
     let gif = dir.join("landing.gif");
     let clips = [
-        Clip { title: "rigid".into(), samples: &rigid, level: 0.0, color: plotters::style::RED },
-        Clip { title: "deformable".into(), samples: &deformable, level: 0.0, color: plotters::style::BLUE },
+        Clip {
+            title: "rigid".into(),
+            samples: &rigid,
+            level: 0.0,
+            color: plotters::style::RED,
+        },
+        Clip {
+            title: "deformable".into(),
+            samples: &deformable,
+            level: 0.0,
+            color: plotters::style::BLUE,
+        },
     ];
     let frames = write_gif(&gif, s.model.as_ref(), &clips, 0.02, 40, 0.005).unwrap();
     assert_eq!(frames, 16);

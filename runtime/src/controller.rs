@@ -11,6 +11,8 @@ pub struct Observation<'a> {
     pub t: f64,
     pub q: &'a [f64],
     pub qd: &'a [f64],
+    /// q̈ at the sample (for accelerations a controller reports or uses).
+    pub qdd: &'a [f64],
     /// One per contact tip, in the scenario's order.
     pub contacts: &'a [ContactState],
 }

@@ -16,6 +16,7 @@ pub mod flow;
 pub mod impact;
 pub mod in_joint;
 pub mod model;
+pub mod phases;
 pub mod record;
 pub mod servo;
 pub mod simulate;

@@ -431,6 +431,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 t,
                 q: self.x.q.as_slice(),
                 qd: self.x.qd.as_slice(),
+                qdd: self.flow.qdd.as_slice(),
                 contacts: &contacts,
             };
             let command = self
