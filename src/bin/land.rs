@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use catland::contact::{Constraints, impact_report, joint_indices, restitution, tip_indices};
+use catland::experiment;
 use catland::interpreted::InterpretedModel;
 use catland::report::{State, StateError, dynamics_report_with};
 use catland::run::run_scenario;
@@ -22,9 +23,28 @@ use clap::{Args, Parser, Subcommand};
 /// default model; until that exists it prints the default model's summary.
 #[derive(Parser)]
 #[command(name = "land", version, about, long_about)]
+#[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    #[command(flatten)]
+    experiment: ExperimentArgs,
+}
+
+/// The landing experiment (no subcommand): the paper's two surfaces, or
+/// the scenarios given.
+#[derive(Args)]
+struct ExperimentArgs {
+    /// Landing scenarios to run instead of the paper's two
+    /// (scenarios/paper_rigid.ron and scenarios/paper_deformable.ron,
+    /// built into the binary). Repeat for several.
+    #[arg(long)]
+    scenario: Vec<PathBuf>,
+    /// Output directory: one sub-directory per scenario (timeseries.csv,
+    /// events.jsonl, summary.json), figures/ (PNG and SVG), landing.gif and
+    /// report.html.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
 }
 
 #[derive(Subcommand)]
@@ -185,6 +205,8 @@ enum CliError {
     #[error("the simulation stopped: {0} (files up to the failure are in {1})")]
     Simulation(String, String),
     #[error("{0}")]
+    Products(String),
+    #[error("{0}")]
     Contact(#[from] catland::contact::ContactError),
     #[error("`land impact` needs at least one of --contacts and --stops")]
     NothingHits,
@@ -209,7 +231,7 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<(), CliError> {
     match cli.command {
-        None => default_job(),
+        None => default_job(cli.experiment),
         Some(Command::Check { file }) => {
             let model = load_for_module(&file)?;
             let ok = format!("{}: ok\n", file.display());
@@ -258,13 +280,92 @@ fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {
     }
 }
 
-fn default_job() -> Result<(), CliError> {
-    let source = generated_source("cat7").ok_or_else(unknown("cat7"))?;
-    let model = Model::parse(source, "models/cat7.ron")?;
-    let note = "\nThe landing experiment (pre-landing optimisation, single and double contact on\n\
-                rigid and deformable ground) is not implemented yet; nothing was simulated.\n\
-                Available now: land check FILE, land dynamics, land urdf, land models (see land --help).\n";
-    emit_text(&(summary::summary(&model) + note))
+/// The paper's scenarios, built in so that `land` runs from anywhere.
+const PAPER_SCENARIOS: [(&str, &str); 2] = [
+    (
+        "paper_rigid",
+        include_str!("../../scenarios/paper_rigid.ron"),
+    ),
+    (
+        "paper_deformable",
+        include_str!("../../scenarios/paper_deformable.ron"),
+    ),
+];
+
+fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
+    let start = std::time::Instant::now();
+    let scenarios: Vec<Scenario> = if args.scenario.is_empty() {
+        PAPER_SCENARIOS
+            .iter()
+            .map(|(name, text)| {
+                Scenario::parse(
+                    text,
+                    &format!("scenarios/{name}.ron"),
+                    name,
+                    Path::new("scenarios"),
+                )
+            })
+            .collect::<Result<_, _>>()
+    } else {
+        args.scenario
+            .iter()
+            .map(|p| Scenario::load(p))
+            .collect::<Result<_, _>>()
+    }
+    .map_err(|e| CliError::Scenario(Box::new(e)))?;
+    let out = &args.out;
+    let mut landings = Vec::new();
+    for scenario in scenarios {
+        let dir = out.join(&scenario.name);
+        let landing = experiment::land(scenario, &dir)
+            .map_err(|e| CliError::Io(dir.display().to_string(), e))?;
+        landings.push(landing);
+    }
+    let weight = landings[0].scenario.model.info().weight();
+    let tips: Vec<&str> = {
+        let info = landings[0].scenario.model.info();
+        landings[0]
+            .scenario
+            .config
+            .tips
+            .iter()
+            .map(|&p| info.points[p].name)
+            .collect()
+    };
+    let measured: Vec<_> = landings
+        .iter()
+        .map(|l| (l, experiment::measure(l, &tips, weight)))
+        .collect();
+    let rows = experiment::comparison(&measured);
+    let mut notes = Vec::new();
+    let mut text = String::new();
+    for l in &landings {
+        let status = match &l.failure {
+            Some(f) => format!("stopped: {f}"),
+            None => format!("completed {:.3} s", l.summary.duration),
+        };
+        let line = format!(
+            "{} ({}): {status}; files in {}",
+            l.scenario.name,
+            l.surface(),
+            l.dir.display()
+        );
+        text += &line;
+        text.push('\n');
+        notes.push((format!("{} ({})", l.scenario.name, l.surface()), status));
+    }
+    let written =
+        experiment::write_products(out, &landings.iter().collect::<Vec<_>>(), &rows, &notes)
+            .map_err(CliError::Products)?;
+    text += "\n";
+    text += &experiment::table_text(&rows);
+    text += &format!(
+        "\nwrote {} figures and animation files and {} in {:.2} s\n",
+        written.len() - 1,
+        out.join("report.html").display(),
+        start.elapsed().as_secs_f64()
+    );
+    emit_text(&text)
 }
 
 /// Writes to standard output; a reader that went away (`land … | head`) is

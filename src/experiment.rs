@@ -1,0 +1,327 @@
+//! The paper's experiment end to end (`land` with no subcommand): run the
+//! landing scenarios, write each surface's files, the figures, the
+//! animation and the report, and compare with the paper (SPEC.md §8).
+
+use std::path::{Path, PathBuf};
+
+use catland_runtime::record::{Event, Observer, Recorder, Sample, Summary};
+
+use crate::animation::{Clip, write_gif};
+use crate::figures::{LineKind, Run, landing_figures, write_figure};
+use crate::output::{RunFiles, summary_json};
+use crate::report_html::{Row, write_report};
+use crate::scenario::Scenario;
+
+/// Writes the files and keeps everything in memory for the figures.
+struct Tee<'a> {
+    files: &'a mut RunFiles,
+    recorder: &'a mut Recorder,
+}
+
+impl Observer for Tee<'_> {
+    fn sample(&mut self, s: &Sample) -> std::io::Result<()> {
+        self.recorder.sample(s)?;
+        self.files.sample(s)
+    }
+    fn event(&mut self, e: &Event) -> std::io::Result<()> {
+        self.recorder.event(e)?;
+        self.files.event(e)
+    }
+}
+
+/// One landing, simulated.
+pub struct Landing {
+    pub scenario: Scenario,
+    pub summary: Summary,
+    pub failure: Option<String>,
+    pub samples: Vec<Sample>,
+    pub events: Vec<Event>,
+    pub dir: PathBuf,
+}
+
+impl Landing {
+    pub fn surface(&self) -> &str {
+        &self.summary.surface
+    }
+}
+
+/// Simulates `scenario`, writing its files into `dir`.
+pub fn land(mut scenario: Scenario, dir: &Path) -> std::io::Result<Landing> {
+    let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
+    let mut recorder = Recorder::default();
+    let (summary, error) = scenario.model.simulate(
+        &scenario.q0,
+        &scenario.qd0,
+        &scenario.config,
+        scenario.surface.as_deref(),
+        scenario.controller.as_mut(),
+        &mut Tee {
+            files: &mut files,
+            recorder: &mut recorder,
+        },
+    );
+    files.finish(&summary_json(&scenario.name, &summary))?;
+    Ok(Landing {
+        scenario,
+        failure: error.map(|e| e.to_string()),
+        summary,
+        samples: recorder.samples,
+        events: recorder.events,
+        dir: dir.to_path_buf(),
+    })
+}
+
+/// Figures a landing yields, in our terms, for the comparison table.
+#[derive(Clone, Debug, Default)]
+pub struct Measured {
+    /// Tip velocity at the first touchdown [vx, vy], m/s.
+    pub touchdown_velocity: Option<[f64; 2]>,
+    /// The first impact's contact impulse [x, y], N·s.
+    pub first_impulse: Option<[f64; 2]>,
+    /// Largest in-joint impulses of the first impact: (joint, |P|), two.
+    pub largest_joint_impulses: Vec<(String, f64)>,
+    /// From the first touchdown to the second tip's touchdown, s.
+    pub single_contact: Option<f64>,
+    /// First time after which the COM stays slower than 0.05 m/s and
+    /// accelerates less than 0.1 m/s², measured from the first touchdown, s.
+    pub settling: Option<f64>,
+    /// Peak normal force per tip, BW.
+    pub peak_normal: Vec<(String, f64)>,
+}
+
+/// Reads the comparison figures off a landing's events and samples.
+pub fn measure(landing: &Landing, tips: &[&str], weight: f64) -> Measured {
+    let touchdowns: Vec<&Event> = landing
+        .events
+        .iter()
+        .filter(|e| e.kind == "touchdown")
+        .collect();
+    let first = touchdowns.first();
+    let mut m = Measured {
+        touchdown_velocity: first.map(|e| {
+            [
+                e.values.get("tangential_speed").copied().unwrap_or(0.0),
+                -e.values.get("normal_speed").copied().unwrap_or(0.0),
+            ]
+        }),
+        ..Measured::default()
+    };
+    if let Some(impact) = landing.events.iter().find_map(|e| e.impact.as_ref()) {
+        m.first_impulse = impact.contact_impulses.first().map(|(_, r)| *r);
+        let mut joints: Vec<(String, f64)> = impact
+            .joint_impulses
+            .iter()
+            .map(|j| (j.joint.clone(), j.x.hypot(j.y)))
+            .collect();
+        joints.sort_by(|a, b| b.1.total_cmp(&a.1));
+        joints.truncate(2);
+        m.largest_joint_impulses = joints;
+    }
+    if let Some(first) = first {
+        m.single_contact = touchdowns
+            .iter()
+            .find(|e| e.subject != first.subject)
+            .map(|e| e.t - first.t);
+        let calm = |s: &Sample| {
+            s.com_velocity[0].hypot(s.com_velocity[1]) < 0.05
+                && s.com_acceleration[0].hypot(s.com_acceleration[1]) < 0.1
+        };
+        let last_restless = landing.samples.iter().rposition(|s| !calm(s));
+        m.settling = match last_restless {
+            Some(i) if i + 1 < landing.samples.len() => Some(landing.samples[i + 1].t - first.t),
+            Some(_) => None,
+            None => Some(0.0),
+        };
+    }
+    m.peak_normal = tips
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            let peak = landing
+                .samples
+                .iter()
+                .map(|s| s.contact_force[i][1])
+                .fold(0.0, f64::max);
+            (t.to_string(), peak / weight)
+        })
+        .collect();
+    m
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or("—".into(), |v| format!("{v:.4} {unit}"))
+}
+
+fn ratio(ours: Option<f64>, paper: f64) -> String {
+    ours.map_or("—".into(), |o| format!("{:.2}", o / paper))
+}
+
+/// Rows of SPEC.md §8 beside ours, for each landing.
+pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
+    let mut rows = Vec::new();
+    for (landing, m) in landings {
+        let surface = landing.surface();
+        let (paper_single, paper_settle) = if surface == "rigid" {
+            (0.1216, 0.8)
+        } else {
+            (0.1280, 1.05)
+        };
+        rows.push(Row {
+            quantity: format!("single-contact duration, {surface}"),
+            paper: format!("{paper_single} s"),
+            ours: fmt_opt(m.single_contact, "s"),
+            ratio: ratio(m.single_contact, paper_single),
+        });
+        rows.push(Row {
+            quantity: format!("settling time, {surface}"),
+            paper: format!("{paper_settle} s"),
+            ours: fmt_opt(m.settling, "s"),
+            ratio: ratio(m.settling, paper_settle),
+        });
+        for (tip, peak) in &m.peak_normal {
+            let paper = match (surface, tip.as_str()) {
+                ("rigid", "rear_tip") => Some(10.0),
+                ("rigid", _) => Some(2.0),
+                (_, _) => Some(1.01),
+            };
+            rows.push(Row {
+                quantity: format!("peak normal force, {tip}, {surface}"),
+                paper: paper.map_or("—".into(), |p| format!("{p} BW")),
+                ours: format!("{peak:.3} BW"),
+                ratio: paper.map_or("—".into(), |p| format!("{:.2}", peak / p)),
+            });
+        }
+        if surface == "rigid" {
+            if let Some(v) = m.touchdown_velocity {
+                rows.push(Row {
+                    quantity: "tip velocity at contact".into(),
+                    paper: "[0.63, −9.84] m/s".into(),
+                    ours: format!("[{:.3}, {:.3}] m/s", v[0], v[1]),
+                    ratio: format!("{:.2}", v[1] / -9.84),
+                });
+            }
+            if let Some(r) = m.first_impulse {
+                rows.push(Row {
+                    quantity: "contact impulse".into(),
+                    paper: "[2.47e-2, 3.39e-1] N·s".into(),
+                    ours: format!("[{:.3e}, {:.3e}] N·s", r[0], r[1]),
+                    ratio: format!("{:.2}", r[1] / 0.339),
+                });
+            }
+            let largest: Vec<String> = m
+                .largest_joint_impulses
+                .iter()
+                .map(|(j, p)| format!("{j} {p:.3}"))
+                .collect();
+            rows.push(Row {
+                quantity: "largest in-joint impulses".into(),
+                paper: "hip–rear thigh 0.353, chest–hip 0.342 N·s".into(),
+                ours: format!("{} N·s", largest.join(", ")),
+                ratio: m
+                    .largest_joint_impulses
+                    .first()
+                    .map_or("—".into(), |(_, p)| format!("{:.2}", p / 0.353)),
+            });
+        }
+    }
+    rows
+}
+
+/// The table as text for the terminal.
+pub fn table_text(rows: &[Row]) -> String {
+    let w = |f: &dyn Fn(&Row) -> &str, h: &str| {
+        rows.iter()
+            .map(|r| f(r).chars().count())
+            .chain([h.chars().count()])
+            .max()
+            .unwrap_or(0)
+    };
+    let (a, b, c) = (
+        w(&|r| &r.quantity, "quantity"),
+        w(&|r| &r.paper, "paper"),
+        w(&|r| &r.ours, "ours"),
+    );
+    let line = |q: &str, p: &str, o: &str, r: &str| format!("{q:<a$}  {p:<b$}  {o:<c$}  {r}\n");
+    let mut s = line("quantity", "paper", "ours", "ours/paper");
+    for r in rows {
+        s += &line(&r.quantity, &r.paper, &r.ours, &r.ratio);
+    }
+    s
+}
+
+/// Figures, animation and report of the landings, into `out`.
+pub fn write_products(
+    out: &Path,
+    landings: &[&Landing],
+    rows: &[Row],
+    notes: &[(String, String)],
+) -> Result<Vec<PathBuf>, String> {
+    let first = landings.first().ok_or("no landing to report")?;
+    let info = first.scenario.model.info();
+    let tips: Vec<&str> = first
+        .scenario
+        .config
+        .tips
+        .iter()
+        .map(|&p| info.points[p].name)
+        .collect();
+    let kind = |l: &Landing| {
+        if l.surface() == "rigid" {
+            LineKind::Rigid
+        } else {
+            LineKind::Deformable
+        }
+    };
+    let runs: Vec<Run> = landings
+        .iter()
+        .map(|l| Run {
+            kind: kind(l),
+            samples: &l.samples,
+        })
+        .collect();
+    let figures_dir = out.join("figures");
+    std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
+    let mut written = Vec::new();
+    let mut pngs = Vec::new();
+    for f in landing_figures(info, &tips, info.weight(), &runs) {
+        let [png, svg] = write_figure(&f, &figures_dir)?;
+        pngs.push((f.title.clone(), png.clone()));
+        written.extend([png, svg]);
+    }
+    let clips: Vec<Clip> = landings
+        .iter()
+        .map(|l| Clip {
+            title: l.surface().to_string(),
+            samples: &l.samples,
+            level: l.scenario.surface.as_ref().map_or(0.0, |s| s.level()),
+            color: if l.surface() == "rigid" {
+                plotters::style::RED
+            } else {
+                plotters::style::BLUE
+            },
+        })
+        .collect();
+    let gif = out.join("landing.gif");
+    write_gif(
+        &gif,
+        first.scenario.model.as_ref(),
+        &clips,
+        0.02,
+        40,
+        0.2 / info.weight(),
+    )?;
+    written.push(gif.clone());
+    let report = out.join("report.html");
+    let figures: Vec<(String, &Path)> =
+        pngs.iter().map(|(c, p)| (c.clone(), p.as_path())).collect();
+    write_report(
+        &report,
+        "catland: the cat landing experiment",
+        rows,
+        notes,
+        &figures,
+        Some(&gif),
+    )?;
+    written.push(report);
+    Ok(written)
+}
