@@ -6,17 +6,21 @@
 //! (paper Eq. 3, [`impact`]), in-joint impulses (paper Eq. 4/8,
 //! [`in_joint`]), ground models ([`surface`]), the servo and control delay
 //! ([`servo`], [`controller`]), and the event-located hybrid simulator
-//! ([`flow`], [`events`], [`simulate`], [`record`]).
+//! ([`flow`], [`events`], [`simulate`], [`record`]). Semi-flat input
+//! generation (paper Eq. 5/6, 9, 11, 12): goals in [`goals`], the solve and
+//! its controller in [`semiflat`].
 
 pub mod constrained;
 pub mod controller;
 pub mod dynamic;
 pub mod events;
 pub mod flow;
+pub mod goals;
 pub mod impact;
 pub mod in_joint;
 pub mod model;
 pub mod record;
+pub mod semiflat;
 pub mod servo;
 pub mod simulate;
 pub mod surface;

@@ -1,0 +1,988 @@
+//! Semi-flat input generation (paper §2.3–3.2, Eqs. 5, 9, 11, 12; SPEC.md §7).
+//!
+//! At one control update, one linear system in `x = [q̈ (N), λ, τ]` — λ two
+//! per closed rigid contact (one for a sliding tip), τ one per revolute
+//! joint — is solved (paper Eq. 9; Eq. 11 on the deformable ground):
+//!
+//! ```text
+//! M̄ q̈ − T_cᵀ λ − B τ = d_EOM + Σ J_iᵀ F_i     (deformable contact forces known)
+//! T_c q̈              = −J̇ q̇                   (closed rigid contacts)
+//! q̈_j                = 0                       (held joints)
+//! T_d q̈              = a_d − J̇_d q̇            (one row per goal, paper Eq. 6)
+//! λ_i                = F_d                     (a rigid contact force goal)
+//! ```
+//!
+//! **Solve (ours): lexicographic priorities by sequential null-space
+//! projection.** The dynamics and constraint rows (the "hard" rows) are
+//! solved first by SVD (rank-revealing: dependent rows, as in the paper's
+//! double contact on the rigid surface, are handled by the pseudo-inverse);
+//! their null space Z is kept. Then each row in priority order — the
+//! accelerations fixed by clamping, then the goals as listed — is applied
+//! inside the current null space: if its projection `r Z` is independent
+//! (‖r Z‖ > `rank_tolerance`·‖r‖) the minimum-norm step in span(Z) satisfies
+//! it exactly and Z shrinks by one dimension; otherwise the goal is
+//! *redundant* (already satisfied to `consistency_tolerance`) or
+//! *conflicting* (skipped: it cannot be met without violating a
+//! higher-priority row). So the dynamics and constraints hold exactly, each
+//! goal is met exactly unless it conflicts with goals above it, and freedom
+//! left after the last goal is resolved by the minimum-norm x.
+//!
+//! **Commands, paper Eq. (12).** `q̇_d = q̇ + q̈ h`; if `q + q̇_d h` would pass
+//! a joint stop, `q̇_d = (q_lim − q)/h`; then `|q̇_d| ≤ u_lim`. For each
+//! joint whose command was clamped, the lowest-priority goal still applied
+//! (one that took a degree of freedom) is dropped and that joint's
+//! acceleration is fixed to `(q̇_d,clamped − q̇)/h`; the system is solved
+//! again until no new joint clamps (at most one round per joint). Nothing
+//! here divides by a pivot that can vanish, so singular systems give finite
+//! numbers and the record says which goals were dropped or skipped.
+
+use std::sync::{Arc, Mutex};
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{Command, ContactState, Controller, Observation};
+use crate::goals::{Axis, Goal, GoalContext, GoalError, GoalRow, GoalSpec, LawUsed, TipContact};
+use crate::model::Model;
+use crate::surface::Surface;
+use crate::surface::deformable::DeformableGround;
+
+/// Numerical choices of the semi-flat solve (all ours).
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SemiFlatConfig {
+    /// Control delay h of Eq. (12), s; `None` = the model's.
+    #[serde(default)]
+    pub control_delay: Option<f64>,
+    /// Return the solved τ as the servo's feed-forward τ_ff (SPEC.md §6).
+    #[serde(default = "yes")]
+    pub feedforward: bool,
+    /// Singular values below this × the largest count as zero; a goal row
+    /// whose part in the remaining null space is below this × its norm is
+    /// dependent.
+    #[serde(default = "default_rank_tolerance")]
+    pub rank_tolerance: f64,
+    /// A dependent goal counts as met (redundant) when its residual is below
+    /// this × (1 + |rhs| + ‖row‖·‖x‖).
+    #[serde(default = "default_consistency_tolerance")]
+    pub consistency_tolerance: f64,
+    /// Apply the joint-stop clamp of Eq. (12).
+    #[serde(default = "yes")]
+    pub joint_stops: bool,
+    /// Apply the speed clamp of Eq. (12).
+    #[serde(default = "yes")]
+    pub speed_limits: bool,
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_rank_tolerance() -> f64 {
+    1e-9
+}
+fn default_consistency_tolerance() -> f64 {
+    1e-9
+}
+
+impl Default for SemiFlatConfig {
+    fn default() -> Self {
+        SemiFlatConfig {
+            control_delay: None,
+            feedforward: true,
+            rank_tolerance: default_rank_tolerance(),
+            consistency_tolerance: default_consistency_tolerance(),
+            joint_stops: true,
+            speed_limits: true,
+        }
+    }
+}
+
+/// What became of one goal at one update.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum GoalStatus {
+    /// Met exactly; took one degree of freedom.
+    Active,
+    /// Dependent on the rows above it and already met.
+    Redundant,
+    /// Dependent on the rows above it and not met: skipped.
+    Conflicting,
+    /// Dropped because a command was clamped (paper Eq. 12).
+    Dropped,
+    /// No row in this contact state.
+    NotApplicable,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct GoalOutcome {
+    pub name: String,
+    pub status: GoalStatus,
+    /// Row · x − rhs of the final solve (0 for `NotApplicable`).
+    pub residual: f64,
+    /// The law's formula used (None for `NotApplicable`).
+    pub law: Option<LawUsed>,
+    /// A force goal turned into "reach the surface".
+    pub reaching_surface: bool,
+}
+
+/// A clamped command (paper Eq. 12).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Clamp {
+    pub joint: String,
+    /// q̇ + q̈ h before clamping, rad/s.
+    pub unclamped: f64,
+    /// The command sent, rad/s.
+    pub command: f64,
+    /// `"stop"` or `"speed"`.
+    pub reason: &'static str,
+}
+
+/// Everything about one control update.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct UpdateRecord {
+    pub t: f64,
+    pub phase: String,
+    /// Goal names by status (priority order).
+    pub active: Vec<String>,
+    pub redundant: Vec<String>,
+    pub conflicting: Vec<String>,
+    pub dropped: Vec<String>,
+    pub not_applicable: Vec<String>,
+    /// Every goal, in priority order.
+    pub goals: Vec<GoalOutcome>,
+    pub clamped: Vec<Clamp>,
+    /// Joints held (q̈_j = 0) this update.
+    pub held: Vec<String>,
+    /// Solves done (1 + clamping rounds).
+    pub solves: usize,
+    /// max |row · x − rhs| over the dynamics and constraint rows.
+    pub dynamics_residual: f64,
+    /// Singular values of the hard rows counted as zero.
+    pub hard_rank_deficiency: usize,
+    pub qdd: Vec<f64>,
+    /// Per closed rigid contact: (point name, [Fx, Fy]).
+    pub lambda: Vec<(String, [f64; 2])>,
+    /// Per joint, N·m.
+    pub tau: Vec<f64>,
+    /// Per joint q̇_d, rad/s.
+    pub command: Vec<f64>,
+    /// Per joint τ_ff sent, N·m.
+    pub feedforward: Vec<f64>,
+    /// The stop signal commanded zero speed.
+    pub stopped: bool,
+}
+
+/// Why an update could not be solved.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SemiFlatError {
+    #[error(transparent)]
+    Goal(#[from] GoalError),
+    #[error("the state is not finite")]
+    NonFinite,
+    #[error("observation has {got} coordinates; the model has {expected}")]
+    Size { got: usize, expected: usize },
+    #[error("tip `{0}` is anchored on deformable ground, but no deformable ground was given")]
+    NoGround(String),
+    #[error("the control delay must be finite and > 0, got {0}")]
+    Delay(f64),
+}
+
+/// The state and contacts of one update.
+#[derive(Clone, Copy, Debug)]
+pub struct Problem<'a, const N: usize> {
+    pub t: f64,
+    pub q: &'a SVector<f64, N>,
+    pub qd: &'a SVector<f64, N>,
+    /// (point index, contact) per contact tip.
+    pub contacts: &'a [(usize, TipContact)],
+    /// Joints (indices in `ModelInfo::joints`) held with q̈_j = 0.
+    pub held: &'a [usize],
+    /// Goals in priority order.
+    pub goals: &'a [Goal],
+    /// Surface height, m.
+    pub level: f64,
+    pub ground: Option<&'a DeformableGround>,
+}
+
+/// The result of one update.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution<const N: usize> {
+    pub qdd: SVector<f64, N>,
+    pub command: Command,
+    pub record: UpdateRecord,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum RowStatus {
+    Independent,
+    Redundant,
+    Conflicting,
+}
+
+/// Rows `a x = b` solved by priority: hard rows first (least squares with
+/// the pseudo-inverse), then each prioritized row in the remaining null space.
+struct Prioritized {
+    x: DVector<f64>,
+    status: Vec<RowStatus>,
+    hard_deficiency: usize,
+}
+
+fn prioritized(
+    hard_a: &DMatrix<f64>,
+    hard_b: &DVector<f64>,
+    rows: &[(DVector<f64>, f64)],
+    rank_tolerance: f64,
+    consistency_tolerance: f64,
+) -> Prioritized {
+    let n = hard_a.ncols();
+    let m = hard_a.nrows();
+    // Padding to at least n rows makes the SVD's Vᵀ square, so the null
+    // space is all of it (zero rows add zero singular values).
+    let rows_padded = m.max(n);
+    let mut a = DMatrix::zeros(rows_padded, n);
+    a.rows_mut(0, m).copy_from(hard_a);
+    let mut b = DVector::zeros(rows_padded);
+    b.rows_mut(0, m).copy_from(hard_b);
+    let svd = a.svd(true, true);
+    let largest = svd.singular_values.max();
+    let cut = rank_tolerance * largest.max(f64::MIN_POSITIVE);
+    let mut x = svd.solve(&b, cut).unwrap_or_else(|_| DVector::zeros(n));
+    if !x.iter().all(|v| v.is_finite()) {
+        x = DVector::zeros(n);
+    }
+    let v_t = svd.v_t.as_ref().expect("computed");
+    let null: Vec<usize> = (0..n).filter(|&i| svd.singular_values[i] <= cut).collect();
+    let hard_deficiency = null.len().saturating_sub(n.saturating_sub(m));
+    let mut z = DMatrix::zeros(n, null.len());
+    for (k, &i) in null.iter().enumerate() {
+        z.set_column(k, &v_t.row(i).transpose());
+    }
+    let mut status = Vec::with_capacity(rows.len());
+    for (r, rhs) in rows {
+        let norm = r.norm();
+        let residual = rhs - r.dot(&x);
+        let w = z.tr_mul(r);
+        let wn = w.norm();
+        if z.ncols() > 0 && norm > 0.0 && wn > rank_tolerance * norm {
+            x += &z * (&w * (residual / (wn * wn)));
+            z = complement(&z, &w);
+            status.push(RowStatus::Independent);
+        } else {
+            let scale = 1.0 + rhs.abs() + norm * x.amax();
+            status.push(if residual.abs() <= consistency_tolerance * scale {
+                RowStatus::Redundant
+            } else {
+                RowStatus::Conflicting
+            });
+        }
+    }
+    Prioritized {
+        x,
+        status,
+        hard_deficiency,
+    }
+}
+
+/// Orthonormal basis of the part of span(Z) orthogonal to Z w (Z has
+/// orthonormal columns): Z · H[:, 1..] with H the Householder reflection
+/// mapping w/‖w‖ to ∓e1.
+fn complement(z: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
+    let k = w.len();
+    let u = w / w.norm();
+    let mut v = u.clone();
+    v[0] += if u[0] >= 0.0 { 1.0 } else { -1.0 };
+    let vv = v.norm_squared();
+    let h = DMatrix::<f64>::identity(k, k) - (&v * v.transpose()) * (2.0 / vv);
+    z * h.columns(1, k - 1)
+}
+
+/// Layout of x = [q̈, λ, τ].
+struct Layout {
+    /// (contact index in the problem, first λ column, rows: 2 pivot / 1 slide)
+    lambda: Vec<(usize, usize, usize)>,
+    tau: usize,
+    width: usize,
+}
+
+/// One semi-flat update (paper Eq. 9/11 with the clamp-and-drop rule of
+/// Eq. 12). Never returns non-finite numbers for a finite state.
+pub fn solve_update<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    config: &SemiFlatConfig,
+) -> Result<Solution<N>, SemiFlatError> {
+    let info = model.info();
+    let (q, qd) = (problem.q, problem.qd);
+    if !q.iter().chain(qd.iter()).all(|v| v.is_finite()) {
+        return Err(SemiFlatError::NonFinite);
+    }
+    let h = config.control_delay.unwrap_or(info.control_delay);
+    if !(h.is_finite() && h > 0.0) {
+        return Err(SemiFlatError::Delay(h));
+    }
+    let joints = info.joints;
+    let nj = joints.len();
+    // Layout.
+    let mut lambda = Vec::new();
+    let mut col = N;
+    for (i, (_, c)) in problem.contacts.iter().enumerate() {
+        let rows = match c {
+            TipContact::Pivot => 2,
+            TipContact::Slide => 1,
+            _ => continue,
+        };
+        lambda.push((i, col, rows));
+        col += rows;
+    }
+    let layout = Layout {
+        tau: col,
+        width: col + nj,
+        lambda,
+    };
+    let (hard_a, hard_b) = hard_rows(model, problem, &layout)?;
+    // Goal rows (state-dependent only: computed once).
+    let ctx = GoalContext {
+        h,
+        level: problem.level,
+        ground: problem.ground,
+        contacts: problem.contacts,
+    };
+    let mut goal_rows = Vec::with_capacity(problem.goals.len());
+    for goal in problem.goals {
+        let row = goal.row(model, q, qd, &ctx)?;
+        goal_rows.push(as_x_row(&row, problem, &layout));
+    }
+    let mut dropped = vec![false; problem.goals.len()];
+    let mut fixed: Vec<(usize, f64)> = Vec::new(); // (joint, command)
+    let mut clamps = Vec::new();
+    let mut solves = 0;
+    loop {
+        solves += 1;
+        let mut rows = Vec::new();
+        for &(j, command) in &fixed {
+            let mut r = DVector::zeros(layout.width);
+            r[joints[j].coordinate] = 1.0;
+            rows.push((r, (command - qd[joints[j].coordinate]) / h));
+        }
+        let mut goal_index = Vec::new();
+        for (g, row) in goal_rows.iter().enumerate() {
+            if let (Some(row), false) = (row, dropped[g]) {
+                rows.push(row.clone());
+                goal_index.push(g);
+            }
+        }
+        let solved = prioritized(
+            &hard_a,
+            &hard_b,
+            &rows,
+            config.rank_tolerance,
+            config.consistency_tolerance,
+        );
+        let x = &solved.x;
+        // Paper Eq. (12) on the joints not yet fixed.
+        let mut new_clamps = Vec::new();
+        for (j, joint) in joints.iter().enumerate() {
+            if fixed.iter().any(|(f, _)| *f == j) {
+                continue;
+            }
+            let c = joint.coordinate;
+            let unclamped = qd[c] + x[c] * h;
+            let mut command = unclamped;
+            let mut reason = "";
+            if config.joint_stops {
+                if q[c] + command * h > joint.upper {
+                    command = (joint.upper - q[c]) / h;
+                    reason = "stop";
+                } else if q[c] + command * h < joint.lower {
+                    command = (joint.lower - q[c]) / h;
+                    reason = "stop";
+                }
+            }
+            if config.speed_limits && command.abs() > joint.max_speed {
+                command = command.clamp(-joint.max_speed, joint.max_speed);
+                reason = "speed";
+            }
+            if !reason.is_empty() {
+                new_clamps.push((j, unclamped, command, reason));
+            }
+        }
+        if new_clamps.is_empty() {
+            let applied: Vec<(usize, RowStatus)> = goal_index
+                .iter()
+                .zip(&solved.status[fixed.len()..])
+                .map(|(g, s)| (*g, *s))
+                .collect();
+            return Ok(finish(
+                model,
+                problem,
+                &layout,
+                &hard_a,
+                &hard_b,
+                &goal_rows,
+                &goal_goals_status(&applied, &dropped, &goal_rows),
+                solved,
+                &fixed,
+                clamps,
+                solves,
+                h,
+                config,
+            ));
+        }
+        for (j, unclamped, command, reason) in new_clamps {
+            // Drop the lowest-priority goal that took a degree of freedom.
+            let lowest = goal_index
+                .iter()
+                .zip(&solved.status[fixed.len()..])
+                .rev()
+                .find(|(g, s)| **s == RowStatus::Independent && !dropped[**g])
+                .map(|(g, _)| *g);
+            if let Some(g) = lowest {
+                dropped[g] = true;
+            }
+            fixed.push((j, command));
+            clamps.push(Clamp {
+                joint: joints[j].name.to_string(),
+                unclamped,
+                command,
+                reason,
+            });
+        }
+    }
+}
+
+/// Per goal: its status from the last solve (or Dropped / NotApplicable).
+fn goal_goals_status(
+    applied: &[(usize, RowStatus)],
+    dropped: &[bool],
+    rows: &[Option<(DVector<f64>, f64)>],
+) -> Vec<GoalStatus> {
+    (0..rows.len())
+        .map(|g| {
+            if rows[g].is_none() {
+                GoalStatus::NotApplicable
+            } else if dropped[g] {
+                GoalStatus::Dropped
+            } else {
+                match applied.iter().find(|(i, _)| *i == g).map(|(_, s)| *s) {
+                    Some(RowStatus::Independent) => GoalStatus::Active,
+                    Some(RowStatus::Redundant) => GoalStatus::Redundant,
+                    _ => GoalStatus::Conflicting,
+                }
+            }
+        })
+        .collect()
+}
+
+/// The dynamics, contact and held-joint rows.
+fn hard_rows<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    layout: &Layout,
+) -> Result<(DMatrix<f64>, DVector<f64>), SemiFlatError> {
+    let info = model.info();
+    let (q, qd) = (problem.q, problem.qd);
+    let (mass, mut forces) = model.mass_matrix_and_d_eom(q, qd);
+    for &(p, contact) in problem.contacts {
+        if let TipContact::Anchored {
+            anchor,
+            loaded: true,
+        } = contact
+        {
+            let ground = problem
+                .ground
+                .ok_or_else(|| SemiFlatError::NoGround(info.points[p].name.to_string()))?;
+            let jac = model.point_jacobian(p, q);
+            let f = ground.anchored_force(anchor, model.point_position(p, q), jac * qd);
+            forces += jac.transpose() * f.force;
+        }
+    }
+    let constraint_rows: usize = layout.lambda.iter().map(|l| l.2).sum();
+    let rows = N + constraint_rows + problem.held.len();
+    let mut a = DMatrix::zeros(rows, layout.width);
+    let mut b = DVector::zeros(rows);
+    a.view_mut((0, 0), (N, N)).copy_from(&mass);
+    b.rows_mut(0, N).copy_from(&forces);
+    for (j, joint) in info.joints.iter().enumerate() {
+        a[(joint.coordinate, layout.tau + j)] = -1.0;
+    }
+    let mut k = N;
+    for &(i, col, count) in &layout.lambda {
+        let p = problem.contacts[i].0;
+        let jac: SMatrix<f64, 2, N> = model.point_jacobian(p, q);
+        let jdot = model.point_jdot_qd(p, q, qd);
+        let first = 2 - count; // a slide keeps the normal row only
+        for r in 0..count {
+            let axis = first + r;
+            for c in 0..N {
+                a[(c, col + r)] = -jac[(axis, c)];
+                a[(k, c)] = jac[(axis, c)];
+            }
+            b[k] = -jdot[axis];
+            k += 1;
+        }
+    }
+    for &j in problem.held {
+        a[(k, info.joints[j].coordinate)] = 1.0;
+        k += 1;
+    }
+    debug_assert_eq!(k, rows);
+    Ok((a, b))
+}
+
+/// A goal row as a row over x; `None` when not applicable.
+fn as_x_row<const N: usize>(
+    row: &GoalRow<N>,
+    problem: &Problem<N>,
+    layout: &Layout,
+) -> Option<(DVector<f64>, f64)> {
+    let mut r = DVector::zeros(layout.width);
+    match *row {
+        GoalRow::Acceleration { jacobian, rhs, .. } => {
+            for c in 0..N {
+                r[c] = jacobian[c];
+            }
+            Some((r, rhs))
+        }
+        GoalRow::Force { point, axis, rhs } => {
+            let (_, col, count) = layout
+                .lambda
+                .iter()
+                .find(|(i, _, _)| problem.contacts[*i].0 == point)?;
+            let offset = match (count, axis) {
+                (2, Axis::X) => 0,
+                (2, Axis::Y) => 1,
+                (_, Axis::Y) => 0,
+                _ => return None,
+            };
+            r[col + offset] = 1.0;
+            Some((r, rhs))
+        }
+        GoalRow::NotApplicable { .. } => None,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn finish<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    layout: &Layout,
+    hard_a: &DMatrix<f64>,
+    hard_b: &DVector<f64>,
+    goal_rows: &[Option<(DVector<f64>, f64)>],
+    status: &[GoalStatus],
+    solved: Prioritized,
+    fixed: &[(usize, f64)],
+    clamps: Vec<Clamp>,
+    solves: usize,
+    h: f64,
+    config: &SemiFlatConfig,
+) -> Solution<N> {
+    let info = model.info();
+    let x = &solved.x;
+    let qdd = SVector::<f64, N>::from_iterator(x.rows(0, N).iter().copied());
+    let dynamics_residual = (hard_a * x - hard_b).amax();
+    let ctx = GoalContext {
+        h,
+        level: problem.level,
+        ground: problem.ground,
+        contacts: problem.contacts,
+    };
+    let mut record = UpdateRecord {
+        t: problem.t,
+        phase: String::new(),
+        active: Vec::new(),
+        redundant: Vec::new(),
+        conflicting: Vec::new(),
+        dropped: Vec::new(),
+        not_applicable: Vec::new(),
+        goals: Vec::new(),
+        clamped: clamps,
+        held: problem
+            .held
+            .iter()
+            .map(|&j| info.joints[j].name.to_string())
+            .collect(),
+        solves,
+        dynamics_residual,
+        hard_rank_deficiency: solved.hard_deficiency,
+        qdd: qdd.as_slice().to_vec(),
+        lambda: layout
+            .lambda
+            .iter()
+            .map(|&(i, col, count)| {
+                let name = info.points[problem.contacts[i].0].name.to_string();
+                let f = if count == 2 {
+                    [x[col], x[col + 1]]
+                } else {
+                    [0.0, x[col]]
+                };
+                (name, f)
+            })
+            .collect(),
+        tau: x
+            .rows(layout.tau, info.joints.len())
+            .iter()
+            .copied()
+            .collect(),
+        command: Vec::new(),
+        feedforward: Vec::new(),
+        stopped: false,
+    };
+    for (g, goal) in problem.goals.iter().enumerate() {
+        let (law, reaching_surface) = match goal.row(model, problem.q, problem.qd, &ctx) {
+            Ok(GoalRow::Acceleration {
+                law,
+                reaching_surface,
+                ..
+            }) => (Some(law), reaching_surface),
+            Ok(GoalRow::Force { .. }) => (Some(LawUsed::ForceDirect), false),
+            _ => (None, false),
+        };
+        let residual = goal_rows[g].as_ref().map_or(0.0, |(r, rhs)| r.dot(x) - rhs);
+        let name = goal.name.clone();
+        match status[g] {
+            GoalStatus::Active => record.active.push(name.clone()),
+            GoalStatus::Redundant => record.redundant.push(name.clone()),
+            GoalStatus::Conflicting => record.conflicting.push(name.clone()),
+            GoalStatus::Dropped => record.dropped.push(name.clone()),
+            GoalStatus::NotApplicable => record.not_applicable.push(name.clone()),
+        }
+        record.goals.push(GoalOutcome {
+            name,
+            status: status[g],
+            residual,
+            law,
+            reaching_surface,
+        });
+    }
+    let qd = problem.qd;
+    let mut velocity = Vec::with_capacity(info.joints.len());
+    for (j, joint) in info.joints.iter().enumerate() {
+        let c = joint.coordinate;
+        let v = fixed
+            .iter()
+            .find(|(f, _)| *f == j)
+            .map_or(qd[c] + qdd[c] * h, |(_, v)| *v);
+        velocity.push(v);
+    }
+    let feedforward = if config.feedforward {
+        record.tau.clone()
+    } else {
+        vec![0.0; info.joints.len()]
+    };
+    record.command = velocity.clone();
+    record.feedforward = feedforward.clone();
+    Solution {
+        qdd,
+        command: Command {
+            velocity,
+            feedforward,
+        },
+        record,
+    }
+}
+
+/// When a goal phase begins (phases advance in order and never go back).
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+pub enum PhaseStart {
+    /// At the first update (or as soon as the phase before it is left).
+    #[default]
+    Immediately,
+    /// At the first update at or after this time, s.
+    AfterTime(f64),
+    /// Once every listed tip has been in contact at least once (the paper's
+    /// double-contact phase starts when the second leg pair reaches the
+    /// ground, even if a tip is in the air again).
+    Touched(Vec<String>),
+}
+
+/// A joint held with q̈_j = 0 (paper §3.2, double contact: "the rear shank
+/// joint considered constrained") while every tip in `while_closed` is a
+/// closed rigid contact (always if empty).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HoldSpec {
+    pub joint: String,
+    #[serde(default)]
+    pub while_closed: Vec<String>,
+}
+
+/// One goal phase as written in a scenario file.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PhaseSpec {
+    pub name: String,
+    #[serde(default)]
+    pub start: PhaseStart,
+    /// Priority order.
+    pub goals: Vec<GoalSpec>,
+    #[serde(default)]
+    pub hold: Vec<HoldSpec>,
+    /// The stop signal (SPEC.md §7): zero joint speed commands once the COM
+    /// speed falls below this, m/s.
+    #[serde(default)]
+    pub stop_below_com_speed: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+enum Start {
+    Immediately,
+    AfterTime(f64),
+    Touched(Vec<usize>),
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct Phase {
+    name: String,
+    start: Start,
+    goals: Vec<Goal>,
+    /// (joint, tips that must be closed)
+    hold: Vec<(usize, Vec<usize>)>,
+    stop_below_com_speed: Option<f64>,
+}
+
+/// The ground the controller plans for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlannedGround {
+    Rigid { level: f64 },
+    Deformable(DeformableGround),
+}
+
+impl PlannedGround {
+    fn level(&self) -> f64 {
+        match self {
+            PlannedGround::Rigid { level } => *level,
+            PlannedGround::Deformable(g) => g.level,
+        }
+    }
+}
+
+/// The semi-flat controller (paper §3.2): at each update, solve Eq. 9/11
+/// with the current phase's goals and send q̇_d (Eq. 12) and τ_ff.
+pub struct SemiFlatController<M, const N: usize> {
+    model: M,
+    phases: Vec<Phase>,
+    current: usize,
+    touched: Vec<usize>,
+    ground: PlannedGround,
+    config: SemiFlatConfig,
+    records: Arc<Mutex<Vec<UpdateRecord>>>,
+}
+
+fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize, GoalError> {
+    info.point_index(name)
+        .ok_or_else(|| GoalError::UnknownPoint {
+            goal: goal.to_string(),
+            name: name.to_string(),
+            known: info
+                .points
+                .iter()
+                .map(|p| format!("`{}`", p.name))
+                .collect::<Vec<_>>()
+                .join(", "),
+        })
+}
+
+impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
+    /// Resolves the phases against the model; names that do not exist are
+    /// errors.
+    pub fn new(
+        model: M,
+        phases: &[PhaseSpec],
+        ground: PlannedGround,
+        config: SemiFlatConfig,
+    ) -> Result<Self, GoalError> {
+        let info = model.info();
+        let mut resolved = Vec::with_capacity(phases.len());
+        for spec in phases {
+            let context = format!("phase {}", spec.name);
+            let start = match &spec.start {
+                PhaseStart::Immediately => Start::Immediately,
+                PhaseStart::AfterTime(t) => Start::AfterTime(*t),
+                PhaseStart::Touched(tips) => Start::Touched(
+                    tips.iter()
+                        .map(|t| point_named(info, &context, t))
+                        .collect::<Result<_, _>>()?,
+                ),
+            };
+            let mut hold = Vec::new();
+            for h in &spec.hold {
+                let j = info
+                    .joint_index(&h.joint)
+                    .ok_or_else(|| GoalError::UnknownJoint {
+                        goal: context.clone(),
+                        name: h.joint.clone(),
+                        known: info
+                            .joints
+                            .iter()
+                            .map(|j| format!("`{}`", j.name))
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    })?;
+                let tips = h
+                    .while_closed
+                    .iter()
+                    .map(|t| point_named(info, &context, t))
+                    .collect::<Result<_, _>>()?;
+                hold.push((j, tips));
+            }
+            resolved.push(Phase {
+                name: spec.name.clone(),
+                start,
+                goals: crate::goals::resolve_all(&spec.goals, info)?,
+                hold,
+                stop_below_com_speed: spec.stop_below_com_speed,
+            });
+        }
+        Ok(SemiFlatController {
+            model,
+            phases: resolved,
+            current: 0,
+            touched: Vec::new(),
+            ground,
+            config,
+            records: Arc::new(Mutex::new(Vec::new())),
+        })
+    }
+
+    /// One goal set for the whole run.
+    pub fn single(
+        model: M,
+        goals: &[GoalSpec],
+        ground: PlannedGround,
+        config: SemiFlatConfig,
+    ) -> Result<Self, GoalError> {
+        let phase = PhaseSpec {
+            name: "goals".into(),
+            start: PhaseStart::Immediately,
+            goals: goals.to_vec(),
+            hold: Vec::new(),
+            stop_below_com_speed: None,
+        };
+        Self::new(model, &[phase], ground, config)
+    }
+
+    /// The per-update records, shared: read them during or after a run.
+    pub fn records(&self) -> Arc<Mutex<Vec<UpdateRecord>>> {
+        Arc::clone(&self.records)
+    }
+
+    /// Name of the phase in force.
+    pub fn phase(&self) -> Option<&str> {
+        self.phases.get(self.current).map(|p| p.name.as_str())
+    }
+
+    fn advance(&mut self, t: f64) {
+        while self.current + 1 < self.phases.len() {
+            let ready = match &self.phases[self.current + 1].start {
+                Start::Immediately => true,
+                Start::AfterTime(at) => t >= *at - 1e-12,
+                Start::Touched(tips) => tips.iter().all(|p| self.touched.contains(p)),
+            };
+            if !ready {
+                break;
+            }
+            self.current += 1;
+        }
+    }
+
+    /// One update from an observation (what [`Controller::command`] does,
+    /// returning the record as well).
+    pub fn update(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
+        for (got, _) in [(observation.q.len(), 0), (observation.qd.len(), 0)] {
+            if got != N {
+                return Err(SemiFlatError::Size { got, expected: N });
+            }
+        }
+        let q = SVector::<f64, N>::from_column_slice(observation.q);
+        let qd = SVector::<f64, N>::from_column_slice(observation.qd);
+        let contacts: Vec<(usize, TipContact)> =
+            observation.contacts.iter().map(tip_contact).collect();
+        for (p, c) in &contacts {
+            if *c != TipContact::Open && !self.touched.contains(p) {
+                self.touched.push(*p);
+            }
+        }
+        self.advance(observation.t);
+        let info = self.model.info();
+        let empty = Phase {
+            name: "none".into(),
+            start: Start::Immediately,
+            goals: Vec::new(),
+            hold: Vec::new(),
+            stop_below_com_speed: None,
+        };
+        let phase = self.phases.get(self.current).unwrap_or(&empty);
+        let closed = |p: &usize| {
+            contacts
+                .iter()
+                .any(|(c, m)| c == p && *m == TipContact::Pivot)
+        };
+        let held: Vec<usize> = phase
+            .hold
+            .iter()
+            .filter(|(_, tips)| tips.iter().all(closed))
+            .map(|(j, _)| *j)
+            .collect();
+        let deformable = match &self.ground {
+            PlannedGround::Deformable(g) => Some(g),
+            PlannedGround::Rigid { .. } => None,
+        };
+        let problem = Problem {
+            t: observation.t,
+            q: &q,
+            qd: &qd,
+            contacts: &contacts,
+            held: &held,
+            goals: &phase.goals,
+            level: self.ground.level(),
+            ground: deformable,
+        };
+        let mut solution = solve_update(&self.model, &problem, &self.config)?;
+        solution.record.phase = phase.name.clone();
+        if let Some(limit) = phase.stop_below_com_speed
+            && (self.model.com_jacobian(&q) * qd).norm() < limit
+        {
+            solution.command.velocity = vec![0.0; info.joints.len()];
+            solution.record.command = solution.command.velocity.clone();
+            solution.record.stopped = true;
+        }
+        self.records
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .push(solution.record.clone());
+        Ok(solution)
+    }
+}
+
+/// A contact as the simulator reports it, as the solve sees it.
+pub fn tip_contact(state: &ContactState) -> (usize, TipContact) {
+    let anchor = state
+        .anchor
+        .map_or(Vector2::zeros(), |a| Vector2::new(a[0], a[1]));
+    let contact = match state.mode {
+        "pivot" => TipContact::Pivot,
+        "slide" => TipContact::Slide,
+        "anchored" => TipContact::Anchored {
+            anchor,
+            loaded: true,
+        },
+        "unloaded" => TipContact::Anchored {
+            anchor,
+            loaded: false,
+        },
+        _ => TipContact::Open,
+    };
+    (state.point, contact)
+}
+
+impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
+    fn name(&self) -> String {
+        "semiflat".into()
+    }
+
+    fn command(&mut self, observation: &Observation) -> Result<Command, String> {
+        self.update(observation)
+            .map(|s| s.command)
+            .map_err(|e| e.to_string())
+    }
+}
