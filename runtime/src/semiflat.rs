@@ -134,6 +134,10 @@ pub struct Clamp {
     pub command: f64,
     /// `"stop"` or `"speed"`.
     pub reason: &'static str,
+    /// The final solve met the fixed acceleration (q̇_d,clamped − q̇)/h; false
+    /// when it conflicts with the rows above it (more clamped joints than
+    /// degrees of freedom). The clamped command is sent either way.
+    pub met: bool,
 }
 
 /// Everything about one control update.
@@ -427,25 +431,30 @@ pub fn solve_update<M: Model<N>, const N: usize>(
                 config,
             ));
         }
-        for (j, unclamped, command, reason) in new_clamps {
-            // Drop the lowest-priority goal that took a degree of freedom.
-            let lowest = goal_index
-                .iter()
-                .zip(&solved.status[fixed.len()..])
-                .rev()
-                .find(|(g, s)| **s == RowStatus::Independent && !dropped[**g])
-                .map(|(g, _)| *g);
-            if let Some(g) = lowest {
-                dropped[g] = true;
-            }
-            fixed.push((j, command));
-            clamps.push(Clamp {
-                joint: joints[j].name.to_string(),
-                unclamped,
-                command,
-                reason,
-            });
+        // One joint per round, the one furthest beyond its limit: drop the
+        // lowest-priority goal that took a degree of freedom, fix the
+        // joint's acceleration to its clamped command, solve again.
+        let (j, unclamped, command, reason) = new_clamps
+            .into_iter()
+            .max_by(|a, b| (a.1 - a.2).abs().total_cmp(&(b.1 - b.2).abs()))
+            .expect("not empty");
+        let lowest = goal_index
+            .iter()
+            .zip(&solved.status[fixed.len()..])
+            .rev()
+            .find(|(g, s)| **s == RowStatus::Independent && !dropped[**g])
+            .map(|(g, _)| *g);
+        if let Some(g) = lowest {
+            dropped[g] = true;
         }
+        fixed.push((j, command));
+        clamps.push(Clamp {
+            joint: joints[j].name.to_string(),
+            unclamped,
+            command,
+            reason,
+            met: false,
+        });
     }
 }
 
@@ -595,7 +604,14 @@ fn finish<M: Model<N>, const N: usize>(
         dropped: Vec::new(),
         not_applicable: Vec::new(),
         goals: Vec::new(),
-        clamped: clamps,
+        clamped: clamps
+            .into_iter()
+            .zip(&solved.status)
+            .map(|(c, s)| Clamp {
+                met: *s != RowStatus::Conflicting,
+                ..c
+            })
+            .collect(),
         held: problem
             .held
             .iter()
