@@ -317,8 +317,9 @@ fn cat7_double_rigid_contact() {
         ),
     ];
     let goals = resolve_all(&specs, info).unwrap();
-    // Crouched posture, both tips near y = 0, moving slowly.
-    let mut q = SVector::<f64, 8>::from([0.0, 0.0, 0.05, 0.3, 0.4, -0.5, -0.3, 0.5]);
+    // Crouched posture within the joint limits, both tips near y = 0,
+    // moving slowly.
+    let mut q = SVector::<f64, 8>::from([0.0, 0.0, 0.05, 0.3, -0.4, 0.5, 0.3, -0.5]);
     let lowest = model
         .point_position(rear, &q)
         .y
@@ -342,6 +343,19 @@ fn cat7_double_rigid_contact() {
     );
     assert_eq!(r.held, ["qbs"]);
     assert!(r.active.len() <= 4, "4 degrees of freedom: {:?}", r.active);
+    // No command saturates here: the four force goals take the four
+    // degrees of freedom and the COM goal conflicts.
+    assert!(r.clamped.is_empty(), "{:?}", r.clamped);
+    assert_eq!(
+        r.active,
+        [
+            "front normal",
+            "rear normal",
+            "front horizontal",
+            "rear horizontal"
+        ]
+    );
+    assert_eq!(r.conflicting, ["com height"]);
     assert_ne!(r.goals[4].status, GoalStatus::Active);
     assert_eq!(
         r.active.len() + r.redundant.len() + r.conflicting.len() + r.dropped.len(),
@@ -384,7 +398,8 @@ fn cat7_double_rigid_contact() {
     assert!(s.record.dynamics_residual < 1e-8);
 
     // A rank-deficient system: the same tip closed twice (dependent rows).
-    // The rank-revealing solve splits λ and records the deficiency.
+    // The rank-revealing solve splits λ between the copies and records the
+    // deficiency (2 dependent rows); no NaN.
     let doubled = [
         (rear, TipContact::Pivot),
         (rear, TipContact::Pivot),
@@ -400,7 +415,13 @@ fn cat7_double_rigid_contact() {
             .all(|(_, f)| f.iter().all(|v| v.is_finite()))
     );
     assert!(r.dynamics_residual < 1e-8);
-    assert!(!(r.dropped.is_empty() && r.conflicting.is_empty() && r.redundant.is_empty()));
+    assert_eq!(r.goals.len(), 5);
+    for g in &r.goals {
+        assert!(g.residual.is_finite());
+        if g.status == GoalStatus::Active {
+            assert!(g.residual.abs() < 1e-8, "{g:?}");
+        }
+    }
 }
 
 /// Large goals on cat7 in double rigid contact saturate commands: every
@@ -431,7 +452,7 @@ fn cat7_clamping_in_double_contact_drops_from_the_bottom() {
         goal("qft", joint("qft"), 1.5, Law::timed(None)),
     ];
     let goals = resolve_all(&specs, info).unwrap();
-    let mut q = SVector::<f64, 8>::from([0.0, 0.0, 0.05, 0.3, 0.4, -0.5, -0.3, 0.5]);
+    let mut q = SVector::<f64, 8>::from([0.0, 0.0, 0.05, 0.3, -0.4, 0.5, 0.3, -0.5]);
     q[1] -= model.point_position(rear, &q).y;
     let qd = SVector::zeros();
     let contacts = [(rear, TipContact::Pivot), (front, TipContact::Pivot)];

@@ -132,7 +132,8 @@ pub struct Clamp {
     pub unclamped: f64,
     /// The command sent, rad/s.
     pub command: f64,
-    /// `"stop"` or `"speed"`.
+    /// `"stop"`, `"speed"`, or `"stop+speed"` (the stop clamp, then the
+    /// speed clamp on its result).
     pub reason: &'static str,
     /// The final solve met the fixed acceleration (q̇_d,clamped − q̇)/h; false
     /// when it conflicts with the rows above it (more clamped joints than
@@ -403,7 +404,11 @@ pub fn solve_update<M: Model<N>, const N: usize>(
             }
             if config.speed_limits && command.abs() > joint.max_speed {
                 command = command.clamp(-joint.max_speed, joint.max_speed);
-                reason = "speed";
+                reason = if reason.is_empty() {
+                    "speed"
+                } else {
+                    "stop+speed"
+                };
             }
             if !reason.is_empty() {
                 new_clamps.push((j, unclamped, command, reason));
