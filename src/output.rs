@@ -59,6 +59,11 @@ pub fn csv_header(info: &ModelInfo, tips: &[usize]) -> Vec<String> {
         "released_elastic",
         "drift",
         "active",
+        "phase",
+        "goals_active",
+        "goals_dropped",
+        "clamped",
+        "max_goal_residual",
     ] {
         h.push(s.to_string());
     }
@@ -98,6 +103,16 @@ fn csv_row(s: &Sample) -> String {
         cells.push(num(&v));
     }
     cells.push(s.active.join("|"));
+    let c = &s.controller;
+    // Names go in one cell each: commas would split it.
+    let text = |v: &[String]| v.join("|").replace(',', ";");
+    cells.extend([
+        c.phase.replace(',', ";"),
+        text(&c.active),
+        text(&c.dropped),
+        text(&c.clamped),
+        num(&c.max_residual),
+    ]);
     cells.join(",")
 }
 

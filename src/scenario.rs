@@ -14,6 +14,7 @@ use catland_runtime::ModelInfo;
 use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable};
 use catland_runtime::flow::Stabilization;
 use catland_runtime::model::PointRole;
+use catland_runtime::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
 use catland_runtime::simulate::{SimConfig, SpeedLimit};
 use catland_runtime::surface::{DeformableGround, RigidGround, Surface};
 use serde::Deserialize;
@@ -112,6 +113,13 @@ pub enum ControllerSpec {
     /// Velocity commands from a CSV file (`t,<joint>,…`), relative to the
     /// scenario file.
     Replay(String),
+    /// The semi-flat controller (paper §2.3, Eqs. 6, 9, 11, 12): goal sets
+    /// by phase, in priority order.
+    SemiFlat {
+        phases: Vec<PhaseSpec>,
+        #[serde(default)]
+        config: SemiFlatConfig,
+    },
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -305,6 +313,8 @@ pub struct Scenario {
     pub config: SimConfig,
     pub surface: Option<Box<dyn Surface>>,
     pub controller: Box<dyn Controller>,
+    /// The semi-flat controller's per-update records, when it is one.
+    pub records: Option<Records>,
 }
 
 type Fail = (Vec<Step>, String);
@@ -424,7 +434,32 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let surface = ground(&spec.ground)?;
     let (q0, qd0) = initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?;
     let config = sim_config(&spec, info, duration, tips)?;
-    let controller = controller(&spec.controller, info, base)?;
+    let (controller, records) = match &spec.controller {
+        ControllerSpec::SemiFlat { phases, config } => {
+            let ground = match spec.ground {
+                GroundSpec::Deformable {
+                    level,
+                    stiffness,
+                    exponent,
+                    damping,
+                    damping_depth,
+                } => PlannedGround::Deformable(DeformableGround {
+                    level,
+                    stiffness,
+                    exponent,
+                    damping,
+                    damping_depth,
+                }),
+                GroundSpec::Rigid { level, .. } => PlannedGround::Rigid { level },
+                GroundSpec::None => PlannedGround::Rigid { level: -1e9 },
+            };
+            let (c, r) = model
+                .semiflat_controller(phases, ground, config.clone())
+                .map_err(|e| (field("controller"), e.to_string()))?;
+            (c, Some(r))
+        }
+        other => (controller(other, info, base)?, None),
+    };
     Ok(Scenario {
         name: name.to_string(),
         model,
@@ -433,6 +468,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
         config,
         surface,
         controller,
+        records,
         spec,
     })
 }
@@ -685,6 +721,7 @@ fn controller(
     Ok(match spec {
         ControllerSpec::Hold => Box::new(HoldPosture { joints }),
         ControllerSpec::Passive => Box::new(Passive { joints }),
+        ControllerSpec::SemiFlat { .. } => unreachable!("built in validate"),
         ControllerSpec::Replay(file) => {
             let path: PathBuf = base.join(file);
             let text = std::fs::read_to_string(&path).map_err(|e| {

@@ -590,7 +590,13 @@ fn observation<'a>(
     qd: &'a [f64],
     contacts: &'a [ContactState],
 ) -> Observation<'a> {
-    Observation { t, q, qd, contacts }
+    Observation {
+        t,
+        q,
+        qd,
+        qdd: &[],
+        contacts,
+    }
 }
 
 /// The controller in the simulator: pendulum2 swings q1 to 0.5 rad (timed

@@ -48,6 +48,21 @@ impl Command {
     }
 }
 
+/// What a controller reports about its last update, for the time series.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize)]
+pub struct ControllerStatus {
+    /// The current phase (or the controller's name).
+    pub phase: String,
+    /// Goals met in the last update, in priority order.
+    pub active: Vec<String>,
+    /// Goals dropped by the clamping rule (paper Eq. 12) in the last update.
+    pub dropped: Vec<String>,
+    /// Joints whose command was clamped in the last update.
+    pub clamped: Vec<String>,
+    /// Largest |residual| of a goal in the system in the last update.
+    pub max_residual: f64,
+}
+
 pub trait Controller: Send {
     /// Name used in outputs.
     fn name(&self) -> String;
@@ -57,6 +72,13 @@ pub trait Controller: Send {
     }
     /// The command for the state sampled at `observation.t`.
     fn command(&mut self, observation: &Observation) -> Result<Command, String>;
+    /// About the last update; the simple controllers have only a name.
+    fn status(&self) -> ControllerStatus {
+        ControllerStatus {
+            phase: self.name(),
+            ..ControllerStatus::default()
+        }
+    }
 }
 
 /// Zero velocity command: the servos hold the initial posture.

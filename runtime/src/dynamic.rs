@@ -5,8 +5,10 @@
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
 use crate::controller::Controller;
+use crate::goals::GoalError;
 use crate::model::{Model, ModelInfo};
 use crate::record::{Observer, Summary};
+use crate::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig, SemiFlatController};
 use crate::simulate::{SimConfig, SimError, simulate};
 use crate::surface::Surface;
 
@@ -56,6 +58,18 @@ pub trait DynModel: Send + Sync {
         };
         (summary, Some(e))
     }
+    /// The semi-flat controller (paper §2.3) for this model with these
+    /// phases, and the handle of its per-update records. Only generated
+    /// models have one.
+    fn semiflat_controller(
+        &self,
+        phases: &[PhaseSpec],
+        ground: PlannedGround,
+        config: SemiFlatConfig,
+    ) -> Result<(Box<dyn Controller>, Records), GoalError> {
+        let _ = (phases, ground, config);
+        Err(GoalError::Unsupported(self.name()))
+    }
 }
 
 /// Wraps a generated `Model<N>` as a [`DynModel`].
@@ -70,7 +84,7 @@ fn dynamic<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> 
     DMatrix::from_column_slice(R, C, m.as_slice())
 }
 
-impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
+impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
     fn name(&self) -> String {
         self.0.info().name.to_string()
     }
@@ -157,5 +171,15 @@ impl<M: Model<N>, const N: usize> DynModel for Erased<M, N> {
             controller,
             observer,
         )
+    }
+    fn semiflat_controller(
+        &self,
+        phases: &[PhaseSpec],
+        ground: PlannedGround,
+        config: SemiFlatConfig,
+    ) -> Result<(Box<dyn Controller>, Records), GoalError> {
+        let c = SemiFlatController::new(self.0.clone(), phases, ground, config)?;
+        let records = c.records();
+        Ok((Box::new(c), records))
     }
 }

@@ -264,6 +264,8 @@ pub enum GoalError {
     },
     #[error("goal `{goal}`: {what}")]
     BadNumber { goal: String, what: String },
+    #[error("model `{0}` has no semi-flat controller (only generated models do)")]
+    Unsupported(String),
     #[error(
         "goal `{goal}`: tip `{point}` is anchored on deformable ground, but no deformable ground was given"
     )]

@@ -19,7 +19,6 @@ pub mod goals;
 pub mod impact;
 pub mod in_joint;
 pub mod model;
-pub mod phases;
 pub mod record;
 pub mod semiflat;
 pub mod servo;

@@ -46,6 +46,8 @@ pub struct Sample {
     pub drift: f64,
     /// Names of the closed constraints (`rear_tip`, `qbs_stop`, `qw_speed`).
     pub active: Vec<String>,
+    /// The controller's phase, goals and clamps at its last update.
+    pub controller: crate::controller::ControllerStatus,
 }
 
 /// An impact's impulses and energies.

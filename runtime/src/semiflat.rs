@@ -141,6 +141,9 @@ pub struct Clamp {
     pub met: bool,
 }
 
+/// Shared handle on a controller's per-update records.
+pub type Records = Arc<Mutex<Vec<UpdateRecord>>>;
+
 /// Everything about one control update.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct UpdateRecord {
@@ -883,7 +886,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
     }
 
     /// The per-update records, shared: read them during or after a run.
-    pub fn records(&self) -> Arc<Mutex<Vec<UpdateRecord>>> {
+    pub fn records(&self) -> Records {
         Arc::clone(&self.records)
     }
 
@@ -1005,5 +1008,27 @@ impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
         self.update(observation)
             .map(|s| s.command)
             .map_err(|e| e.to_string())
+    }
+
+    fn status(&self) -> crate::controller::ControllerStatus {
+        let records = self.records.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(r) = records.last() else {
+            return crate::controller::ControllerStatus {
+                phase: "pending".into(),
+                ..Default::default()
+            };
+        };
+        crate::controller::ControllerStatus {
+            phase: r.phase.clone(),
+            active: r.active.clone(),
+            dropped: r.dropped.clone(),
+            clamped: r.clamped.iter().map(|c| c.joint.clone()).collect(),
+            max_residual: r
+                .goals
+                .iter()
+                .filter(|g| g.status == GoalStatus::Active)
+                .map(|g| g.residual.abs())
+                .fold(0.0, f64::max),
+        }
     }
 }

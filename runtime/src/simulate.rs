@@ -1103,6 +1103,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             released_elastic: self.released_elastic,
             drift,
             active,
+            controller: self.controller.status(),
         }
     }
 }
