@@ -454,7 +454,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
                 GroundSpec::None => PlannedGround::Rigid { level: -1e9 },
             };
             let (c, r) = model
-                .semiflat_controller(phases, ground, config.clone())
+                .semiflat_controller(phases, ground, *config)
                 .map_err(|e| (field("controller"), e.to_string()))?;
             (c, Some(r))
         }
