@@ -749,13 +749,3 @@ fn help_succeeds_for_land_and_every_subcommand() {
     let err = fails(&["no-such-subcommand"]);
     assert!(err.contains("no-such-subcommand"), "{err}");
 }
-
-#[test]
-fn land_without_arguments_says_the_experiment_is_not_implemented() {
-    let out = ok(&[]);
-    assert!(out.contains("not implemented yet"), "{out}");
-    assert!(
-        out.contains("cat7"),
-        "the default model is not named:\n{out}"
-    );
-}

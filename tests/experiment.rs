@@ -1,0 +1,92 @@
+//! `land` with no subcommand: the paper's experiment, from any directory,
+//! writes every product and prints the comparison table.
+
+use std::process::Command;
+
+use base64::Engine as _;
+
+#[test]
+fn land_runs_the_experiment_and_writes_every_file() {
+    let dir = std::env::temp_dir().join(format!("catland-exp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // From an unrelated directory: the paper's scenarios are built in.
+    let out = Command::new(env!("CARGO_BIN_EXE_land"))
+        .current_dir(&dir)
+        .args(["--out", "results"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stdout}\n{stderr}");
+    for needle in [
+        "single-contact duration, rigid",
+        "peak normal force",
+        "report.html",
+        "paper_rigid (rigid)",
+    ] {
+        assert!(
+            stdout.contains(needle),
+            "`{needle}` missing from:\n{stdout}"
+        );
+    }
+    let results = dir.join("results");
+    for run in ["paper_rigid", "paper_deformable"] {
+        for file in ["timeseries.csv", "events.jsonl", "summary.json"] {
+            let path = results.join(run).join(file);
+            assert!(path.exists(), "{}", path.display());
+        }
+        let csv = std::fs::read_to_string(results.join(run).join("timeseries.csv")).unwrap();
+        let header = csv.lines().next().unwrap();
+        for column in [
+            "phase",
+            "goals_active",
+            "goals_dropped",
+            "clamped",
+            "max_goal_residual",
+        ] {
+            assert!(header.split(',').any(|c| c == column), "no column {column}");
+        }
+        assert!(csv.lines().count() > 5);
+        assert!(!csv.contains("NaN"));
+    }
+    for name in [
+        "joint_speeds",
+        "joint_angles",
+        "torques",
+        "commands",
+        "tips",
+        "contact_forces",
+        "com",
+    ] {
+        for ext in ["png", "svg"] {
+            let path = results.join("figures").join(format!("{name}.{ext}"));
+            assert!(
+                std::fs::metadata(&path).unwrap().len() > 1000,
+                "{}",
+                path.display()
+            );
+        }
+    }
+    let gif = std::fs::read(results.join("landing.gif")).unwrap();
+    assert_eq!(&gif[..6], b"GIF89a");
+    // The report is one self-contained page: no external references, every
+    // embedded image decodes to its format's signature.
+    let html = std::fs::read_to_string(results.join("report.html")).unwrap();
+    assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
+    assert!(!html.contains("http://") && !html.contains("https://") && !html.contains("<script"));
+    let images: Vec<&str> = html.split("src=\"data:").skip(1).collect();
+    assert_eq!(images.len(), 7 + 1, "7 figures and the animation");
+    for img in images {
+        let (mime, rest) = img.split_once(";base64,").unwrap();
+        let data = base64::engine::general_purpose::STANDARD
+            .decode(rest.split('"').next().unwrap())
+            .unwrap();
+        match mime {
+            "image/png" => assert_eq!(&data[..8], b"\x89PNG\r\n\x1a\n"),
+            "image/gif" => assert_eq!(&data[..6], b"GIF89a"),
+            other => panic!("unexpected {other}"),
+        }
+    }
+    assert!(html.contains("single-contact duration, rigid") && html.contains("<table>"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
