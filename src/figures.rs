@@ -53,6 +53,8 @@ pub struct Figure {
     /// File stem.
     pub name: String,
     pub title: String,
+    /// The x axis, shared by every panel.
+    pub x_label: String,
     pub panels: Vec<Panel>,
 }
 
@@ -107,7 +109,7 @@ where
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc("t (s)")
+            .x_desc(&figure.x_label)
             .y_desc(&panel.y_label)
             .label_style(("sans-serif", 13))
             .draw()
@@ -209,6 +211,7 @@ pub fn landing_figures(
          f: &dyn Fn(&catland_runtime::record::Sample, usize) -> f64| Figure {
             name: name.to_string(),
             title: title.to_string(),
+            x_label: "t (s)".into(),
             panels: joints
                 .iter()
                 .enumerate()
@@ -252,16 +255,19 @@ pub fn landing_figures(
     figures.push(Figure {
         name: "tips".into(),
         title: "Tip positions and velocities".into(),
+        x_label: "t (s)".into(),
         panels: tip_panels,
     });
     figures.push(Figure {
         name: "contact_forces".into(),
         title: "Contact forces".into(),
+        x_label: "t (s)".into(),
         panels: force_panels,
     });
     figures.push(Figure {
         name: "com".into(),
         title: "Centre of mass".into(),
+        x_label: "t (s)".into(),
         panels: vec![
             panel("COM speed".into(), "m/s", runs, |s| {
                 s.com_velocity[0].hypot(s.com_velocity[1])

@@ -14,6 +14,7 @@ pub mod report_html;
 pub mod run;
 pub mod scenario;
 pub mod summary;
+pub mod sweep;
 
 pub mod models {
     //! The generated models, one module per `models/*.ron`.

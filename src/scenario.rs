@@ -386,6 +386,16 @@ impl Scenario {
         Scenario::parse(&text, &file, &name, &base)
     }
 
+    /// Validates an already parsed spec (a sweep changes one field of a
+    /// loaded scenario and builds it again); errors carry the field path.
+    pub fn from_spec(
+        spec: ScenarioSpec,
+        name: &str,
+        base: &Path,
+    ) -> Result<Scenario, (String, String)> {
+        validate(spec, name, base).map_err(|(path, message)| (path_string(&path), message))
+    }
+
     /// Parses scenario text; `file` names it in errors and `base` is the
     /// directory relative file names (command tables) are read from.
     pub fn parse(

@@ -1,6 +1,6 @@
 //! `land`: inspect, check and export models; run the landing experiment.
 
-use std::io::{BufRead, Write};
+use std::io::{BufRead, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -9,7 +9,7 @@ use catland::experiment;
 use catland::interpreted::InterpretedModel;
 use catland::report::{State, StateError, dynamics_report_with};
 use catland::run::run_scenario;
-use catland::scenario::Scenario;
+use catland::scenario::{Scenario, ScenarioSpec};
 use catland::{generated_model, generated_source, models, summary};
 use catland_codegen::compile::load_for_module;
 use catland_codegen::{Interpreter, Model};
@@ -74,6 +74,20 @@ enum Command {
     },
     /// List the models compiled into this binary.
     Models,
+    /// Run the landing scenarios over fall heights in parallel and write
+    /// sweep.csv, sweep.json and sweep.png/svg: settle time, peak normal
+    /// force (BW) and peak in-joint impulse versus height, per surface.
+    Sweep {
+        /// Fall heights, m, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "0.25,0.5,1,2,3,4,5")]
+        heights: Vec<f64>,
+        /// Scenarios (with a `Drop` initial state at the contact instant);
+        /// default: the paper's two.
+        #[arg(long)]
+        scenario: Vec<PathBuf>,
+        #[arg(long, default_value = "out/sweep")]
+        out: PathBuf,
+    },
     /// Run a scenario file: writes timeseries.csv, events.jsonl and
     /// summary.json to DIR. A failed run (crash, singular system,
     /// non-finite state) exits non-zero and keeps the files up to the failure.
@@ -250,7 +264,71 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(Command::Models) => emit_text(&(models::MODEL_NAMES.join("\n") + "\n")),
         Some(Command::Simulate { scenario, out }) => simulate(&scenario, &out),
+        Some(Command::Sweep {
+            heights,
+            scenario,
+            out,
+        }) => sweep(&heights, &scenario, &out),
     }
+}
+
+fn sweep(heights: &[f64], paths: &[PathBuf], out: &Path) -> Result<(), CliError> {
+    if let Some(h) = heights.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
+        return Err(CliError::Products(format!(
+            "--heights: {h} is not a height ≥ 0"
+        )));
+    }
+    let specs: Vec<(String, ScenarioSpec)> = if paths.is_empty() {
+        PAPER_SCENARIOS
+            .iter()
+            .map(|(name, text)| {
+                Scenario::parse(
+                    text,
+                    &format!("scenarios/{name}.ron"),
+                    name,
+                    Path::new("scenarios"),
+                )
+                .map(|s| (name.to_string(), s.spec))
+            })
+            .collect::<Result<_, _>>()
+    } else {
+        paths
+            .iter()
+            .map(|p| Scenario::load(p).map(|s| (s.name, s.spec)))
+            .collect::<Result<_, _>>()
+    }
+    .map_err(|e| CliError::Scenario(Box::new(e)))?;
+    let base = paths
+        .first()
+        .and_then(|p| p.parent())
+        .unwrap_or(Path::new("scenarios"));
+    let start = std::time::Instant::now();
+    let points = catland::sweep::sweep(&specs, heights, base, std::io::stderr().is_terminal())
+        .map_err(CliError::Products)?;
+    catland::sweep::write(&points, out).map_err(CliError::Products)?;
+    let mut text = format!(
+        "{:<18} {:<11} {:>7} {:>10} {:>10} {:>12}  outcome\n",
+        "scenario", "surface", "H (m)", "settle (s)", "peak (BW)", "impulse N·s"
+    );
+    for p in &points {
+        text += &format!(
+            "{:<18} {:<11} {:>7.2} {:>10} {:>10.2} {:>12.3}  {}\n",
+            p.scenario,
+            p.surface,
+            p.height,
+            p.settle_time.map_or("—".into(), |t| format!("{t:.3}")),
+            p.peak_normal_force_bw,
+            p.peak_joint_impulse,
+            p.failure.as_deref().unwrap_or("completed")
+        );
+    }
+    text += &format!(
+        "\n{} landings in {:.2} s; table and figure in {}\n",
+        points.len(),
+        start.elapsed().as_secs_f64(),
+        out.display()
+    );
+    emit_text(&text)
 }
 
 fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {

@@ -1,0 +1,220 @@
+//! `land sweep`: the landing scenarios over a range of fall heights, in
+//! parallel (rayon) with a progress bar, so a user sees where landing
+//! succeeds: settle time, peak normal force (BW) and peak in-joint impulse
+//! versus height, as a CSV table and a figure.
+
+use std::path::Path;
+
+use catland_runtime::record::Recorder;
+use indicatif::{ProgressBar, ProgressStyle};
+use rayon::prelude::*;
+
+use crate::experiment::{Landing, measure};
+use crate::figures::{Figure, Line, LineKind, Panel, write_figure};
+use crate::scenario::{InitialSpec, Scenario, ScenarioSpec};
+
+/// One point of the sweep.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SweepPoint {
+    pub scenario: String,
+    pub surface: String,
+    /// Fall height H, m (contact speed √(2 g H)).
+    pub height: f64,
+    pub completed: bool,
+    /// Why it stopped early (crash point and time, chattering, …).
+    pub failure: Option<String>,
+    /// From the first touchdown, s; `None` if it never settled.
+    pub settle_time: Option<f64>,
+    pub peak_normal_force_bw: f64,
+    /// Largest |P| of an in-joint impulse over all impacts, N·s.
+    pub peak_joint_impulse: f64,
+    /// Its joint.
+    pub peak_joint: String,
+}
+
+/// The spec with the fall height changed: the contact speed of a `Drop`.
+pub fn at_height(spec: &ScenarioSpec, height: f64, gravity: f64) -> ScenarioSpec {
+    let mut spec = spec.clone();
+    if let InitialSpec::Drop { velocity, .. } = &mut spec.initial {
+        velocity.1 = -(2.0 * gravity * height).sqrt();
+    }
+    spec
+}
+
+fn simulate(mut scenario: Scenario, height: f64) -> SweepPoint {
+    let mut rec = Recorder::default();
+    let (summary, error) = scenario.model.simulate(
+        &scenario.q0,
+        &scenario.qd0,
+        &scenario.config,
+        scenario.surface.as_deref(),
+        scenario.controller.as_mut(),
+        &mut rec,
+    );
+    let info = scenario.model.info();
+    let tips: Vec<&str> = scenario
+        .config
+        .tips
+        .iter()
+        .map(|&p| info.points[p].name)
+        .collect();
+    let weight = info.weight();
+    let name = scenario.name.clone();
+    let landing = Landing {
+        failure: error.map(|e| e.to_string()),
+        summary,
+        samples: rec.samples,
+        events: rec.events,
+        dir: Default::default(),
+        scenario,
+    };
+    let m = measure(&landing, &tips, weight);
+    let (peak_joint, peak_joint_impulse) = landing
+        .events
+        .iter()
+        .filter_map(|e| e.impact.as_ref())
+        .flat_map(|i| i.joint_impulses.iter())
+        .map(|j| (j.joint.clone(), j.x.hypot(j.y)))
+        .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    SweepPoint {
+        scenario: name,
+        surface: landing.surface().to_string(),
+        height,
+        completed: landing.failure.is_none(),
+        settle_time: if landing.failure.is_none() {
+            m.settling
+        } else {
+            None
+        },
+        failure: landing.failure,
+        peak_normal_force_bw: m.peak_normal.iter().map(|(_, f)| *f).fold(0.0, f64::max),
+        peak_joint_impulse,
+        peak_joint,
+    }
+}
+
+/// Runs every (scenario, height) pair in parallel; `specs` are (name, spec).
+pub fn sweep(
+    specs: &[(String, ScenarioSpec)],
+    heights: &[f64],
+    base: &Path,
+    progress: bool,
+) -> Result<Vec<SweepPoint>, String> {
+    let mut jobs = Vec::new();
+    for (name, spec) in specs {
+        for &h in heights {
+            let probe = Scenario::from_spec(spec.clone(), name, base)
+                .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
+            let gravity = probe.model.info().gravity;
+            jobs.push((name.clone(), at_height(spec, h, gravity), h));
+        }
+    }
+    let bar = if progress {
+        ProgressBar::new(jobs.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} landings {elapsed}")
+            .map_err(|e| e.to_string())?,
+    );
+    let points: Result<Vec<SweepPoint>, String> = jobs
+        .into_par_iter()
+        .map(|(name, spec, h)| {
+            let scenario = Scenario::from_spec(spec, &name, base)
+                .map_err(|(field, message)| format!("{name} at H = {h} m: `{field}`: {message}"))?;
+            let point = simulate(scenario, h);
+            bar.inc(1);
+            Ok(point)
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut points = points?;
+    points.sort_by(|a, b| {
+        (&a.scenario, a.height)
+            .partial_cmp(&(&b.scenario, b.height))
+            .expect("finite")
+    });
+    Ok(points)
+}
+
+/// The table as CSV.
+pub fn csv(points: &[SweepPoint]) -> String {
+    let mut s = String::from(
+        "scenario,surface,height_m,completed,settle_time_s,peak_normal_force_bw,peak_joint_impulse_ns,peak_joint,failure\n",
+    );
+    for p in points {
+        s += &format!(
+            "{},{},{},{},{},{},{},{},\"{}\"\n",
+            p.scenario,
+            p.surface,
+            p.height,
+            p.completed,
+            p.settle_time.map_or(String::new(), |t| t.to_string()),
+            p.peak_normal_force_bw,
+            p.peak_joint_impulse,
+            p.peak_joint,
+            p.failure.clone().unwrap_or_default().replace('"', "'")
+        );
+    }
+    s
+}
+
+/// The figure: settle time, peak normal force and peak in-joint impulse
+/// versus height, one line per surface (x axis: height in m).
+pub fn figure(points: &[SweepPoint]) -> Figure {
+    let line = |surface: &str, f: &dyn Fn(&SweepPoint) -> f64| Line {
+        label: surface.to_string(),
+        kind: if surface == "rigid" {
+            LineKind::Rigid
+        } else {
+            LineKind::Deformable
+        },
+        points: points
+            .iter()
+            .filter(|p| p.surface == surface)
+            .map(|p| (p.height, f(p)))
+            .collect(),
+    };
+    let surfaces: Vec<String> = {
+        let mut s: Vec<String> = points.iter().map(|p| p.surface.clone()).collect();
+        s.dedup();
+        s
+    };
+    let panel = |title: &str, unit: &str, f: &dyn Fn(&SweepPoint) -> f64| Panel {
+        title: title.to_string(),
+        y_label: unit.to_string(),
+        lines: surfaces.iter().map(|s| line(s, f)).collect(),
+    };
+    Figure {
+        name: "sweep".into(),
+        title: "Landing versus fall height".into(),
+        x_label: "fall height H (m)".into(),
+        panels: vec![
+            panel("settle time (NaN: did not settle)", "s", &|p| {
+                p.settle_time.unwrap_or(f64::NAN)
+            }),
+            panel("peak normal force", "BW", &|p| p.peak_normal_force_bw),
+            panel("peak in-joint impulse", "N·s", &|p| p.peak_joint_impulse),
+            panel("completed (1) or stopped (0)", "", &|p| {
+                if p.completed { 1.0 } else { 0.0 }
+            }),
+        ],
+    }
+}
+
+/// Writes `sweep.csv`, `sweep.json`, `sweep.png` and `sweep.svg` into `dir`.
+pub fn write(points: &[SweepPoint], dir: &Path) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let w = |name: &str, text: String| {
+        std::fs::write(dir.join(name), text)
+            .map_err(|e| format!("{}: {e}", dir.join(name).display()))
+    };
+    w("sweep.csv", csv(points))?;
+    w(
+        "sweep.json",
+        serde_json::to_string_pretty(points).expect("serializes"),
+    )?;
+    write_figure(&figure(points), dir)?;
+    Ok(())
+}

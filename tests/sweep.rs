@@ -1,0 +1,37 @@
+//! `land sweep`: one landing per (scenario, height), the contact speed
+//! follows the height, and the table, JSON and figure are written.
+
+use std::path::Path;
+
+use catland::scenario::{InitialSpec, Scenario};
+use catland::sweep::{at_height, csv, sweep, write};
+
+#[test]
+fn sweep_runs_each_height_and_writes_its_table() {
+    let s = Scenario::load(Path::new("scenarios/drop_rigid.ron")).unwrap();
+    let moved = at_height(&s.spec, 2.0, 9.81);
+    match moved.initial {
+        InitialSpec::Drop { velocity, .. } => {
+            assert!((velocity.1 + (2.0f64 * 9.81 * 2.0).sqrt()).abs() < 1e-12)
+        }
+        _ => panic!("a drop"),
+    }
+    let mut short = s.spec.clone();
+    short.duration = 0.2;
+    let specs = vec![("drop_rigid".to_string(), short)];
+    let points = sweep(&specs, &[0.0, 0.1], Path::new("scenarios"), false).unwrap();
+    assert_eq!(points.len(), 2);
+    assert_eq!(points[0].height, 0.0);
+    assert!(points.iter().all(|p| p.surface == "rigid"));
+    // Falling from higher hits harder.
+    assert!(points[1].peak_joint_impulse > points[0].peak_joint_impulse);
+    let table = csv(&points);
+    assert_eq!(table.lines().count(), 3);
+    assert!(table.starts_with("scenario,surface,height_m,completed"));
+    let dir = std::env::temp_dir().join(format!("catland-sweep-{}", std::process::id()));
+    write(&points, &dir).unwrap();
+    for f in ["sweep.csv", "sweep.json", "sweep.png", "sweep.svg"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
