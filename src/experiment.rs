@@ -12,6 +12,30 @@ use crate::output::{RunFiles, summary_json};
 use crate::report_html::{Row, write_report};
 use crate::scenario::Scenario;
 
+/// The paper's scenarios, built in so that `land` runs from anywhere.
+pub const PAPER_SCENARIOS: [(&str, &str); 2] = [
+    ("paper_rigid", include_str!("../scenarios/paper_rigid.ron")),
+    (
+        "paper_deformable",
+        include_str!("../scenarios/paper_deformable.ron"),
+    ),
+];
+
+/// The built-in paper scenarios, validated.
+pub fn paper_scenarios() -> Result<Vec<Scenario>, crate::scenario::ScenarioError> {
+    PAPER_SCENARIOS
+        .iter()
+        .map(|(name, text)| {
+            Scenario::parse(
+                text,
+                &format!("scenarios/{name}.ron"),
+                name,
+                Path::new("scenarios"),
+            )
+        })
+        .collect()
+}
+
 /// Writes the files and keeps everything in memory for the figures.
 struct Tee<'a> {
     files: &'a mut RunFiles,
@@ -324,4 +348,63 @@ pub fn write_products(
     )?;
     written.push(report);
     Ok(written)
+}
+
+/// What [`run`] did.
+pub struct Experiment {
+    pub landings: Vec<Landing>,
+    pub rows: Vec<Row>,
+    /// The run's outcome per scenario and the comparison table, for the terminal.
+    pub text: String,
+    /// Figures, animation and report.
+    pub written: Vec<PathBuf>,
+}
+
+/// Runs the landing scenarios into `out/<scenario>/` and writes the
+/// figures, the animation and the report into `out`.
+pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
+    let mut landings = Vec::new();
+    for scenario in scenarios {
+        let dir = out.join(&scenario.name);
+        landings.push(land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?);
+    }
+    let first = landings.first().ok_or("no scenario to run")?;
+    let info = first.scenario.model.info();
+    let tips: Vec<&str> = first
+        .scenario
+        .config
+        .tips
+        .iter()
+        .map(|&p| info.points[p].name)
+        .collect();
+    let weight = info.weight();
+    let measured: Vec<_> = landings
+        .iter()
+        .map(|l| (l, measure(l, &tips, weight)))
+        .collect();
+    let rows = comparison(&measured);
+    let mut notes = Vec::new();
+    let mut text = String::new();
+    for l in &landings {
+        let status = match &l.failure {
+            Some(f) => format!("stopped: {f}"),
+            None => format!("completed {:.3} s", l.summary.duration),
+        };
+        text += &format!(
+            "{} ({}): {status}; files in {}\n",
+            l.scenario.name,
+            l.surface(),
+            l.dir.display()
+        );
+        notes.push((format!("{} ({})", l.scenario.name, l.surface()), status));
+    }
+    text += "\n";
+    text += &table_text(&rows);
+    let written = write_products(out, &landings.iter().collect::<Vec<_>>(), &rows, &notes)?;
+    Ok(Experiment {
+        landings,
+        rows,
+        text,
+        written,
+    })
 }

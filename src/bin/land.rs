@@ -279,18 +279,7 @@ fn sweep(heights: &[f64], paths: &[PathBuf], out: &Path) -> Result<(), CliError>
         )));
     }
     let specs: Vec<(String, ScenarioSpec)> = if paths.is_empty() {
-        PAPER_SCENARIOS
-            .iter()
-            .map(|(name, text)| {
-                Scenario::parse(
-                    text,
-                    &format!("scenarios/{name}.ron"),
-                    name,
-                    Path::new("scenarios"),
-                )
-                .map(|s| (name.to_string(), s.spec))
-            })
-            .collect::<Result<_, _>>()
+        experiment::paper_scenarios().map(|v| v.into_iter().map(|s| (s.name, s.spec)).collect())
     } else {
         paths
             .iter()
@@ -358,32 +347,9 @@ fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {
     }
 }
 
-/// The paper's scenarios, built in so that `land` runs from anywhere.
-const PAPER_SCENARIOS: [(&str, &str); 2] = [
-    (
-        "paper_rigid",
-        include_str!("../../scenarios/paper_rigid.ron"),
-    ),
-    (
-        "paper_deformable",
-        include_str!("../../scenarios/paper_deformable.ron"),
-    ),
-];
-
 fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
-    let start = std::time::Instant::now();
     let scenarios: Vec<Scenario> = if args.scenario.is_empty() {
-        PAPER_SCENARIOS
-            .iter()
-            .map(|(name, text)| {
-                Scenario::parse(
-                    text,
-                    &format!("scenarios/{name}.ron"),
-                    name,
-                    Path::new("scenarios"),
-                )
-            })
-            .collect::<Result<_, _>>()
+        experiment::paper_scenarios()
     } else {
         args.scenario
             .iter()
@@ -391,56 +357,13 @@ fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
             .collect::<Result<_, _>>()
     }
     .map_err(|e| CliError::Scenario(Box::new(e)))?;
-    let out = &args.out;
-    let mut landings = Vec::new();
-    for scenario in scenarios {
-        let dir = out.join(&scenario.name);
-        let landing = experiment::land(scenario, &dir)
-            .map_err(|e| CliError::Io(dir.display().to_string(), e))?;
-        landings.push(landing);
-    }
-    let weight = landings[0].scenario.model.info().weight();
-    let tips: Vec<&str> = {
-        let info = landings[0].scenario.model.info();
-        landings[0]
-            .scenario
-            .config
-            .tips
-            .iter()
-            .map(|&p| info.points[p].name)
-            .collect()
-    };
-    let measured: Vec<_> = landings
-        .iter()
-        .map(|l| (l, experiment::measure(l, &tips, weight)))
-        .collect();
-    let rows = experiment::comparison(&measured);
-    let mut notes = Vec::new();
-    let mut text = String::new();
-    for l in &landings {
-        let status = match &l.failure {
-            Some(f) => format!("stopped: {f}"),
-            None => format!("completed {:.3} s", l.summary.duration),
-        };
-        let line = format!(
-            "{} ({}): {status}; files in {}",
-            l.scenario.name,
-            l.surface(),
-            l.dir.display()
-        );
-        text += &line;
-        text.push('\n');
-        notes.push((format!("{} ({})", l.scenario.name, l.surface()), status));
-    }
-    let written =
-        experiment::write_products(out, &landings.iter().collect::<Vec<_>>(), &rows, &notes)
-            .map_err(CliError::Products)?;
-    text += "\n";
-    text += &experiment::table_text(&rows);
-    text += &format!(
-        "\nwrote {} figures and animation files and {} in {:.2} s\n",
-        written.len() - 1,
-        out.join("report.html").display(),
+    let start = std::time::Instant::now();
+    let report = experiment::run(scenarios, &args.out).map_err(CliError::Products)?;
+    let text = format!(
+        "{}\nwrote {} figure, animation and report files ({}) in {:.2} s\n",
+        report.text,
+        report.written.len(),
+        args.out.join("report.html").display(),
         start.elapsed().as_secs_f64()
     );
     emit_text(&text)
