@@ -6,7 +6,8 @@
 //! (paper Eq. 3, [`impact`]), in-joint impulses (paper Eq. 4/8,
 //! [`in_joint`]), ground models ([`surface`]), the servo and control delay
 //! ([`servo`], [`controller`]), and the event-located hybrid simulator
-//! ([`flow`], [`events`], [`simulate`], [`record`]).
+//! ([`flow`], [`events`], [`simulate`], [`record`]); the pre-landing
+//! optimisation (paper §3.1, Eq. 7, [`prelanding`]).
 
 pub mod constrained;
 pub mod controller;
@@ -16,6 +17,7 @@ pub mod flow;
 pub mod impact;
 pub mod in_joint;
 pub mod model;
+pub mod prelanding;
 pub mod record;
 pub mod servo;
 pub mod simulate;
