@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use catland_runtime::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::animation::{Clip, write_gif};
-use crate::figures::{LineKind, Run, landing_figures, write_figure};
+use crate::figures::{Figure, Line, LineKind, Panel, Run, landing_figures, write_figure};
 use crate::output::{RunFiles, summary_json};
 use crate::report_html::{Row, write_report};
 use crate::scenario::Scenario;
@@ -85,6 +85,10 @@ pub fn land(mut scenario: Scenario, dir: &Path) -> std::io::Result<Landing> {
         },
     );
     files.finish(&summary_json(&scenario.name, &summary))?;
+    if let Some(p) = &scenario.prelanding {
+        let text = serde_json::to_string_pretty(p).expect("serializes");
+        std::fs::write(dir.join("prelanding.json"), text + "\n")?;
+    }
     Ok(Landing {
         scenario,
         failure: error.map(|e| e.to_string()),
@@ -215,6 +219,37 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
                 ratio: paper.map_or("—".into(), |p| format!("{:.2}", peak / p)),
             });
         }
+        if let (Some(p), "rigid") = (&landing.scenario.prelanding, surface) {
+            let o = &p.optimum;
+            rows.push(Row {
+                quantity: "optimal front-body inclination, 5 m".into(),
+                paper: "46.9°".into(),
+                ours: format!("{:.2}°", o.inclination.to_degrees()),
+                ratio: format!("{:.2}", o.inclination.to_degrees() / 46.9),
+            });
+            let info = landing.scenario.model.info();
+            let speeds: Vec<String> = info
+                .joints
+                .iter()
+                .map(|j| format!("{:.2}", o.qd_minus[j.coordinate]))
+                .collect();
+            rows.push(Row {
+                quantity: "pre-impact joint speeds".into(),
+                paper: "[6.2, 6.2, 6.2, −6.2, 6.2] rad/s".into(),
+                ours: format!("[{}] rad/s", speeds.join(", ")),
+                ratio: "—".into(),
+            });
+            rows.push(Row {
+                quantity: "dropped pre-landing goals".into(),
+                paper: "—".into(),
+                ours: if o.dropped_goals.is_empty() {
+                    "none".into()
+                } else {
+                    o.dropped_goals.join(", ")
+                },
+                ratio: "—".into(),
+            });
+        }
         if surface == "rigid" {
             if let Some(v) = m.touchdown_velocity {
                 rows.push(Row {
@@ -310,6 +345,42 @@ pub fn write_products(
     for f in landing_figures(info, &tips, info.weight(), &runs) {
         let [png, svg] = write_figure(&f, &figures_dir)?;
         pngs.push((f.title.clone(), png.clone()));
+        written.extend([png, svg]);
+    }
+    if let Some(p) = landings.iter().find_map(|l| l.scenario.prelanding.as_ref()) {
+        let feasible: Vec<_> = p.cost_curve.iter().filter(|c| c.feasible).collect();
+        let line = |f: &dyn Fn(&catland_runtime::prelanding::CostTerms) -> f64| Line {
+            label: "pre-landing".into(),
+            kind: LineKind::Rigid,
+            points: feasible
+                .iter()
+                .map(|c| (c.inclination.to_degrees(), f(&c.terms)))
+                .collect(),
+        };
+        let panel =
+            |title: &str,
+             unit: &str,
+             f: &dyn Fn(&catland_runtime::prelanding::CostTerms) -> f64| Panel {
+                title: title.into(),
+                y_label: unit.into(),
+                lines: vec![line(f)],
+            };
+        let figure = Figure {
+            name: "prelanding_cost".into(),
+            title: format!(
+                "Pre-landing cost (feasible inclinations; optimum {:.2}°)",
+                p.optimum.inclination.to_degrees()
+            ),
+            x_label: "front-body inclination (deg)".into(),
+            panels: vec![
+                panel("weighted cost", "", &|t| t.cost),
+                panel("stability index", "", &|t| t.stability_index),
+                panel("tip speed", "m/s", &|t| t.tip_speed),
+                panel("harmful in-joint impulse", "N·s", &|t| t.harmful_impulse),
+            ],
+        };
+        let [png, svg] = write_figure(&figure, &figures_dir)?;
+        pngs.push((figure.title.clone(), png.clone()));
         written.extend([png, svg]);
     }
     let clips: Vec<Clip> = landings

@@ -14,6 +14,7 @@ use catland_runtime::ModelInfo;
 use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable};
 use catland_runtime::flow::Stabilization;
 use catland_runtime::model::PointRole;
+use catland_runtime::prelanding::{PreLandingResult, PreLandingSpec};
 use catland_runtime::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
 use catland_runtime::simulate::{SimConfig, SpeedLimit};
 use catland_runtime::surface::{DeformableGround, RigidGround, Surface};
@@ -68,6 +69,10 @@ pub enum InitialSpec {
     },
     /// q and q̇ in the model's coordinate order.
     State { q: Vec<f64>, qd: Vec<f64> },
+    /// The paper's pre-landing phase (paper Eq. 7): the front-body
+    /// inclination and pre-impact joint speeds optimised for a fall from
+    /// `height`; the run starts at the contact instant with q̇⁻.
+    PreLanding(PreLandingSpec),
 }
 
 fn zero_angle() -> Angle {
@@ -315,6 +320,8 @@ pub struct Scenario {
     pub controller: Box<dyn Controller>,
     /// The semi-flat controller's per-update records, when it is one.
     pub records: Option<Records>,
+    /// The pre-landing optimisation, when the initial state comes from it.
+    pub prelanding: Option<PreLandingResult>,
 }
 
 type Fail = (Vec<Step>, String);
@@ -442,7 +449,18 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let duration = positive(field("duration"), spec.duration)?;
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;
-    let (q0, qd0) = initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?;
+    let prelanding = match &spec.initial {
+        InitialSpec::PreLanding(p) => Some(
+            model
+                .prelanding(p)
+                .map_err(|e| (field("initial"), e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let (q0, qd0) = match &prelanding {
+        Some(r) => (r.optimum.q.clone(), r.optimum.qd_minus.clone()),
+        None => initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?,
+    };
     let config = sim_config(&spec, info, duration, tips)?;
     let (controller, records) = match &spec.controller {
         ControllerSpec::SemiFlat { phases, config } => {
@@ -479,6 +497,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
         surface,
         controller,
         records,
+        prelanding,
         spec,
     })
 }
@@ -586,6 +605,7 @@ fn initial_state(
             }
             (q.clone(), qd.clone())
         }
+        InitialSpec::PreLanding(_) => unreachable!("solved in validate"),
         InitialSpec::Drop {
             clearance,
             posture,

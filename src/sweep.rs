@@ -32,11 +32,14 @@ pub struct SweepPoint {
     pub peak_joint: String,
 }
 
-/// The spec with the fall height changed: the contact speed of a `Drop`.
+/// The spec with the fall height changed: the contact speed of a `Drop`,
+/// the height of a `PreLanding`.
 pub fn at_height(spec: &ScenarioSpec, height: f64, gravity: f64) -> ScenarioSpec {
     let mut spec = spec.clone();
-    if let InitialSpec::Drop { velocity, .. } = &mut spec.initial {
-        velocity.1 = -(2.0 * gravity * height).sqrt();
+    match &mut spec.initial {
+        InitialSpec::Drop { velocity, .. } => velocity.1 = -(2.0 * gravity * height).sqrt(),
+        InitialSpec::PreLanding(p) => p.height = height,
+        InitialSpec::State { .. } => {}
     }
     spec
 }

@@ -31,7 +31,12 @@ fn land_runs_the_experiment_and_writes_every_file() {
     }
     let results = dir.join("results");
     for run in ["paper_rigid", "paper_deformable"] {
-        for file in ["timeseries.csv", "events.jsonl", "summary.json"] {
+        for file in [
+            "timeseries.csv",
+            "events.jsonl",
+            "summary.json",
+            "prelanding.json",
+        ] {
             let path = results.join(run).join(file);
             assert!(path.exists(), "{}", path.display());
         }
@@ -75,7 +80,11 @@ fn land_runs_the_experiment_and_writes_every_file() {
     assert!(html.starts_with("<!DOCTYPE html>") && html.trim_end().ends_with("</html>"));
     assert!(!html.contains("http://") && !html.contains("https://") && !html.contains("<script"));
     let images: Vec<&str> = html.split("src=\"data:").skip(1).collect();
-    assert_eq!(images.len(), 7 + 1, "7 figures and the animation");
+    assert_eq!(
+        images.len(),
+        7 + 1 + 1,
+        "7 figures, the pre-landing cost curve and the animation"
+    );
     for img in images {
         let (mime, rest) = img.split_once(";base64,").unwrap();
         let data = base64::engine::general_purpose::STANDARD

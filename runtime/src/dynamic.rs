@@ -7,6 +7,7 @@ use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 use crate::controller::Controller;
 use crate::goals::GoalError;
 use crate::model::{Model, ModelInfo};
+use crate::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec, optimise};
 use crate::record::{Observer, Summary};
 use crate::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig, SemiFlatController};
 use crate::simulate::{SimConfig, SimError, simulate};
@@ -69,6 +70,11 @@ pub trait DynModel: Send + Sync {
     ) -> Result<(Box<dyn Controller>, Records), GoalError> {
         let _ = (phases, ground, config);
         Err(GoalError::Unsupported(self.name()))
+    }
+    /// The pre-landing optimisation (paper Eq. 7) for this model.
+    fn prelanding(&self, spec: &PreLandingSpec) -> Result<PreLandingResult, PreLandingError> {
+        let _ = spec;
+        Err(PreLandingError::Unsupported(self.name()))
     }
 }
 
@@ -181,5 +187,8 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
         let c = SemiFlatController::new(self.0.clone(), phases, ground, config)?;
         let records = c.records();
         Ok((Box::new(c), records))
+    }
+    fn prelanding(&self, spec: &PreLandingSpec) -> Result<PreLandingResult, PreLandingError> {
+        optimise(&self.0, spec)
     }
 }

@@ -8,7 +8,8 @@
 //! ([`servo`], [`controller`]), and the event-located hybrid simulator
 //! ([`flow`], [`events`], [`simulate`], [`record`]). Semi-flat input
 //! generation (paper Eq. 5/6, 9, 11, 12): goals in [`goals`], the solve and
-//! its controller in [`semiflat`].
+//! its controller in [`semiflat`]; the pre-landing solve (paper Eq. 7) and
+//! the inclination optimisation in [`prelanding`].
 
 pub mod constrained;
 pub mod controller;
@@ -19,6 +20,7 @@ pub mod goals;
 pub mod impact;
 pub mod in_joint;
 pub mod model;
+pub mod prelanding;
 pub mod record;
 pub mod semiflat;
 pub mod servo;
