@@ -14,14 +14,7 @@ fn drop_one_second(c: &mut Criterion) {
         let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
         group.bench_function(name, |b| {
             b.iter(|| {
-                let (summary, error) = s.model.simulate(
-                    &s.q0,
-                    &s.qd0,
-                    &s.config,
-                    s.surface.as_deref(),
-                    s.controller.as_mut(),
-                    &mut Discard,
-                );
+                let (summary, error) = s.run(&mut Discard);
                 assert!(error.is_none());
                 summary
             })

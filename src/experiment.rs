@@ -73,17 +73,10 @@ impl Landing {
 pub fn land(mut scenario: Scenario, dir: &Path) -> std::io::Result<Landing> {
     let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
     let mut recorder = Recorder::default();
-    let (summary, error) = scenario.model.simulate(
-        &scenario.q0,
-        &scenario.qd0,
-        &scenario.config,
-        scenario.surface.as_deref(),
-        scenario.controller.as_mut(),
-        &mut Tee {
-            files: &mut files,
-            recorder: &mut recorder,
-        },
-    );
+    let (summary, error) = scenario.run(&mut Tee {
+        files: &mut files,
+        recorder: &mut recorder,
+    });
     files.finish(&summary_json(&scenario.name, &summary))?;
     if let Some(p) = &scenario.prelanding {
         let text = serde_json::to_string_pretty(p).expect("serializes");

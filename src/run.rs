@@ -15,14 +15,7 @@ pub fn run_scenario(
     dir: &Path,
 ) -> std::io::Result<(Summary, Option<SimError>)> {
     let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
-    let (summary, error) = scenario.model.simulate(
-        &scenario.q0,
-        &scenario.qd0,
-        &scenario.config,
-        scenario.surface.as_deref(),
-        scenario.controller.as_mut(),
-        &mut files,
-    );
+    let (summary, error) = scenario.run(&mut files);
     files.finish(&summary_json(&scenario.name, &summary))?;
     Ok((summary, error))
 }

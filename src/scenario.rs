@@ -15,8 +15,9 @@ use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable}
 use catland_runtime::flow::Stabilization;
 use catland_runtime::model::PointRole;
 use catland_runtime::prelanding::{PreLandingResult, PreLandingSpec};
+use catland_runtime::record::{Observer, Summary};
 use catland_runtime::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
-use catland_runtime::simulate::{SimConfig, SpeedLimit};
+use catland_runtime::simulate::{SimConfig, SimError, SpeedLimit};
 use catland_runtime::surface::{DeformableGround, RigidGround, Surface};
 use serde::Deserialize;
 
@@ -376,6 +377,28 @@ fn fraction(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
 }
 
 impl Scenario {
+    /// Simulates the scenario from its initial state, reporting to `observer`.
+    pub fn run(&mut self, observer: &mut dyn Observer) -> (Summary, Option<SimError>) {
+        self.model.simulate(
+            &self.q0,
+            &self.qd0,
+            &self.config,
+            self.surface.as_deref(),
+            self.controller.as_mut(),
+            observer,
+        )
+    }
+
+    /// The names of the contact tips, in sample order.
+    pub fn tip_names(&self) -> Vec<&'static str> {
+        let info = self.model.info();
+        self.config
+            .tips
+            .iter()
+            .map(|&p| info.points[p].name)
+            .collect()
+    }
+
     /// Reads, parses and validates a scenario file against the compiled models.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
         let file = path.display().to_string();

@@ -46,14 +46,7 @@ pub fn at_height(spec: &ScenarioSpec, height: f64, gravity: f64) -> ScenarioSpec
 
 fn simulate(mut scenario: Scenario, height: f64) -> SweepPoint {
     let mut rec = Recorder::default();
-    let (summary, error) = scenario.model.simulate(
-        &scenario.q0,
-        &scenario.qd0,
-        &scenario.config,
-        scenario.surface.as_deref(),
-        scenario.controller.as_mut(),
-        &mut rec,
-    );
+    let (summary, error) = scenario.run(&mut rec);
     let info = scenario.model.info();
     let tips: Vec<&str> = scenario
         .config

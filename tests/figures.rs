@@ -11,14 +11,7 @@ fn run(name: &str, duration: f64) -> (Scenario, Vec<Sample>) {
     let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
     s.config.duration = duration;
     let mut rec = Recorder::default();
-    let (_, error) = s.model.simulate(
-        &s.q0,
-        &s.qd0,
-        &s.config,
-        s.surface.as_deref(),
-        s.controller.as_mut(),
-        &mut rec,
-    );
+    let (_, error) = s.run(&mut rec);
     assert!(error.is_none());
     (s, rec.samples)
 }

@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use catland::generated_model;
 use catland::scenario::Scenario;
 use catland_runtime::record::{Recorder, Summary};
 use catland_runtime::simulate::SimError;
@@ -13,16 +12,8 @@ fn scenario(text: &str) -> Scenario {
 }
 
 fn run(s: &mut Scenario) -> (Summary, Option<SimError>, Recorder) {
-    let model = generated_model(&s.spec.model).unwrap();
     let mut rec = Recorder::default();
-    let (summary, error) = model.simulate(
-        &s.q0,
-        &s.qd0,
-        &s.config,
-        s.surface.as_deref(),
-        s.controller.as_mut(),
-        &mut rec,
-    );
+    let (summary, error) = s.run(&mut rec);
     (summary, error, rec)
 }
 
