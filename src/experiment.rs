@@ -2,6 +2,7 @@
 //! landing scenarios, write each surface's files, the figures, the
 //! animation and the report, and compare with the paper (SPEC.md §8).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use catland_runtime::record::{Event, Observer, Recorder, Sample, Summary};
@@ -77,7 +78,7 @@ pub fn land(mut scenario: Scenario, dir: &Path) -> std::io::Result<Landing> {
         files: &mut files,
         recorder: &mut recorder,
     });
-    files.finish(&summary_json(&scenario.name, &summary))?;
+    files.finish(&summary_json(&scenario, &summary))?;
     if let Some(p) = &scenario.prelanding {
         let text = serde_json::to_string_pretty(p).expect("serializes");
         std::fs::write(dir.join("prelanding.json"), text + "\n")?;
@@ -414,6 +415,37 @@ pub fn write_products(
     Ok(written)
 }
 
+/// Which limits acted: saturation, speed-limit and stop events, and the
+/// controller's clamps and dropped goals.
+pub fn limits_text(l: &Landing) -> String {
+    let count = |kind: &str| l.summary.events.get(kind).copied().unwrap_or(0);
+    let mut saturated: BTreeMap<&str, usize> = BTreeMap::new();
+    for e in l.events.iter().filter(|e| e.kind == "saturation") {
+        *saturated.entry(&e.subject).or_default() += 1;
+    }
+    let mut s = format!(
+        "torque saturation events {} ({}), speed limit reached {}, stops reached {}",
+        count("saturation"),
+        saturated
+            .iter()
+            .map(|(j, n)| format!("{j} {n}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        count("speed_limit_reached"),
+        count("stop_reached"),
+    );
+    if let Some(records) = &l.scenario.records {
+        let records = records.lock().unwrap_or_else(|e| e.into_inner());
+        let dropping = records.iter().filter(|r| !r.dropped.is_empty()).count();
+        let clamping = records.iter().filter(|r| !r.clamped.is_empty()).count();
+        s += &format!(
+            "; controller: {} updates, commands clamped in {clamping}, goals dropped in {dropping}",
+            records.len()
+        );
+    }
+    s
+}
+
 /// What [`run`] did.
 pub struct Experiment {
     pub landings: Vec<Landing>,
@@ -460,7 +492,12 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
             l.surface(),
             l.dir.display()
         );
-        notes.push((format!("{} ({})", l.scenario.name, l.surface()), status));
+        let limits = limits_text(l);
+        text += &format!("  {limits}\n");
+        notes.push((
+            format!("{} ({})", l.scenario.name, l.surface()),
+            format!("{status}. {limits}."),
+        ));
     }
     text += "\n";
     text += &table_text(&rows);

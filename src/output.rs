@@ -7,7 +7,12 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use catland_runtime::ModelInfo;
+use std::collections::BTreeMap;
+
 use catland_runtime::record::{Event, Observer, Sample, Summary};
+use catland_runtime::semiflat::{GoalStatus, UpdateRecord};
+
+use crate::scenario::Scenario;
 
 pub const TIMESERIES: &str = "timeseries.csv";
 pub const EVENTS: &str = "events.jsonl";
@@ -153,10 +158,52 @@ impl Observer for RunFiles {
 }
 
 /// The summary file: the runtime's summary plus what the run was.
-pub fn summary_json(scenario: &str, summary: &Summary) -> serde_json::Value {
+pub fn summary_json(scenario: &Scenario, summary: &Summary) -> serde_json::Value {
     let mut v = serde_json::to_value(summary).expect("summaries serialize");
-    v["scenario"] = serde_json::Value::String(scenario.to_string());
+    v["scenario"] = serde_json::Value::String(scenario.name.clone());
     v["completed"] = serde_json::Value::Bool(summary.failure.is_none());
     v["dissipated_total"] = summary.dissipated.total().into();
+    if let Some(records) = &scenario.records {
+        let records = records.lock().unwrap_or_else(|e| e.into_inner());
+        v["controller_summary"] = controller_summary(&records);
+    }
     v
+}
+
+/// The semi-flat controller's updates in brief: how often each goal was
+/// dropped or met, each joint clamped, the phases and the largest residual
+/// of a goal it kept.
+pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
+    let mut dropped: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut active: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut clamped: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut phases: Vec<(f64, &str)> = Vec::new();
+    let mut max_residual: f64 = 0.0;
+    for r in records {
+        for g in &r.dropped {
+            *dropped.entry(g).or_default() += 1;
+        }
+        for g in &r.active {
+            *active.entry(g).or_default() += 1;
+        }
+        for c in &r.clamped {
+            *clamped.entry(&c.joint).or_default() += 1;
+        }
+        if phases.last().is_none_or(|(_, p)| *p != r.phase) {
+            phases.push((r.t, &r.phase));
+        }
+        for g in &r.goals {
+            if g.status == GoalStatus::Active {
+                max_residual = max_residual.max(g.residual.abs());
+            }
+        }
+    }
+    serde_json::json!({
+        "updates": records.len(),
+        "phases": phases.iter().map(|(t, p)| serde_json::json!({"t": t, "phase": p})).collect::<Vec<_>>(),
+        "goal_updates_active": active,
+        "goal_updates_dropped": dropped,
+        "joint_updates_clamped": clamped,
+        "max_active_goal_residual": max_residual,
+    })
 }

@@ -16,6 +16,6 @@ pub fn run_scenario(
 ) -> std::io::Result<(Summary, Option<SimError>)> {
     let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
     let (summary, error) = scenario.run(&mut files);
-    files.finish(&summary_json(&scenario.name, &summary))?;
+    files.finish(&summary_json(scenario, &summary))?;
     Ok((summary, error))
 }

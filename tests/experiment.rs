@@ -52,6 +52,20 @@ fn land_runs_the_experiment_and_writes_every_file() {
             assert!(header.split(',').any(|c| c == column), "no column {column}");
         }
         assert!(csv.lines().count() > 5);
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(results.join(run).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let c = &summary["controller_summary"];
+        assert!(c["updates"].as_u64().unwrap() >= 1, "{c}");
+        for key in [
+            "goal_updates_dropped",
+            "joint_updates_clamped",
+            "phases",
+            "max_active_goal_residual",
+        ] {
+            assert!(!c[key].is_null(), "summary lacks controller_summary.{key}");
+        }
         assert!(!csv.contains("NaN"));
     }
     for name in [
