@@ -19,8 +19,10 @@ use clap::{Args, Parser, Subcommand};
 /// Generated equations of motion and multi-impact landing of planar legged
 /// robots (the 7-link cat of "Cat Landing on Rigid and Flexible Surfaces").
 ///
-/// With no subcommand, `land` will run the paper's landing experiment on the
-/// default model; until that exists it prints the default model's summary.
+/// With no subcommand, `land` runs the paper's landing experiment (the
+/// pre-landing optimisation, then landings on rigid and deformable ground)
+/// and writes the time series, events, summaries, figures, an animation and
+/// report.html into --out, printing the comparison with the paper.
 #[derive(Parser)]
 #[command(name = "land", version, about, long_about)]
 #[command(args_conflicts_with_subcommands = true)]
