@@ -311,13 +311,7 @@ pub fn write_products(
 ) -> Result<Vec<PathBuf>, String> {
     let first = landings.first().ok_or("no landing to report")?;
     let info = first.scenario.model.info();
-    let tips: Vec<&str> = first
-        .scenario
-        .config
-        .tips
-        .iter()
-        .map(|&p| info.points[p].name)
-        .collect();
+    let tips = first.scenario.tip_names();
     let kind = |l: &Landing| {
         if l.surface() == "rigid" {
             LineKind::Rigid
@@ -466,13 +460,7 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
     }
     let first = landings.first().ok_or("no scenario to run")?;
     let info = first.scenario.model.info();
-    let tips: Vec<&str> = first
-        .scenario
-        .config
-        .tips
-        .iter()
-        .map(|&p| info.points[p].name)
-        .collect();
+    let tips = first.scenario.tip_names();
     let weight = info.weight();
     let measured: Vec<_> = landings
         .iter()

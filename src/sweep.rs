@@ -48,12 +48,7 @@ fn simulate(mut scenario: Scenario, height: f64) -> SweepPoint {
     let mut rec = Recorder::default();
     let (summary, error) = scenario.run(&mut rec);
     let info = scenario.model.info();
-    let tips: Vec<&str> = scenario
-        .config
-        .tips
-        .iter()
-        .map(|&p| info.points[p].name)
-        .collect();
+    let tips = scenario.tip_names();
     let weight = info.weight();
     let name = scenario.name.clone();
     let landing = Landing {

@@ -113,8 +113,9 @@ struct ModelSource {
     file: Option<PathBuf>,
 }
 
+/// The model `land dynamics` and `land impact` evaluate.
 #[derive(Args)]
-struct DynamicsArgs {
+struct EvaluatedModel {
     /// Generated model to evaluate (default: cat7).
     #[arg(long, conflicts_with = "file")]
     model: Option<String>,
@@ -124,6 +125,12 @@ struct DynamicsArgs {
     /// Evaluate the expression DAG at run time instead of the generated code.
     #[arg(long, requires = "file")]
     interpreted: bool,
+}
+
+#[derive(Args)]
+struct DynamicsArgs {
+    #[command(flatten)]
+    source: EvaluatedModel,
     /// Generalized coordinates, comma-separated, in the model's order.
     #[arg(
         long,
@@ -160,15 +167,8 @@ struct DynamicsArgs {
 
 #[derive(Args)]
 struct ImpactArgs {
-    /// Generated model (default: cat7).
-    #[arg(long, conflicts_with = "file")]
-    model: Option<String>,
-    /// Model file to evaluate with the interpreter (requires --interpreted).
-    #[arg(long, requires = "interpreted")]
-    file: Option<PathBuf>,
-    /// Evaluate the expression DAG at run time instead of the generated code.
-    #[arg(long, requires = "file")]
-    interpreted: bool,
+    #[command(flatten)]
+    source: EvaluatedModel,
     /// Generalized coordinates at the impact, comma-separated.
     #[arg(
         long,
@@ -405,8 +405,8 @@ fn load_source(source: &ModelSource) -> Result<Model, CliError> {
 
 /// The interpreted model of `file`, or the generated one named `name`
 /// (default cat7).
-fn dyn_model(file: &Option<PathBuf>, name: &Option<String>) -> Result<Box<dyn DynModel>, CliError> {
-    Ok(match (file, name) {
+fn dyn_model(source: &EvaluatedModel) -> Result<Box<dyn DynModel>, CliError> {
+    Ok(match (&source.file, &source.model) {
         (Some(file), _) => Box::new(InterpretedModel::new(Interpreter::from_file(file)?)),
         (None, name) => {
             let name = name.as_deref().unwrap_or("cat7");
@@ -416,7 +416,7 @@ fn dyn_model(file: &Option<PathBuf>, name: &Option<String>) -> Result<Box<dyn Dy
 }
 
 fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
-    let model = dyn_model(&args.file, &args.model)?;
+    let model = dyn_model(&args.source)?;
     let constraints = Constraints::resolve(
         model.info(),
         &args.contacts,
@@ -439,7 +439,7 @@ fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
 }
 
 fn impact(args: ImpactArgs) -> Result<(), CliError> {
-    let model = dyn_model(&args.file, &args.model)?;
+    let model = dyn_model(&args.source)?;
     let info = model.info();
     let contacts = tip_indices(info, &args.contacts)?;
     let stops = joint_indices(info, &args.stops)?;
