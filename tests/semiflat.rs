@@ -663,3 +663,177 @@ fn the_controller_drives_a_simulation_to_its_goal() {
             .all(|r| r.command.iter().all(|v| v.is_finite()))
     );
 }
+
+/// Final and worst late error of pendulum2 reaching two link angles with the
+/// timed law in `ts`, planned every h with the control delay h (paper
+/// Eq. 12), 0.4 s from rest; the strong pendulum2 servo (10 N·m) is not the
+/// limit here, the delay is.
+fn reach_two_angles(config: SemiFlatConfig, ts: f64) -> (f64, f64) {
+    let model = pendulum2::Model;
+    let specs = [
+        goal(
+            "upper",
+            Quantity::BodyAngle {
+                body: "upper".into(),
+            },
+            0.6,
+            Law::timed(Some(ts)),
+        ),
+        goal(
+            "lower",
+            Quantity::BodyAngle {
+                body: "lower".into(),
+            },
+            1.2,
+            Law::timed(Some(ts)),
+        ),
+    ];
+    let mut controller =
+        SemiFlatController::single(model, &specs, PlannedGround::Rigid { level: -1.0 }, config)
+            .unwrap();
+    let sim = SimConfig {
+        duration: 0.4,
+        step: 5e-5,
+        event_tolerance: 1e-9,
+        output_interval: 0.01,
+        control_period: H,
+        control_delay: H,
+        joint_stops: true,
+        speed_limit: SpeedLimit::Constraint,
+        locate_saturation: false,
+        stabilization: Stabilization {
+            velocity_gain: 0.0,
+            position_gain: 0.0,
+        },
+        tips: vec![],
+        max_events: 10_000,
+        chatter_events: 100,
+        chatter_window: 0.01,
+    };
+    let mut recorder = Recorder::default();
+    let zero = SVector::<f64, 2>::zeros();
+    let (_, error) = simulate(
+        &model,
+        &zero,
+        &zero,
+        &sim,
+        None,
+        &mut controller,
+        &mut recorder,
+    );
+    assert!(error.is_none(), "{error:?}");
+    let err = |q: &[f64]| (q[0] - 0.6).abs().max((q[0] + q[1] - 1.2).abs());
+    let last = err(&recorder.samples.last().unwrap().q);
+    let late = recorder
+        .samples
+        .iter()
+        .filter(|s| s.t >= 0.3)
+        .map(|s| err(&s.q))
+        .fold(0.0, f64::max);
+    (last, late)
+}
+
+/// `predict_delay` and `anchor_reference` (ours): planning from the state
+/// predicted at t + h, with the servo reference restarted there, settles a
+/// timed goal (ts = 3h) that the literal Eq. (12) on the sampled state, with
+/// the reference integrated from the start, overshoots and leaves swinging.
+/// The figures are in the README (delay compensation).
+#[test]
+fn delay_compensation_settles_a_timed_goal_the_literal_rule_overshoots() {
+    let predicted = config();
+    let literal = SemiFlatConfig {
+        predict_delay: false,
+        anchor_reference: false,
+        ..config()
+    };
+    let (last, late) = reach_two_angles(predicted, 3.0 * H);
+    assert!(last < 0.02 && late < 0.03, "predicted: {last} {late}");
+    let (last, late) = reach_two_angles(literal, 3.0 * H);
+    assert!(last > 0.2 && late > 0.2, "literal: {last} {late}");
+}
+
+/// The prediction of `predict_delay` on a case solved by hand: cat7 in the
+/// air at rest, joints told to stay still, falls freely for h
+/// (ŷ = y − g h²/2, ŷ̇ = −g h); told to reach 1 rad/s at its waist, the
+/// waist speeds up uniformly to it and the chest turns the other way so the
+/// angular momentum stays zero.
+#[test]
+fn the_delay_prediction_by_hand() {
+    use catland_runtime::semiflat::predict_state;
+    let model = cat7::Model;
+    let info = model.info();
+    let mut q = SVector::<f64, 8>::zeros();
+    q[1] = 1.0;
+    let qd = SVector::<f64, 8>::zeros();
+    let problem = Problem {
+        t: 0.0,
+        q: &q,
+        qd: &qd,
+        contacts: &[],
+        held: &[],
+        goals: &[],
+        level: 0.0,
+        ground: None,
+    };
+    let still = vec![0.0; info.joints.len()];
+    let (qn, qdn) = predict_state(&model, &problem, &still, H, &config()).unwrap();
+    assert!((qn[1] - (1.0 - 0.5 * 9.81 * H * H)).abs() < 1e-12, "{qn}");
+    assert!((qdn[1] + 9.81 * H).abs() < 1e-12, "{qdn}");
+    for c in [0, 2, 3, 4, 5, 6, 7] {
+        assert!(
+            qn[c].abs() < 1e-12 && qdn[c].abs() < 1e-12,
+            "{c}: {qn} {qdn}"
+        );
+    }
+    let mut waist = still.clone();
+    waist[info.joint_index("qw").unwrap()] = 1.0;
+    let (_, qdn) = predict_state(&model, &problem, &waist, H, &config()).unwrap();
+    let qw = info.joints[info.joint_index("qw").unwrap()].coordinate;
+    assert!((qdn[qw] - 1.0).abs() < 1e-12);
+    assert!(qdn[2] < 0.0, "the chest turns against the waist: {qdn}");
+    let momentum = (model.angular_momentum_row(&q) * qdn)[0];
+    assert!(momentum.abs() < 1e-12, "L = {momentum}");
+}
+
+/// The README's third finding, on the shipped stance scenarios: cat7 set
+/// down on both pairs settles under `Hold` (COM at rest, both tips loaded,
+/// the front pair carrying most of the weight), while the paper's
+/// double-contact goals (0.2 / 0.8 BW, no horizontal force), which fix the
+/// moment about the COM, tip it over onto a protected point within 0.5 s.
+#[test]
+fn the_paper_double_contact_split_tips_a_standing_cat_over() {
+    use catland::scenario::Scenario;
+    use catland_runtime::simulate::SimError;
+    use std::path::Path;
+    let load = |name: &str| {
+        Scenario::load(Path::new(&format!("scenarios/{name}.ron")))
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let mut hold = load("stand_rigid_hold");
+    let mut rec = Recorder::default();
+    let (_, error) = hold.run(&mut rec);
+    assert!(error.is_none(), "{error:?}");
+    let last = rec.samples.last().unwrap();
+    let speed = last.com_velocity[0].hypot(last.com_velocity[1]);
+    assert!(speed < 0.05, "COM speed {speed}");
+    assert!(
+        last.contact_mode.iter().all(|m| *m == "pivot"),
+        "{:?}",
+        last.contact_mode
+    );
+    let weight = 2.865 * 9.81;
+    let (rear, front) = (last.contact_force[0][1], last.contact_force[1][1]);
+    assert!(
+        front > 0.6 * weight
+            && rear > 0.1 * weight
+            && (front + rear - weight).abs() < 0.05 * weight,
+        "rear {rear} N, front {front} N"
+    );
+    let mut goals = load("stand_rigid_paper_goals");
+    let mut rec = Recorder::default();
+    let (_, error) = goals.run(&mut rec);
+    match error {
+        Some(SimError::Crash { t, .. }) => assert!(t < 0.5, "crash at {t}"),
+        other => panic!("expected a crash, got {other:?}"),
+    }
+}

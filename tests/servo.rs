@@ -17,6 +17,7 @@ fn command(v: f64) -> Command {
     Command {
         velocity: vec![v],
         feedforward: vec![0.1],
+        reference: None,
     }
 }
 
@@ -69,4 +70,23 @@ fn several_due_commands_apply_in_order() {
     assert_eq!(sched.velocity(0), 3.0);
     // 1 rad/s for 0.01 s, then 3 rad/s from 0.02.
     assert!((sched.reference(0, 0.03) - (0.01 + 0.03)).abs() < 1e-15);
+}
+
+#[test]
+fn a_command_with_its_own_reference_restarts_q_d_there() {
+    let mut sched = CommandSchedule::holding(&[0.0]);
+    sched.push(0.01, command(1.0));
+    sched.push(
+        0.02,
+        Command {
+            reference: Some(vec![0.5]),
+            ..command(-2.0)
+        },
+    );
+    assert!(sched.advance_to(0.01));
+    assert!((sched.reference(0, 0.02) - 0.01).abs() < 1e-15);
+    assert!(sched.advance_to(0.02));
+    // Restarted at 0.5 when it took effect, then slope −2.
+    assert!((sched.reference(0, 0.02) - 0.5).abs() < 1e-15);
+    assert!((sched.reference(0, 0.03) - 0.48).abs() < 1e-15);
 }

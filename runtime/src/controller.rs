@@ -37,6 +37,10 @@ pub struct Command {
     pub velocity: Vec<f64>,
     /// τ_ff, N·m (zero unless the controller computes inverse dynamics).
     pub feedforward: Vec<f64>,
+    /// q_d at the instant the command takes effect, per joint, rad. `None`:
+    /// the servo's reference goes on from where it was (the integral of the
+    /// commands, SPEC.md §6); `Some`: the reference restarts there.
+    pub reference: Option<Vec<f64>>,
 }
 
 impl Command {
@@ -44,6 +48,7 @@ impl Command {
         Command {
             velocity: vec![0.0; joints],
             feedforward: vec![0.0; joints],
+            reference: None,
         }
     }
 }
@@ -204,6 +209,7 @@ impl Controller for ReplayTable {
             r => Command {
                 velocity: self.velocities[r - 1].clone(),
                 feedforward: vec![0.0; self.joints],
+                reference: None,
             },
         })
     }

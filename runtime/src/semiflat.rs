@@ -32,7 +32,12 @@
 //! joint whose command was clamped, the lowest-priority goal still applied
 //! (one that took a degree of freedom) is dropped and that joint's
 //! acceleration is fixed to `(q̇_d,clamped − q̇)/h`; the system is solved
-//! again until no new joint clamps (at most one round per joint). Nothing
+//! again until no new joint clamps (at most one round per joint).
+//!
+//! **Delay compensation (ours, [`SemiFlatConfig::predict_delay`]).** The
+//! controller solves at the state predicted for t + h, when its command
+//! takes effect ([`predict_state`]), and restarts the servo's reference
+//! there ([`SemiFlatConfig::anchor_reference`]). Nothing
 //! here divides by a pivot that can vanish, so singular systems give finite
 //! numbers and the record says which goals were dropped or skipped.
 
@@ -72,6 +77,22 @@ pub struct SemiFlatConfig {
     /// Apply the speed clamp of Eq. (12).
     #[serde(default = "yes")]
     pub speed_limits: bool,
+    /// Plan from the state predicted for the instant the command takes
+    /// effect, t + h, instead of the sampled state **(ours)**. The
+    /// prediction holds each joint's acceleration at (q̇_d,prev − q̇)/h,
+    /// q̇_d,prev the command last sent (in effect until then), the base
+    /// following from the dynamics and closed contacts, for h. With the
+    /// literal Eq. (12) (`false`) and a timed goal with ts = h, a joint
+    /// error obeys e_{k+1} = −e_{k−1}: an undamped oscillation of period
+    /// 4h that the clamps turn into bang-bang commands (README).
+    #[serde(default = "yes")]
+    pub predict_delay: bool,
+    /// Send the joint angles of the state the plan starts from as the
+    /// servo's position reference at the instant the command takes effect
+    /// **(ours)**; `false`: q_d is the running integral of the commands,
+    /// which drifts from q after impacts and clamps (SPEC.md §6).
+    #[serde(default = "yes")]
+    pub anchor_reference: bool,
 }
 
 fn yes() -> bool {
@@ -93,6 +114,8 @@ impl Default for SemiFlatConfig {
             consistency_tolerance: default_consistency_tolerance(),
             joint_stops: true,
             speed_limits: true,
+            predict_delay: true,
+            anchor_reference: true,
         }
     }
 }
@@ -177,6 +200,10 @@ pub struct UpdateRecord {
     pub feedforward: Vec<f64>,
     /// The stop signal commanded zero speed.
     pub stopped: bool,
+    /// Planned from the state predicted at t + h
+    /// ([`SemiFlatConfig::predict_delay`]); q̈ and the goal residuals are
+    /// those of that state.
+    pub predicted: bool,
 }
 
 /// Why an update could not be solved.
@@ -311,6 +338,70 @@ struct Layout {
     width: usize,
 }
 
+impl Layout {
+    fn of(contacts: &[(usize, TipContact)], n: usize, joints: usize) -> Self {
+        let mut lambda = Vec::new();
+        let mut col = n;
+        for (i, (_, c)) in contacts.iter().enumerate() {
+            let rows = match c {
+                TipContact::Pivot => 2,
+                TipContact::Slide => 1,
+                _ => continue,
+            };
+            lambda.push((i, col, rows));
+            col += rows;
+        }
+        Layout {
+            tau: col,
+            width: col + joints,
+            lambda,
+        }
+    }
+}
+
+/// The state at t + h if each joint accelerates uniformly to `previous`
+/// (the command in effect until the new one takes effect) and the base
+/// follows from the dynamics and the closed contacts of `problem`: the
+/// hard rows with every joint acceleration fixed, `q̂ = q + q̇ h + q̈ h²/2`,
+/// `q̂̇ = q̇ + q̈ h` ([`SemiFlatConfig::predict_delay`]). Contact modes are
+/// taken as they are at the sample.
+pub fn predict_state<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    previous: &[f64],
+    h: f64,
+    config: &SemiFlatConfig,
+) -> Result<(SVector<f64, N>, SVector<f64, N>), SemiFlatError> {
+    let info = model.info();
+    let (q, qd) = (problem.q, problem.qd);
+    let layout = Layout::of(problem.contacts, N, info.joints.len());
+    let (hard_a, hard_b) = hard_rows(model, problem, &layout)?;
+    let rows: Vec<(DVector<f64>, f64)> = info
+        .joints
+        .iter()
+        .zip(previous)
+        .map(|(joint, &command)| {
+            let mut r = DVector::zeros(layout.width);
+            r[joint.coordinate] = 1.0;
+            (r, (command - qd[joint.coordinate]) / h)
+        })
+        .collect();
+    let solved = prioritized(
+        &hard_a,
+        &hard_b,
+        &rows,
+        config.rank_tolerance,
+        config.consistency_tolerance,
+    );
+    let qdd = SVector::<f64, N>::from_iterator(solved.x.rows(0, N).iter().copied());
+    let q_next = q + qd * h + qdd * (0.5 * h * h);
+    let qd_next = qd + qdd * h;
+    if !q_next.iter().chain(qd_next.iter()).all(|v| v.is_finite()) {
+        return Err(SemiFlatError::NonFinite);
+    }
+    Ok((q_next, qd_next))
+}
+
 /// One semi-flat update (paper Eq. 9/11 with the clamp-and-drop rule of
 /// Eq. 12). Never returns non-finite numbers for a finite state.
 pub fn solve_update<M: Model<N>, const N: usize>(
@@ -328,24 +419,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         return Err(SemiFlatError::Delay(h));
     }
     let joints = info.joints;
-    let nj = joints.len();
-    // Layout.
-    let mut lambda = Vec::new();
-    let mut col = N;
-    for (i, (_, c)) in problem.contacts.iter().enumerate() {
-        let rows = match c {
-            TipContact::Pivot => 2,
-            TipContact::Slide => 1,
-            _ => continue,
-        };
-        lambda.push((i, col, rows));
-        col += rows;
-    }
-    let layout = Layout {
-        tau: col,
-        width: col + nj,
-        lambda,
-    };
+    let layout = Layout::of(problem.contacts, N, joints.len());
     let (hard_a, hard_b) = hard_rows(model, problem, &layout)?;
     // Goal rows (state-dependent only: computed once).
     let ctx = GoalContext {
@@ -650,6 +724,7 @@ fn finish<M: Model<N>, const N: usize>(
         command: Vec::new(),
         feedforward: Vec::new(),
         stopped: false,
+        predicted: false,
     };
     for (g, goal) in problem.goals.iter().enumerate() {
         let (law, reaching_surface) = match goal.row(model, problem.q, problem.qd, &ctx) {
@@ -700,6 +775,12 @@ fn finish<M: Model<N>, const N: usize>(
         command: Command {
             velocity,
             feedforward,
+            reference: config.anchor_reference.then(|| {
+                info.joints
+                    .iter()
+                    .map(|j| problem.q[j.coordinate])
+                    .collect()
+            }),
         },
         record,
     }
@@ -790,6 +871,8 @@ pub struct SemiFlatController<M, const N: usize> {
     ground: PlannedGround,
     config: SemiFlatConfig,
     records: Arc<Mutex<Vec<UpdateRecord>>>,
+    /// The last command sent (the servo starts holding: zero).
+    previous: Option<Vec<f64>>,
 }
 
 fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize, GoalError> {
@@ -865,6 +948,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             ground,
             config,
             records: Arc::new(Mutex::new(Vec::new())),
+            previous: None,
         })
     }
 
@@ -951,7 +1035,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             PlannedGround::Deformable(g) => Some(g),
             PlannedGround::Rigid { .. } => None,
         };
-        let problem = Problem {
+        let mut problem = Problem {
             t: observation.t,
             q: &q,
             qd: &qd,
@@ -961,7 +1045,26 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             level: self.ground.level(),
             ground: deformable,
         };
+        let predicted = if self.config.predict_delay {
+            let h = self.config.control_delay.unwrap_or(info.control_delay);
+            let zero = vec![0.0; info.joints.len()];
+            let previous = self.previous.as_deref().unwrap_or(&zero);
+            Some(predict_state(
+                &self.model,
+                &problem,
+                previous,
+                h,
+                &self.config,
+            )?)
+        } else {
+            None
+        };
+        if let Some((q_next, qd_next)) = &predicted {
+            problem.q = q_next;
+            problem.qd = qd_next;
+        }
         let mut solution = solve_update(&self.model, &problem, &self.config)?;
+        solution.record.predicted = predicted.is_some();
         solution.record.phase = phase.name.clone();
         if let Some(limit) = phase.stop_below_com_speed
             && (self.model.com_jacobian(&q) * qd).norm() < limit
@@ -970,6 +1073,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             solution.record.command = solution.command.velocity.clone();
             solution.record.stopped = true;
         }
+        self.previous = Some(solution.command.velocity.clone());
         self.records
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner())

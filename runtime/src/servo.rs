@@ -46,7 +46,8 @@ impl CommandSchedule {
         self.pending.front().map(|(t, _)| *t)
     }
 
-    /// Makes every command due at or before `t` effective; q_d stays continuous.
+    /// Makes every command due at or before `t` effective. q_d stays
+    /// continuous unless the command brings its own reference.
     pub fn advance_to(&mut self, t: f64) -> bool {
         let mut changed = false;
         while self.pending.front().is_some_and(|(at, _)| *at <= t) {
@@ -55,6 +56,9 @@ impl CommandSchedule {
                 *r += v * (at - self.since);
             }
             self.since = at;
+            if let Some(reference) = command.reference {
+                self.reference = reference;
+            }
             self.velocity = command.velocity;
             self.feedforward = command.feedforward;
             changed = true;
