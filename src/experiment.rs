@@ -9,7 +9,7 @@ use catland_runtime::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::animation::{Clip, write_gif};
 use crate::figures::{Figure, Line, LineKind, Panel, Run, landing_figures, write_figure};
-use crate::output::{RunFiles, summary_json};
+use crate::output::RunFiles;
 use crate::report_html::{Row, write_report};
 use crate::scenario::Scenario;
 
@@ -78,7 +78,7 @@ pub fn land(mut scenario: Scenario, dir: &Path) -> std::io::Result<Landing> {
         files: &mut files,
         recorder: &mut recorder,
     });
-    files.finish(&summary_json(&scenario, &summary))?;
+    files.finish(&scenario, &summary)?;
     if let Some(p) = &scenario.prelanding {
         let text = serde_json::to_string_pretty(p).expect("serializes");
         std::fs::write(dir.join("prelanding.json"), text + "\n")?;

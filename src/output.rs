@@ -1,6 +1,7 @@
-//! Files of a simulation run: `timeseries.csv`, `events.jsonl` and
-//! `summary.json` in one directory, written as the run goes so that a
-//! failed run leaves everything up to the failure.
+//! Files of a simulation run: `timeseries.csv`, `events.jsonl`,
+//! `summary.json` and, with the semi-flat controller, `controller.jsonl` in
+//! one directory; the series and events are written as the run goes so that
+//! a failed run leaves everything up to the failure.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -17,6 +18,8 @@ use crate::scenario::Scenario;
 pub const TIMESERIES: &str = "timeseries.csv";
 pub const EVENTS: &str = "events.jsonl";
 pub const SUMMARY: &str = "summary.json";
+/// One JSON line per semi-flat control update (goals, clamps, q̈, λ, τ, command).
+pub const UPDATES: &str = "controller.jsonl";
 
 /// Writes samples as CSV rows and events as JSON lines.
 pub struct RunFiles {
@@ -136,11 +139,22 @@ impl RunFiles {
         })
     }
 
-    /// Flushes the series and writes the summary.
-    pub fn finish(mut self, summary: &serde_json::Value) -> std::io::Result<()> {
+    /// Flushes the series and writes the summary and, for a semi-flat
+    /// controller, its per-update records ([`UPDATES`]).
+    pub fn finish(mut self, scenario: &Scenario, summary: &Summary) -> std::io::Result<()> {
         self.csv.flush()?;
         self.events.flush()?;
-        let text = serde_json::to_string_pretty(summary).expect("summaries serialize");
+        if let Some(records) = &scenario.records {
+            let records = records.lock().unwrap_or_else(|e| e.into_inner());
+            let mut out = BufWriter::new(File::create(self.dir.join(UPDATES))?);
+            for r in records.iter() {
+                let line = serde_json::to_string(r).expect("records serialize");
+                writeln!(out, "{line}")?;
+            }
+            out.flush()?;
+        }
+        let summary = summary_json(scenario, summary);
+        let text = serde_json::to_string_pretty(&summary).expect("summaries serialize");
         std::fs::write(self.dir.join(SUMMARY), text + "\n")
     }
 }

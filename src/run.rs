@@ -5,7 +5,7 @@ use std::path::Path;
 use catland_runtime::record::Summary;
 use catland_runtime::simulate::SimError;
 
-use crate::output::{RunFiles, summary_json};
+use crate::output::RunFiles;
 use crate::scenario::Scenario;
 
 /// Simulates `scenario` into `dir`. The files are complete up to the end
@@ -16,6 +16,6 @@ pub fn run_scenario(
 ) -> std::io::Result<(Summary, Option<SimError>)> {
     let mut files = RunFiles::create(dir, scenario.model.info(), &scenario.config.tips)?;
     let (summary, error) = scenario.run(&mut files);
-    files.finish(&summary_json(scenario, &summary))?;
+    files.finish(scenario, &summary)?;
     Ok((summary, error))
 }

@@ -66,6 +66,20 @@ fn land_runs_the_experiment_and_writes_every_file() {
         ] {
             assert!(!c[key].is_null(), "summary lacks controller_summary.{key}");
         }
+        // One record per control update, each with the goals' fate.
+        let updates = std::fs::read_to_string(results.join(run).join("controller.jsonl")).unwrap();
+        assert_eq!(
+            updates.lines().count() as u64,
+            c["updates"].as_u64().unwrap()
+        );
+        for line in updates.lines() {
+            let r: serde_json::Value = serde_json::from_str(line).unwrap();
+            assert!(r["goals"].as_array().is_some_and(|g| !g.is_empty()), "{r}");
+            assert!(
+                r["predicted"].is_boolean() && r["command"].is_array(),
+                "{r}"
+            );
+        }
         assert!(!csv.contains("NaN"));
     }
     for name in [

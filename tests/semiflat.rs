@@ -837,3 +837,77 @@ fn the_paper_double_contact_split_tips_a_standing_cat_over() {
         other => panic!("expected a crash, got {other:?}"),
     }
 }
+
+/// Phase transitions on a scripted sequence of observations: `AfterTime`
+/// waits for its time, `Touched` for every listed tip (in any order, across
+/// updates), phases never go back, and the stop signal of the last phase
+/// commands zero speed once the COM is slow — and not before.
+#[test]
+fn phases_follow_scripted_time_touches_and_the_stop_signal() {
+    let model = cat7::Model;
+    let info = model.info();
+    let rear = info.point_index("rear_tip").unwrap();
+    let front = info.point_index("front_tip").unwrap();
+    let hold_waist = |name: &str, start: PhaseStart, stop: Option<f64>| PhaseSpec {
+        name: name.into(),
+        start,
+        goals: vec![goal("waist", joint("qw"), 0.5, Law::timed(Some(0.05)))],
+        hold: vec![],
+        stop_below_com_speed: stop,
+    };
+    let phases = [
+        hold_waist("flight", PhaseStart::Immediately, None),
+        hold_waist("after", PhaseStart::AfterTime(0.03), None),
+        hold_waist(
+            "both",
+            PhaseStart::Touched(vec!["rear_tip".into(), "front_tip".into()]),
+            Some(0.1),
+        ),
+    ];
+    let mut controller = SemiFlatController::new(
+        model,
+        &phases,
+        PlannedGround::Rigid { level: 0.0 },
+        config(),
+    )
+    .unwrap();
+    let records = controller.records();
+    let mut q = [0.0; 8];
+    q[1] = 0.3;
+    let moving = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let still = [0.0; 8];
+    let open = [contact(rear, "open"), contact(front, "open")];
+    let rear_down = [contact(rear, "pivot"), contact(front, "open")];
+    let front_down = [contact(rear, "open"), contact(front, "pivot")];
+    // (t, q̇, contacts, expected phase, expected stop)
+    let script: [(f64, &[f64], &[ContactState], &str, bool); 7] = [
+        (0.00, &moving, &open, "flight", false),
+        (0.02, &moving, &rear_down, "flight", false), // a touch, but "after" waits for 0.03
+        (0.03, &moving, &open, "after", false),
+        (0.04, &moving, &open, "after", false),
+        (0.05, &moving, &front_down, "both", false), // rear touched earlier, front now
+        (0.06, &moving, &open, "both", false),       // never goes back
+        (0.07, &still, &open, "both", true),         // COM at rest: stop signal
+    ];
+    for (t, qd, contacts, phase, stopped) in script {
+        let c = controller
+            .command(&observation(t, &q, qd, contacts))
+            .unwrap();
+        assert_eq!(controller.phase(), Some(phase), "t = {t}");
+        assert_eq!(
+            c.velocity.iter().all(|v| *v == 0.0),
+            stopped,
+            "t = {t}: {c:?}"
+        );
+    }
+    let records = records.lock().unwrap();
+    let phases: Vec<&str> = records.iter().map(|r| r.phase.as_str()).collect();
+    assert_eq!(
+        phases,
+        ["flight", "flight", "after", "after", "both", "both", "both"]
+    );
+    assert_eq!(
+        records.iter().map(|r| r.stopped).collect::<Vec<_>>(),
+        [false, false, false, false, false, false, true]
+    );
+}

@@ -360,7 +360,8 @@ impl Layout {
 }
 
 /// The state at t + h if each joint accelerates uniformly to `previous`
-/// (the command in effect until the new one takes effect) and the base
+/// (the command in effect until the new one takes effect; zero for a joint
+/// that would pass its stop, which also bounds q̂) and the base
 /// follows from the dynamics and the closed contacts of `problem`: the
 /// hard rows with every joint acceleration fixed, `q̂ = q + q̇ h + q̈ h²/2`,
 /// `q̂̇ = q̇ + q̈ h` ([`SemiFlatConfig::predict_delay`]). Contact modes are
@@ -381,9 +382,17 @@ pub fn predict_state<M: Model<N>, const N: usize>(
         .iter()
         .zip(previous)
         .map(|(joint, &command)| {
+            let c = joint.coordinate;
+            // A joint that would pass its stop within h stops there.
+            let reach = q[c] + 0.5 * h * (qd[c] + command);
+            let speed = if reach > joint.upper || reach < joint.lower {
+                0.0
+            } else {
+                command
+            };
             let mut r = DVector::zeros(layout.width);
-            r[joint.coordinate] = 1.0;
-            (r, (command - qd[joint.coordinate]) / h)
+            r[c] = 1.0;
+            (r, (speed - qd[c]) / h)
         })
         .collect();
     let solved = prioritized(
@@ -394,8 +403,12 @@ pub fn predict_state<M: Model<N>, const N: usize>(
         config.consistency_tolerance,
     );
     let qdd = SVector::<f64, N>::from_iterator(solved.x.rows(0, N).iter().copied());
-    let q_next = q + qd * h + qdd * (0.5 * h * h);
+    let mut q_next = q + qd * h + qdd * (0.5 * h * h);
     let qd_next = qd + qdd * h;
+    for joint in info.joints {
+        let c = joint.coordinate;
+        q_next[c] = q_next[c].clamp(joint.lower, joint.upper);
+    }
     if !q_next.iter().chain(qd_next.iter()).all(|v| v.is_finite()) {
         return Err(SemiFlatError::NonFinite);
     }
