@@ -880,7 +880,8 @@ fn phases_follow_scripted_time_touches_and_the_stop_signal() {
     let rear_down = [contact(rear, "pivot"), contact(front, "open")];
     let front_down = [contact(rear, "open"), contact(front, "pivot")];
     // (t, q̇, contacts, expected phase, expected stop)
-    let script: [(f64, &[f64], &[ContactState], &str, bool); 7] = [
+    type Step<'a> = (f64, &'a [f64], &'a [ContactState], &'a str, bool);
+    let script: [Step; 7] = [
         (0.00, &moving, &open, "flight", false),
         (0.02, &moving, &rear_down, "flight", false), // a touch, but "after" waits for 0.03
         (0.03, &moving, &open, "after", false),
