@@ -24,7 +24,16 @@ const GOOD: &str = r#"Scenario(
 
 #[test]
 fn shipped_scenarios_load() {
-    for name in ["drop_rigid", "drop_deformable", "pendulum_stop"] {
+    for name in [
+        "drop_rigid",
+        "drop_deformable",
+        "pendulum_stop",
+        "stand_rigid_hold",
+        "stand_rigid_paper_goals",
+        "stand_rigid_semiflat",
+        "paper_rigid",
+        "paper_deformable",
+    ] {
         Scenario::load(Path::new(&format!("scenarios/{name}.ron")))
             .unwrap_or_else(|e| panic!("{e}"));
     }

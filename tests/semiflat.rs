@@ -599,6 +599,30 @@ fn observation<'a>(
     }
 }
 
+/// pendulum2 on its stand (no ground, no stabilization needed), control
+/// period and delay h.
+fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
+    SimConfig {
+        duration,
+        step,
+        event_tolerance: 1e-9,
+        output_interval: 0.01,
+        control_period: H,
+        control_delay: H,
+        joint_stops: true,
+        speed_limit: SpeedLimit::Constraint,
+        locate_saturation: false,
+        stabilization: Stabilization {
+            velocity_gain: 0.0,
+            position_gain: 0.0,
+        },
+        tips: vec![],
+        max_events: 10_000,
+        chatter_events: 100,
+        chatter_window: 0.01,
+    }
+}
+
 /// The controller in the simulator: pendulum2 swings q1 to 0.5 rad (timed
 /// in 0.3 s, re-planned every update: a damped second-order approach,
 /// ωn = √2/ts, ζ = 1/√2) while holding q2 still; the servo tracks the
@@ -618,25 +642,7 @@ fn the_controller_drives_a_simulation_to_its_goal() {
     )
     .unwrap();
     let records = controller.records();
-    let config = SimConfig {
-        duration: 2.0,
-        step: 1e-3,
-        event_tolerance: 1e-9,
-        output_interval: 0.01,
-        control_period: H,
-        control_delay: H,
-        joint_stops: true,
-        speed_limit: SpeedLimit::Constraint,
-        locate_saturation: false,
-        stabilization: Stabilization {
-            velocity_gain: 0.0,
-            position_gain: 0.0,
-        },
-        tips: vec![],
-        max_events: 1000,
-        chatter_events: 100,
-        chatter_window: 0.01,
-    };
+    let config = pendulum_sim(2.0, 1e-3);
     let mut recorder = Recorder::default();
     let zero = SVector::<f64, 2>::zeros();
     let (summary, error) = simulate(
@@ -691,25 +697,7 @@ fn reach_two_angles(config: SemiFlatConfig, ts: f64) -> (f64, f64) {
     let mut controller =
         SemiFlatController::single(model, &specs, PlannedGround::Rigid { level: -1.0 }, config)
             .unwrap();
-    let sim = SimConfig {
-        duration: 0.4,
-        step: 5e-5,
-        event_tolerance: 1e-9,
-        output_interval: 0.01,
-        control_period: H,
-        control_delay: H,
-        joint_stops: true,
-        speed_limit: SpeedLimit::Constraint,
-        locate_saturation: false,
-        stabilization: Stabilization {
-            velocity_gain: 0.0,
-            position_gain: 0.0,
-        },
-        tips: vec![],
-        max_events: 10_000,
-        chatter_events: 100,
-        chatter_window: 0.01,
-    };
+    let sim = pendulum_sim(0.4, 5e-5);
     let mut recorder = Recorder::default();
     let zero = SVector::<f64, 2>::zeros();
     let (_, error) = simulate(
@@ -911,4 +899,42 @@ fn phases_follow_scripted_time_touches_and_the_stop_signal() {
         records.iter().map(|r| r.stopped).collect::<Vec<_>>(),
         [false, false, false, false, false, false, true]
     );
+}
+
+/// The semi-flat controller in closed loop on cat7's double rigid contact
+/// (`scenarios/stand_rigid_semiflat.ron`): a goal set that holds the stance
+/// is met at every update to 1e-9, with no clamp, for a whole second; the
+/// cat stays on both pairs and at rest.
+#[test]
+fn a_feasible_stance_is_held_with_every_goal_met() {
+    use catland::scenario::Scenario;
+    use std::path::Path;
+    let mut s = Scenario::load(Path::new("scenarios/stand_rigid_semiflat.ron"))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut rec = Recorder::default();
+    let (_, error) = s.run(&mut rec);
+    assert!(error.is_none(), "{error:?}");
+    let records = s.records.as_ref().unwrap().lock().unwrap();
+    assert!(records.len() >= 100, "{} updates", records.len());
+    for r in records.iter() {
+        assert_eq!(r.active.len(), 5, "t = {}: {:?}", r.t, r.goals);
+        assert!(r.clamped.is_empty() && r.dropped.is_empty(), "t = {}", r.t);
+        for g in &r.goals {
+            assert!(
+                g.residual.abs() < 1e-9,
+                "t = {}: {} {}",
+                r.t,
+                g.name,
+                g.residual
+            );
+        }
+    }
+    let last = rec.samples.last().unwrap();
+    assert!(
+        last.contact_mode.iter().all(|m| *m == "pivot"),
+        "{:?}",
+        last.contact_mode
+    );
+    let speed = last.com_velocity[0].hypot(last.com_velocity[1]);
+    assert!(speed < 1e-3, "COM speed {speed}");
 }

@@ -885,7 +885,7 @@ pub struct SemiFlatController<M, const N: usize> {
     config: SemiFlatConfig,
     records: Arc<Mutex<Vec<UpdateRecord>>>,
     /// The last command sent (the servo starts holding: zero).
-    previous: Option<Vec<f64>>,
+    previous: Vec<f64>,
 }
 
 fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize, GoalError> {
@@ -961,7 +961,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             ground,
             config,
             records: Arc::new(Mutex::new(Vec::new())),
-            previous: None,
+            previous: vec![0.0; info.joints.len()],
         })
     }
 
@@ -1060,12 +1060,10 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         };
         let predicted = if self.config.predict_delay {
             let h = self.config.control_delay.unwrap_or(info.control_delay);
-            let zero = vec![0.0; info.joints.len()];
-            let previous = self.previous.as_deref().unwrap_or(&zero);
             Some(predict_state(
                 &self.model,
                 &problem,
-                previous,
+                &self.previous,
                 h,
                 &self.config,
             )?)
@@ -1086,7 +1084,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             solution.record.command = solution.command.velocity.clone();
             solution.record.stopped = true;
         }
-        self.previous = Some(solution.command.velocity.clone());
+        self.previous.clone_from(&solution.command.velocity);
         self.records
             .lock()
             .unwrap_or_else(|poisoned| poisoned.into_inner())
