@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use catland::scenario::Scenario;
-use catland_runtime::record::Discard;
+use catland_runtime::sim::record::Discard;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn drop_one_second(c: &mut Criterion) {
@@ -30,7 +30,7 @@ criterion_group!(benches, drop_one_second);
 fn flow_parts(c: &mut Criterion) {
     use catland::models::cat7;
     use catland_runtime::Model;
-    use catland_runtime::constrained::{ConstraintRows, solve};
+    use catland_runtime::dynamics::constrained::{ConstraintRows, solve};
     use nalgebra::{SMatrix, SVector};
     let m = cat7::Model;
     let q = SVector::<f64, 8>::from([0.0, 0.2, 0.1, 0.3, 0.2, -0.2, -0.1, 0.2]);

@@ -7,7 +7,7 @@ use std::path::Path;
 
 use catland_runtime::DynModel;
 use catland_runtime::model::{JointKind, PointRole};
-use catland_runtime::record::Sample;
+use catland_runtime::sim::record::Sample;
 use nalgebra::{Rotation2, Vector2};
 use plotters::prelude::*;
 

@@ -6,9 +6,9 @@
 use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
-use catland_runtime::constrained::solve_dyn;
-use catland_runtime::impact::{ImpactConstraint, solve_impact_dyn};
-use catland_runtime::in_joint::{AxisComponents, in_joint_impulses_dyn};
+use catland_runtime::dynamics::constrained::solve_dyn;
+use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact_dyn};
+use catland_runtime::dynamics::in_joint::{AxisComponents, in_joint_impulses_dyn};
 use catland_runtime::model::{ModelInfo, PointRole};
 use nalgebra::{DMatrix, DVector, Vector2};
 use serde::{Deserialize, Serialize};
@@ -40,9 +40,9 @@ pub enum ContactError {
     #[error("`--restitution` expects E or e_t,e_n, each a finite number in [0, 1]; got {0}")]
     Restitution(String),
     #[error("{0}")]
-    Solve(#[from] catland_runtime::constrained::SolveError),
+    Solve(#[from] catland_runtime::dynamics::constrained::SolveError),
     #[error("{0}")]
-    InJoint(#[from] catland_runtime::in_joint::InJointError),
+    InJoint(#[from] catland_runtime::dynamics::in_joint::InJointError),
 }
 
 fn tips(info: &ModelInfo) -> String {

@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use catland_runtime::record::{Event, Observer, Recorder, Sample, Summary};
+use catland_runtime::sim::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::animation::{Clip, write_gif};
 use crate::figures::{Figure, Line, LineKind, Panel, Run, landing_figures, write_figure};
@@ -337,7 +337,7 @@ pub fn write_products(
     }
     if let Some(p) = landings.iter().find_map(|l| l.scenario.prelanding.as_ref()) {
         let feasible: Vec<_> = p.cost_curve.iter().filter(|c| c.feasible).collect();
-        let line = |f: &dyn Fn(&catland_runtime::prelanding::CostTerms) -> f64| Line {
+        let line = |f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Line {
             label: "pre-landing".into(),
             kind: LineKind::Rigid,
             points: feasible
@@ -348,7 +348,7 @@ pub fn write_products(
         let panel =
             |title: &str,
              unit: &str,
-             f: &dyn Fn(&catland_runtime::prelanding::CostTerms) -> f64| Panel {
+             f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Panel {
                 title: title.into(),
                 y_label: unit.into(),
                 lines: vec![line(f)],

@@ -162,7 +162,7 @@ pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], String>
 /// One landing's samples, drawn as `kind`.
 pub struct Run<'a> {
     pub kind: LineKind,
-    pub samples: &'a [catland_runtime::record::Sample],
+    pub samples: &'a [catland_runtime::sim::record::Sample],
 }
 
 fn label(kind: LineKind) -> &'static str {
@@ -177,7 +177,7 @@ fn panel(
     title: String,
     y_label: &str,
     runs: &[Run],
-    value: impl Fn(&catland_runtime::record::Sample) -> f64,
+    value: impl Fn(&catland_runtime::sim::record::Sample) -> f64,
 ) -> Panel {
     Panel {
         title,
@@ -208,7 +208,7 @@ pub fn landing_figures(
         |name: &str,
          title: &str,
          unit: &str,
-         f: &dyn Fn(&catland_runtime::record::Sample, usize) -> f64| Figure {
+         f: &dyn Fn(&catland_runtime::sim::record::Sample, usize) -> f64| Figure {
             name: name.to_string(),
             title: title.to_string(),
             x_label: "t (s)".into(),

@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 use catland_runtime::ModelInfo;
 use std::collections::BTreeMap;
 
-use catland_runtime::record::{Event, Observer, Sample, Summary};
-use catland_runtime::semiflat::{GoalStatus, UpdateRecord};
+use catland_runtime::control::semiflat::{GoalStatus, UpdateRecord};
+use catland_runtime::sim::record::{Event, Observer, Sample, Summary};
 
 use crate::scenario::Scenario;
 

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use catland_runtime::record::Summary;
-use catland_runtime::simulate::SimError;
+use catland_runtime::sim::record::Summary;
+use catland_runtime::sim::simulate::SimError;
 
 use crate::output::RunFiles;
 use crate::scenario::Scenario;

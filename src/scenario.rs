@@ -11,14 +11,14 @@ use std::path::{Path, PathBuf};
 use catland_codegen::model::Angle;
 use catland_codegen::span::{Position, SpanTree, Step, path_string};
 use catland_runtime::ModelInfo;
-use catland_runtime::controller::{Controller, HoldPosture, Passive, ReplayTable};
-use catland_runtime::flow::Stabilization;
+use catland_runtime::contact::{DeformableGround, RigidGround, Surface};
+use catland_runtime::control::controller::{Controller, HoldPosture, Passive, ReplayTable};
+use catland_runtime::control::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
 use catland_runtime::model::PointRole;
-use catland_runtime::prelanding::{PreLandingResult, PreLandingSpec};
-use catland_runtime::record::{Observer, Summary};
-use catland_runtime::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
-use catland_runtime::simulate::{SimConfig, SimError, SpeedLimit};
-use catland_runtime::surface::{DeformableGround, RigidGround, Surface};
+use catland_runtime::plan::prelanding::{PreLandingResult, PreLandingSpec};
+use catland_runtime::sim::flow::Stabilization;
+use catland_runtime::sim::record::{Observer, Summary};
+use catland_runtime::sim::simulate::{SimConfig, SimError, SpeedLimit};
 use serde::Deserialize;
 
 /// The scenario file as written.

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use catland_runtime::record::Recorder;
+use catland_runtime::sim::record::Recorder;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 

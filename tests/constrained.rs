@@ -3,7 +3,7 @@
 
 use catland::models::cat7;
 use catland_runtime::Model as _;
-use catland_runtime::constrained::{ConstraintRows, SolveError, solve};
+use catland_runtime::dynamics::constrained::{ConstraintRows, SolveError, solve};
 use nalgebra::{SVector, Vector2};
 
 type V8 = SVector<f64, 8>;

@@ -1,6 +1,8 @@
 //! Controllers: hold, passive, and the replay table with its file errors.
 
-use catland_runtime::controller::{Controller, HoldPosture, Observation, Passive, ReplayTable};
+use catland_runtime::control::controller::{
+    Controller, HoldPosture, Observation, Passive, ReplayTable,
+};
 
 fn at(t: f64) -> Observation<'static> {
     Observation {

@@ -5,7 +5,7 @@ use std::path::Path;
 use catland::animation::{Clip, write_gif};
 use catland::figures::{LineKind, Run, figure_size, landing_figures, write_figure};
 use catland::scenario::Scenario;
-use catland_runtime::record::{Recorder, Sample};
+use catland_runtime::sim::record::{Recorder, Sample};
 
 fn run(name: &str, duration: f64) -> (Scenario, Vec<Sample>) {
     let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();

@@ -5,11 +5,11 @@
 
 use catland::models::{cat7, pendulum2};
 use catland_runtime::Model;
-use catland_runtime::goals::{
+use catland_runtime::contact::{DeformableGround, Surface};
+use catland_runtime::control::goals::{
     Axis, GoalContext, GoalError, GoalRow, GoalSpec, Law, LawUsed, Quantity, Resolved, TipContact,
     force_rate_row, kinematics, resolve_all,
 };
-use catland_runtime::surface::{DeformableGround, Surface};
 use nalgebra::{SVector, Vector2};
 
 const H: f64 = 0.01;

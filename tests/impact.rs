@@ -3,7 +3,7 @@
 
 use catland::models::cat7;
 use catland_runtime::Model as _;
-use catland_runtime::impact::{ImpactConstraint, solve_impact};
+use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact};
 use nalgebra::{DVector, SVector};
 
 type V8 = SVector<f64, 8>;

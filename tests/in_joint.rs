@@ -7,8 +7,8 @@
 use catland::interpreted::InterpretedModel;
 use catland::models::{cat7, hopper3, pendulum2};
 use catland_codegen::Interpreter;
-use catland_runtime::impact::{ImpactConstraint, solve_impact, solve_impact_dyn};
-use catland_runtime::in_joint::{
+use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact, solve_impact_dyn};
+use catland_runtime::dynamics::in_joint::{
     InJointImpulses, JointType, in_joint_impulses, in_joint_impulses_dyn,
 };
 use catland_runtime::{DynModel, Erased, Model};

@@ -6,8 +6,8 @@
 
 use catland::models::cat7;
 use catland_runtime::Model as _;
-use catland_runtime::impact::{ImpactConstraint, solve_impact};
-use catland_runtime::prelanding::{
+use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact};
+use catland_runtime::plan::prelanding::{
     Angle, Axis, ContactSolution, JointTarget, PreGoal, PreLandingSpec, Restitution,
     contact_configuration, optimise, solve_contact,
 };

@@ -5,15 +5,17 @@
 
 use catland::models::{cat7, pendulum2};
 use catland_runtime::Model;
-use catland_runtime::controller::{ContactState, Controller, Observation};
-use catland_runtime::flow::Stabilization;
-use catland_runtime::goals::{Axis, Goal, GoalSpec, Law, Quantity, TipContact, resolve_all};
-use catland_runtime::record::Recorder;
-use catland_runtime::semiflat::{
+use catland_runtime::control::controller::{ContactState, Controller, Observation};
+use catland_runtime::control::goals::{
+    Axis, Goal, GoalSpec, Law, Quantity, TipContact, resolve_all,
+};
+use catland_runtime::control::semiflat::{
     GoalStatus, HoldSpec, PhaseSpec, PhaseStart, PlannedGround, Problem, SemiFlatConfig,
     SemiFlatController, Solution, solve_update,
 };
-use catland_runtime::simulate::{SimConfig, SpeedLimit, simulate};
+use catland_runtime::sim::flow::Stabilization;
+use catland_runtime::sim::record::Recorder;
+use catland_runtime::sim::simulate::{SimConfig, SpeedLimit, simulate};
 use nalgebra::SVector;
 
 const H: f64 = 0.01;
@@ -747,7 +749,7 @@ fn delay_compensation_settles_a_timed_goal_the_literal_rule_overshoots() {
 /// angular momentum stays zero.
 #[test]
 fn the_delay_prediction_by_hand() {
-    use catland_runtime::semiflat::predict_state;
+    use catland_runtime::control::semiflat::predict_state;
     let model = cat7::Model;
     let info = model.info();
     let mut q = SVector::<f64, 8>::zeros();
@@ -791,7 +793,7 @@ fn the_delay_prediction_by_hand() {
 #[test]
 fn the_paper_double_contact_split_tips_a_standing_cat_over() {
     use catland::scenario::Scenario;
-    use catland_runtime::simulate::SimError;
+    use catland_runtime::sim::simulate::SimError;
     use std::path::Path;
     let load = |name: &str| {
         Scenario::load(Path::new(&format!("scenarios/{name}.ron")))

@@ -1,8 +1,8 @@
 //! Servo law and command schedule (SPEC.md §6): saturation, command
 //! clamping, zero-order hold, delay, continuity of the reference.
 
-use catland_runtime::controller::Command;
-use catland_runtime::servo::{CommandSchedule, Servo};
+use catland_runtime::control::controller::Command;
+use catland_runtime::sim::servo::{CommandSchedule, Servo};
 
 fn servo() -> Servo {
     Servo {

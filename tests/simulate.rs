@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use catland::scenario::Scenario;
-use catland_runtime::record::{Recorder, Summary};
-use catland_runtime::simulate::SimError;
+use catland_runtime::sim::record::{Recorder, Summary};
+use catland_runtime::sim::simulate::SimError;
 
 fn scenario(text: &str) -> Scenario {
     Scenario::parse(text, "test.ron", "test", Path::new(".")).unwrap_or_else(|e| panic!("{e}"))

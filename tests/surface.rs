@@ -1,8 +1,8 @@
 //! Ground models: the rigid surface's bounce threshold, the deformable
 //! surface's force law (paper Eq. 11) and its energy.
 
-use catland_runtime::surface::deformable::cubic_step;
-use catland_runtime::surface::{DeformableGround, RigidGround, Surface, Touchdown};
+use catland_runtime::contact::deformable::cubic_step;
+use catland_runtime::contact::{DeformableGround, RigidGround, Surface, Touchdown};
 use nalgebra::Vector2;
 
 const PAPER: DeformableGround = DeformableGround {

@@ -4,14 +4,16 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
-use crate::controller::Controller;
-use crate::goals::GoalError;
+use crate::contact::Surface;
+use crate::control::controller::Controller;
+use crate::control::goals::GoalError;
+use crate::control::semiflat::{
+    PhaseSpec, PlannedGround, Records, SemiFlatConfig, SemiFlatController,
+};
 use crate::model::{Model, ModelInfo};
-use crate::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec, optimise};
-use crate::record::{Observer, Summary};
-use crate::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig, SemiFlatController};
-use crate::simulate::{SimConfig, SimError, simulate};
-use crate::surface::Surface;
+use crate::plan::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec, optimise};
+use crate::sim::record::{Observer, Summary};
+use crate::sim::simulate::{SimConfig, SimError, simulate};
 
 /// Model quantities with run-time sizes. `q` and `qd` have `dof()` entries.
 pub trait DynModel: Send + Sync {

@@ -1,31 +1,27 @@
 //! catland runtime: generic over any generated planar model.
 //!
-//! [`model::Model`] is the trait the generated code implements, and
-//! [`dynamic::DynModel`] a size-erased view of it for tools. On top of it:
-//! constrained dynamics (paper Eq. 1, [`constrained`]), Newtonian impacts
-//! (paper Eq. 3, [`impact`]), in-joint impulses (paper Eq. 4/8,
-//! [`in_joint`]), ground models ([`surface`]), the servo and control delay
-//! ([`servo`], [`controller`]), and the event-located hybrid simulator
-//! ([`flow`], [`events`], [`simulate`], [`record`]). Semi-flat input
-//! generation (paper Eq. 5/6, 9, 11, 12): goals in [`goals`], the solve and
-//! its controller in [`semiflat`]; the pre-landing solve (paper Eq. 7) and
-//! the inclination optimisation in [`prelanding`].
+//! Layers, bottom to top (a module imports only from the layers below it):
+//!
+//! 1. [`model`]: the trait the generated code implements and its static
+//!    [`ModelInfo`].
+//! 2. [`dynamics`]: one instant of rigid-body dynamics — constrained
+//!    accelerations (paper Eq. 1), Newtonian impacts (Eq. 3), in-joint
+//!    impulses (Eq. 4/8). [`contact`]: the ground models behind one trait.
+//! 3. [`sim`]: the event-located hybrid simulator — flow between events,
+//!    event functions, servo and control delay, records.
+//! 4. [`control`]: controllers — hold, passive, replay, and the semi-flat
+//!    input generation (Eq. 5/6, 9, 11, 12). [`plan`]: the pre-landing
+//!    solve (Eq. 7).
+//! 5. [`dynamic`]: the size-erased [`DynModel`] view for tools, on top of
+//!    everything.
 
-pub mod constrained;
-pub mod controller;
+pub mod contact;
+pub mod control;
 pub mod dynamic;
-pub mod events;
-pub mod flow;
-pub mod goals;
-pub mod impact;
-pub mod in_joint;
+pub mod dynamics;
 pub mod model;
-pub mod prelanding;
-pub mod record;
-pub mod semiflat;
-pub mod servo;
-pub mod simulate;
-pub mod surface;
+pub mod plan;
+pub mod sim;
 
 pub use dynamic::{DynModel, Erased};
 pub use model::{Model, ModelInfo};

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::Serialize;
 
-use crate::flow::Work;
+use crate::sim::flow::Work;
 
 /// The state and everything derived from it at one instant.
 #[derive(Clone, Debug, Serialize)]
@@ -47,7 +47,7 @@ pub struct Sample {
     /// Names of the closed constraints (`rear_tip`, `qbs_stop`, `qw_speed`).
     pub active: Vec<String>,
     /// The controller's phase, goals and clamps at its last update.
-    pub controller: crate::controller::ControllerStatus,
+    pub controller: crate::control::controller::ControllerStatus,
 }
 
 /// An impact's impulses and energies.

@@ -87,7 +87,7 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, DVector, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::in_joint::{JointType, in_joint_impulses};
+use crate::dynamics::in_joint::{JointType, in_joint_impulses};
 use crate::model::{Model, ModelInfo, PointRole};
 
 /// An angle in a scenario file: `Rad(1.2)` or `Deg(30.0)`.

@@ -22,7 +22,7 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
-use crate::constrained::{ConstraintRows, SolveError, solve, solve_dyn};
+use crate::dynamics::constrained::{ConstraintRows, SolveError, solve, solve_dyn};
 
 /// One constraint taking part in an impact: a contact point (2 rows: x, y)
 /// or a joint stop (1 row).

@@ -7,7 +7,7 @@
 
 use std::collections::VecDeque;
 
-use crate::controller::Command;
+use crate::control::controller::Command;
 use crate::model::JointInfo;
 
 /// The reference a servo tracks, piecewise linear in time.

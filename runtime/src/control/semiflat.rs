@@ -46,11 +46,13 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::controller::{Command, ContactState, Controller, Observation};
-use crate::goals::{Axis, Goal, GoalContext, GoalError, GoalRow, GoalSpec, LawUsed, TipContact};
+use crate::contact::Surface;
+use crate::contact::deformable::DeformableGround;
+use crate::control::controller::{Command, ContactState, Controller, Observation};
+use crate::control::goals::{
+    Axis, Goal, GoalContext, GoalError, GoalRow, GoalSpec, LawUsed, TipContact,
+};
 use crate::model::Model;
-use crate::surface::Surface;
-use crate::surface::deformable::DeformableGround;
 
 /// Numerical choices of the semi-flat solve (all ours).
 #[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
@@ -948,7 +950,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             resolved.push(Phase {
                 name: spec.name.clone(),
                 start,
-                goals: crate::goals::resolve_all(&spec.goals, info)?,
+                goals: crate::control::goals::resolve_all(&spec.goals, info)?,
                 hold,
                 stop_below_com_speed: spec.stop_below_com_speed,
             });
@@ -1125,15 +1127,15 @@ impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
             .map_err(|e| e.to_string())
     }
 
-    fn status(&self) -> crate::controller::ControllerStatus {
+    fn status(&self) -> crate::control::controller::ControllerStatus {
         let records = self.records.lock().unwrap_or_else(|e| e.into_inner());
         let Some(r) = records.last() else {
-            return crate::controller::ControllerStatus {
+            return crate::control::controller::ControllerStatus {
                 phase: "pending".into(),
                 ..Default::default()
             };
         };
-        crate::controller::ControllerStatus {
+        crate::control::controller::ControllerStatus {
             phase: r.phase.clone(),
             active: r.active.clone(),
             dropped: r.dropped.clone(),

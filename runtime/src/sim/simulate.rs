@@ -2,10 +2,10 @@
 //!
 //! Between events the modes (contacts, joint constraints) and the servo's
 //! command are frozen and the state is integrated with the classical
-//! Runge–Kutta method ([`crate::flow::rk4_step`]); steps are cut at the
+//! Runge–Kutta method ([`crate::sim::flow::rk4_step`]); steps are cut at the
 //! control updates, at command changes (after the control delay) and at
 //! output times. A sign change of an event function inside a step is
-//! located by bisection ([`crate::events`]) to `event_tolerance`; at the
+//! located by bisection ([`crate::sim::events`]) to `event_tolerance`; at the
 //! event the modes change, impacts (paper Eq. 3) are applied, and the
 //! active set is made consistent again (pulling constraints released,
 //! constraints that must close closed). A burst of events faster than the
@@ -16,20 +16,20 @@ use std::time::Instant;
 
 use nalgebra::{SVector, Vector2};
 
-use crate::constrained::SolveError;
-use crate::controller::{ContactState, Controller, Observation};
-use crate::events::{EventKind, EventSwitches, EventValues, event_values};
-use crate::flow::{
+use crate::contact::{Surface, Touchdown};
+use crate::control::controller::{ContactState, Controller, Observation};
+use crate::dynamics::constrained::SolveError;
+use crate::dynamics::impact::{ImpactConstraint, solve_impact};
+use crate::dynamics::in_joint::in_joint_impulses;
+use crate::model::Model;
+use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values};
+use crate::sim::flow::{
     ContactMode, Continuous, Flow, JointMode, Modes, Stabilization, System, Work, rk4_step,
 };
-use crate::impact::{ImpactConstraint, solve_impact};
-use crate::in_joint::in_joint_impulses;
-use crate::model::Model;
-use crate::record::{
+use crate::sim::record::{
     Dissipation, Event, ImpactRecord, JointImpulseRecord, Observer, Sample, Summary,
 };
-use crate::servo::{CommandSchedule, Servo};
-use crate::surface::{Surface, Touchdown};
+use crate::sim::servo::{CommandSchedule, Servo};
 
 /// How motor speed limits act (SPEC.md §5).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -6,10 +6,10 @@ use std::ops::{Add, Mul};
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
 
-use crate::constrained::{ConstraintRows, SolveError, solve};
+use crate::contact::Surface;
+use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
 use crate::model::{Model, ModelInfo};
-use crate::servo::{CommandSchedule, Servo, ServoTorque};
-use crate::surface::Surface;
+use crate::sim::servo::{CommandSchedule, Servo, ServoTorque};
 
 /// Work done on the robot since the start, J, by source. Integrated with
 /// the state, so the energy balance closes to the integrator's accuracy.

@@ -6,8 +6,8 @@
 //! crossing is bracketed within the tolerance; the event is handled at the
 //! bracket's right end, where the crossing has happened.
 
-use crate::flow::{ContactMode, Continuous, Flow, JointMode, Modes, System};
 use crate::model::Model;
+use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode, Modes, System};
 
 /// What a sign change means.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

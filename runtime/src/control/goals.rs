@@ -39,9 +39,9 @@
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::contact::Surface;
+use crate::contact::deformable::{DeformableGround, cubic_step};
 use crate::model::{Model, ModelInfo};
-use crate::surface::Surface;
-use crate::surface::deformable::{DeformableGround, cubic_step};
 
 /// A component of a planar vector.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, Serialize)]
