@@ -11,6 +11,7 @@ fn at(t: f64) -> Observation<'static> {
         qd: &[],
         qdd: &[],
         contacts: &[],
+        joints: &[],
     }
 }
 

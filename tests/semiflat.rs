@@ -598,6 +598,7 @@ fn observation<'a>(
         qd,
         qdd: &[],
         contacts,
+        joints: &[],
     }
 }
 

@@ -15,6 +15,22 @@ pub struct Observation<'a> {
     pub qdd: &'a [f64],
     /// One per contact tip, in the scenario's order.
     pub contacts: &'a [ContactState],
+    /// One per revolute joint: which of its limits holds it now.
+    pub joints: &'a [JointLimit],
+}
+
+/// Which limit holds a revolute joint at a sample (SPEC.md §5).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub enum JointLimit {
+    /// Neither a stop nor a speed limit holds it.
+    #[default]
+    Free,
+    /// Held at its upper angle limit by the stop.
+    UpperStop,
+    /// Held at its lower angle limit by the stop.
+    LowerStop,
+    /// Held at its speed limit (positive or negative) by the motor.
+    Speed { positive: bool },
 }
 
 /// A contact tip as a controller sees it.

@@ -17,7 +17,7 @@ use std::time::Instant;
 use nalgebra::{SVector, Vector2};
 
 use crate::contact::{Surface, Touchdown};
-use crate::control::controller::{ContactState, Controller, Observation};
+use crate::control::controller::{ContactState, Controller, JointLimit, Observation};
 use crate::dynamics::constrained::SolveError;
 use crate::dynamics::impact::{ImpactConstraint, solve_impact};
 use crate::dynamics::in_joint::in_joint_impulses;
@@ -427,12 +427,14 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         if due(self.next_control as f64 * self.config.control_period, t) {
             self.next_control += 1;
             let contacts = self.contact_states();
+            let joints = self.joint_limits();
             let obs = Observation {
                 t,
                 q: self.x.q.as_slice(),
                 qd: self.x.qd.as_slice(),
                 qdd: self.flow.qdd.as_slice(),
                 contacts: &contacts,
+                joints: &joints,
             };
             let command = self
                 .controller
@@ -474,6 +476,19 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                     force: [f.x, f.y],
                     anchor,
                 }
+            })
+            .collect()
+    }
+
+    fn joint_limits(&self) -> Vec<JointLimit> {
+        self.modes
+            .joints
+            .iter()
+            .map(|mode| match *mode {
+                JointMode::Free => JointLimit::Free,
+                JointMode::AtStop { upper: true } => JointLimit::UpperStop,
+                JointMode::AtStop { upper: false } => JointLimit::LowerStop,
+                JointMode::AtSpeed { positive } => JointLimit::Speed { positive },
             })
             .collect()
     }
