@@ -7,6 +7,7 @@ use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
 use catland_runtime::dynamics::constrained::solve_dyn;
+use catland_runtime::dynamics::complementarity::{Friction, Inconsistent};
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact_dyn};
 use catland_runtime::dynamics::in_joint::{AxisComponents, in_joint_impulses_dyn};
 use catland_runtime::model::{ModelInfo, PointRole};
@@ -43,6 +44,22 @@ pub enum ContactError {
     Solve(#[from] catland_runtime::dynamics::constrained::SolveError),
     #[error("{0}")]
     InJoint(#[from] catland_runtime::dynamics::in_joint::InJointError),
+    #[error("{0}")]
+    Complementarity(#[from] Inconsistent),
+    #[error("`--friction` expects a coefficient μ ≥ 0 or `noslip`; got `{0}`")]
+    Friction(String),
+}
+
+/// Friction from `--friction`: a coefficient μ ≥ 0, or `noslip` (μ = ∞).
+pub fn friction(text: &str) -> Result<Friction, ContactError> {
+    let t = text.trim();
+    if t.eq_ignore_ascii_case("noslip") {
+        return Ok(Friction::NoSlip);
+    }
+    match t.parse::<f64>() {
+        Ok(mu) if mu.is_finite() && mu >= 0.0 => Ok(Friction::Coulomb(mu)),
+        _ => Err(ContactError::Friction(text.to_string())),
+    }
 }
 
 fn tips(info: &ModelInfo) -> String {
@@ -112,6 +129,9 @@ pub struct Constraints {
     pub holds: Vec<usize>,
     /// One per revolute joint, in joint order.
     pub tau: Vec<f64>,
+    /// `Some(friction)`: the contacts are unilateral (they may lift off or
+    /// slide), solved as one complementarity problem; `None`: pivots.
+    pub unilateral: Option<Friction>,
 }
 
 impl Constraints {
@@ -143,6 +163,7 @@ impl Constraints {
             contacts: tip_indices(info, contacts)?,
             holds: joint_indices(info, holds)?,
             tau,
+            unilateral: None,
         })
     }
 }
@@ -156,6 +177,121 @@ pub enum Multiplier {
     Joint(f64),
 }
 
+/// What a unilateral contact does at the acceleration level.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ContactOutcomeName {
+    /// Stays closed without sliding.
+    Stick,
+    /// Stays on the ground, sliding (friction on the cone's edge).
+    Slide,
+    /// Lifts off (a_n > 0, no force).
+    LiftOff,
+}
+
+/// The acceleration-level solution of unilateral contacts.
+pub struct Unilateral {
+    pub qdd: Vec<f64>,
+    pub lambda: BTreeMap<String, Multiplier>,
+    pub status: BTreeMap<String, ContactOutcomeName>,
+    pub residual: f64,
+}
+
+/// The applied forces d_EOM + τ at a checked state.
+fn applied_forces(model: &dyn DynModel, state: &State, c: &Constraints) -> DVector<f64> {
+    let info = model.info();
+    let mut forces = model.d_eom(&state.q, &state.qd);
+    for (j, t) in info.joints.iter().zip(&c.tau) {
+        forces[j.coordinate] += t;
+    }
+    forces
+}
+
+/// Paper Eq. (1) with unilateral contacts as one complementarity problem
+/// (SPEC.md §5): `λ_n ≥ 0 ⟂ a_n ≥ 0`, Coulomb friction (a tip already
+/// sliding has λ_t = −μ λ_n sign(v_t)), held joints bilateral.
+pub fn unilateral_acceleration(
+    model: &dyn DynModel,
+    state: &State,
+    c: &Constraints,
+    friction: Friction,
+) -> Result<Unilateral, ContactError> {
+    use catland_runtime::dynamics::complementarity::{
+        ContactRows, ContactStatus, Guess, LimitRow, Problem, Tangential,
+    };
+    let info = model.info();
+    let (q, qd) = (&state.q[..], &state.qd[..]);
+    let n = q.len();
+    let mass = model.mass_matrix(q);
+    let chol = mass
+        .clone()
+        .cholesky()
+        .ok_or(catland_runtime::dynamics::constrained::SolveError::MassMatrix)?;
+    let free = chol.solve(&applied_forces(model, state, c));
+    let qd_v = DVector::from_column_slice(qd);
+    let contacts = c
+        .contacts
+        .iter()
+        .map(|&p| {
+            let jac = model.point_jacobian(p, q);
+            let jdot = model.point_jdot_qd(p, q, qd);
+            let vt = (jac.row(0) * &qd_v)[0];
+            ContactRows {
+                normal: jac.row(1).transpose(),
+                tangent: jac.row(0).transpose(),
+                normal_offset: jdot.y,
+                tangent_offset: jdot.x,
+                friction,
+                tangential: if vt.abs() > 1e-9 {
+                    Tangential::Sliding(vt.signum())
+                } else {
+                    Tangential::Free
+                },
+            }
+        })
+        .collect();
+    let bilateral = c
+        .holds
+        .iter()
+        .map(|&j| {
+            let mut row = DVector::zeros(n);
+            row[info.joints[j].coordinate] = 1.0;
+            LimitRow { row, offset: 0.0 }
+        })
+        .collect();
+    let problem = Problem {
+        mass,
+        free,
+        contacts,
+        limits: Vec::new(),
+        bilateral,
+    };
+    let solution = problem.solve(&Guess::all_engaged(&problem))?;
+    let mut lambda = BTreeMap::new();
+    let mut status = BTreeMap::new();
+    for (&p, o) in c.contacts.iter().zip(&solution.contacts) {
+        let name = info.points[p].name.to_string();
+        lambda.insert(name.clone(), Multiplier::Contact([o.tangent, o.normal]));
+        status.insert(
+            name,
+            match o.status {
+                ContactStatus::Separated => ContactOutcomeName::LiftOff,
+                ContactStatus::Stick => ContactOutcomeName::Stick,
+                ContactStatus::Slide(_) => ContactOutcomeName::Slide,
+            },
+        );
+    }
+    for (&j, l) in c.holds.iter().zip(&solution.bilateral) {
+        lambda.insert(info.joints[j].name.to_string(), Multiplier::Joint(*l));
+    }
+    Ok(Unilateral {
+        qdd: solution.y.iter().copied().collect(),
+        lambda,
+        status,
+        residual: solution.residual,
+    })
+}
+
 /// q̈ and the multipliers of paper Eq. (1) at a checked state:
 /// `M̄ q̈ = d_EOM + Q_nc + Tᵀ λ`, `T q̈ = −J̇ q̇` (no drift correction).
 pub fn constrained_acceleration(
@@ -166,10 +302,7 @@ pub fn constrained_acceleration(
     let info = model.info();
     let (q, qd) = (&state.q[..], &state.qd[..]);
     let n = q.len();
-    let mut forces = model.d_eom(q, qd);
-    for (j, t) in info.joints.iter().zip(&c.tau) {
-        forces[j.coordinate] += t;
-    }
+    let forces = applied_forces(model, state, c);
     let rows = 2 * c.contacts.len() + c.holds.len();
     let mut t = DMatrix::zeros(rows, n);
     let mut rhs = DVector::zeros(rows);
@@ -249,11 +382,17 @@ pub struct ImpactReport {
     pub contact_impulses: BTreeMap<String, [f64; 2]>,
     /// Joint name → generalized stop impulse, N·m·s.
     pub stop_impulses: BTreeMap<String, f64>,
-    /// Contacts and stops released because their impulse would pull.
+    /// Contact name → normal impulse P_n ≥ 0, N·s.
+    pub normal_impulses: BTreeMap<String, f64>,
+    /// Contact name → tangential impulse P_t (|P_t| ≤ μ P_n), N·s.
+    pub tangential_impulses: BTreeMap<String, f64>,
+    /// Contacts and stops that took no impulse (separating contacts, idle
+    /// stops).
     pub released: Vec<String>,
-    /// Contacts whose two-row impulse would pull, solved with the normal row
-    /// only (their tangential impulse is 0).
-    pub slipped: Vec<String>,
+    /// Contacts on the friction cone's edge (sliding after the impact).
+    pub sliding: Vec<String>,
+    /// Largest violation of a complementarity condition, or |P·w|.
+    pub complementarity_residual: f64,
     pub joint_impulses: BTreeMap<String, JointImpulseReport>,
     /// max |rotational residual| (revolute joints, and a floating root's
     /// angular balance), N·m·s.
@@ -266,17 +405,18 @@ pub struct ImpactReport {
 }
 
 /// Paper Eq. (3) at `state` (q, q̇⁻) with the named tips closing and the
-/// named joints hitting their nearest stop, then paper Eq. (4).
+/// named joints hitting their nearest stop, as one complementarity problem
+/// with `friction`, then paper Eq. (4).
 pub fn impact_report(
     model: &dyn DynModel,
     state: &State,
     contacts: &[usize],
     stops: &[usize],
     (e_t, e_n): (f64, f64),
+    friction: Friction,
 ) -> Result<ImpactReport, ContactError> {
     let info = model.info();
     let (q, qd) = (&state.q[..], &state.qd[..]);
-    let n = q.len();
     let mut constraints: Vec<ImpactConstraint> = contacts
         .iter()
         .map(|&p| {
@@ -286,6 +426,7 @@ pub fn impact_report(
                 e_n,
                 e_t,
             )
+            .with_friction(friction)
         })
         .collect();
     for &j in stops {
@@ -295,7 +436,6 @@ pub fn impact_report(
         constraints.push(ImpactConstraint::joint_stop(
             joint.name,
             joint.coordinate,
-            n,
             upper,
         ));
     }
@@ -305,9 +445,14 @@ pub fn impact_report(
     let mut stop_impulses = BTreeMap::new();
     let mut on_points = Vec::new();
     let mut on_stops = Vec::new();
-    for (name, rho) in &r.impulses {
+    let mut normal_impulses = BTreeMap::new();
+    let mut tangential_impulses = BTreeMap::new();
+    for c in &r.impulses {
+        let (name, rho) = (&c.name, &c.impulse);
         if let Some(p) = info.point_index(name) {
             contact_impulses.insert(name.clone(), [rho[0], rho[1]]);
+            normal_impulses.insert(name.clone(), rho[1]);
+            tangential_impulses.insert(name.clone(), rho[0]);
             on_points.push((p, Vector2::new(rho[0], rho[1])));
         } else {
             let j = info
@@ -347,8 +492,11 @@ pub fn impact_report(
         qd_plus,
         contact_impulses,
         stop_impulses,
+        normal_impulses,
+        tangential_impulses,
+        sliding: r.sliding(),
         released: r.released,
-        slipped: r.slipped,
+        complementarity_residual: r.residual,
         joint_impulses,
         rotational_residual: joints.rotational_residual,
         root_residual: joints.root_residual.map(|v| [v.x, v.y, v.z]),

@@ -4,7 +4,10 @@ use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
 
-use crate::contact::{Constraints, ContactError, constrained_acceleration};
+use crate::contact::{
+    Constraints, ContactError, ContactOutcomeName, constrained_acceleration,
+    unilateral_acceleration,
+};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +46,13 @@ pub struct DynamicsReport {
     /// Constraint name → multipliers ([x, y] for a contact, one number for a
     /// held joint); `{}` without constraints.
     pub lambda: BTreeMap<String, crate::contact::Multiplier>,
+    /// With `--unilateral`: per contact `stick`, `slide` or `lift_off`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_status: Option<BTreeMap<String, ContactOutcomeName>>,
+    /// With `--unilateral`: the largest violation of a complementarity
+    /// condition, or |λ·a|.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub complementarity_residual: Option<f64>,
 }
 
 /// A user's state, checked against the model.
@@ -117,7 +127,16 @@ pub fn dynamics_report_with(
 ) -> Result<DynamicsReport, ContactError> {
     let coordinates = model.coordinates();
     state.check(&coordinates)?;
-    let (qdd, lambda) = constrained_acceleration(model, state, constraints)?;
+    let (qdd, lambda, contact_status, complementarity_residual) = match constraints.unilateral {
+        None => {
+            let (qdd, lambda) = constrained_acceleration(model, state, constraints)?;
+            (qdd, lambda, None, None)
+        }
+        Some(friction) => {
+            let u = unilateral_acceleration(model, state, constraints, friction)?;
+            (u.qdd, u.lambda, Some(u.status), Some(u.residual))
+        }
+    };
     let (q, qd) = (&state.q[..], &state.qd[..]);
     let points = model
         .point_names()
@@ -153,5 +172,7 @@ pub fn dynamics_report_with(
         potential_energy: model.potential_energy(q),
         qdd,
         lambda,
+        contact_status,
+        complementarity_residual,
     })
 }

@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use catland_codegen::model::Angle;
 use catland_codegen::span::{Position, SpanTree, Step, path_string};
 use catland_runtime::ModelInfo;
-use catland_runtime::contact::{DeformableGround, RigidGround, Surface};
+use catland_runtime::contact::{DeformableGround, Friction, RigidGround, Surface};
 use catland_runtime::control::controller::{Controller, HoldPosture, Passive, ReplayTable};
 use catland_runtime::control::semiflat::{PhaseSpec, PlannedGround, Records, SemiFlatConfig};
 use catland_runtime::model::PointRole;
@@ -95,6 +95,9 @@ pub enum GroundSpec {
         tangential_restitution: Option<f64>,
         /// Arrival speed below which an impact is plastic, m/s.
         bounce_threshold: f64,
+        /// `Coulomb(μ)` or `NoSlip` (the paper's pivot); default Coulomb(0.8).
+        #[serde(default = "default_friction")]
+        friction: Friction,
     },
     Deformable {
         #[serde(default)]
@@ -107,7 +110,16 @@ pub enum GroundSpec {
         damping: f64,
         /// di, m.
         damping_depth: f64,
+        /// Caps the tangential force at μ·F_n: `Coulomb(μ)`, or `NoSlip`
+        /// (the paper's anchor); default Coulomb(0.8).
+        #[serde(default = "default_friction")]
+        friction: Friction,
     },
+}
+
+/// μ = 0.8 (ours: rubber on a hard floor).
+fn default_friction() -> Friction {
+    Friction::Coulomb(0.8)
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -151,6 +163,8 @@ impl Default for MotorSpec {
 pub enum SpeedLimitSpec {
     Constraint,
     ServoOnly,
+    /// The motor's torque–speed envelope (no constraint row).
+    Envelope,
     Off,
 }
 
@@ -494,12 +508,14 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
                     exponent,
                     damping,
                     damping_depth,
+                    friction,
                 } => PlannedGround::Deformable(DeformableGround {
                     level,
                     stiffness,
                     exponent,
                     damping,
                     damping_depth,
+                    friction,
                 }),
                 GroundSpec::Rigid { level, .. } => PlannedGround::Rigid { level },
                 GroundSpec::None => PlannedGround::Rigid { level: -1e9 },
@@ -572,6 +588,7 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
             restitution,
             tangential_restitution,
             bounce_threshold,
+            friction,
         } => {
             let normal = fraction(g("restitution"), restitution)?;
             let tangential = match tangential_restitution {
@@ -583,6 +600,7 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
                 normal_restitution: normal,
                 tangential_restitution: tangential,
                 bounce_threshold: non_negative(g("bounce_threshold"), bounce_threshold)?,
+                friction: friction_of(g("friction"), friction)?,
             }))
         }
         GroundSpec::Deformable {
@@ -591,14 +609,24 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
             exponent,
             damping,
             damping_depth,
+            friction,
         } => Some(Box::new(DeformableGround {
             level: finite(g("level"), level)?,
             stiffness: positive(g("stiffness"), stiffness)?,
             exponent: positive(g("exponent"), exponent)?,
             damping: non_negative(g("damping"), damping)?,
             damping_depth: positive(g("damping_depth"), damping_depth)?,
+            friction: friction_of(g("friction"), friction)?,
         })),
     })
+}
+
+/// A friction coefficient must be finite and ≥ 0.
+fn friction_of(path: Vec<Step>, friction: Friction) -> Result<Friction, Fail> {
+    match friction {
+        Friction::Coulomb(mu) => Ok(Friction::Coulomb(non_negative(path, mu)?)),
+        Friction::NoSlip => Ok(Friction::NoSlip),
+    }
 }
 
 fn initial_state(
@@ -740,6 +768,7 @@ fn sim_config(
         speed_limit: match spec.motors.speed_limit {
             SpeedLimitSpec::Constraint => SpeedLimit::Constraint,
             SpeedLimitSpec::ServoOnly => SpeedLimit::ServoOnly,
+            SpeedLimitSpec::Envelope => SpeedLimit::Envelope,
             SpeedLimitSpec::Off => SpeedLimit::Off,
         },
         locate_saturation: spec.integrator.locate_saturation,

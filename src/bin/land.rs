@@ -4,7 +4,9 @@ use std::io::{BufRead, IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use catland::contact::{Constraints, impact_report, joint_indices, restitution, tip_indices};
+use catland::contact::{
+    Constraints, friction, impact_report, joint_indices, restitution, tip_indices,
+};
 use catland::experiment;
 use catland::interpreted::InterpretedModel;
 use catland::report::{State, StateError, dynamics_report_with};
@@ -155,6 +157,14 @@ struct DynamicsArgs {
     /// adds their multipliers [x, y] (N) to `lambda`.
     #[arg(long, value_delimiter = ',')]
     contacts: Vec<String>,
+    /// Solve the contacts as unilateral (they may lift off or slide): one
+    /// acceleration-level complementarity problem; adds `contact_status`.
+    #[arg(long, requires = "contacts")]
+    unilateral: bool,
+    /// Friction of unilateral contacts: a coefficient μ ≥ 0 or `noslip`
+    /// (default 0.8).
+    #[arg(long, requires = "unilateral")]
+    friction: Option<String>,
     /// Revolute joints held still (q̈_j = 0), comma-separated; adds the
     /// holding torque (N·m) to `lambda`.
     #[arg(long, value_delimiter = ',')]
@@ -195,6 +205,10 @@ struct ImpactArgs {
     /// [0, 1] (default: the paper's 0.05).
     #[arg(long, value_delimiter = ',', default_value = "0.05")]
     restitution: Vec<f64>,
+    /// Coulomb friction of the contacts: a coefficient μ ≥ 0, or `noslip`
+    /// (the paper's pivot, the default).
+    #[arg(long, default_value = "noslip")]
+    friction: String,
 }
 
 /// A failure the user can act on.
@@ -417,12 +431,18 @@ fn dyn_model(source: &EvaluatedModel) -> Result<Box<dyn DynModel>, CliError> {
 
 fn dynamics(args: DynamicsArgs) -> Result<(), CliError> {
     let model = dyn_model(&args.source)?;
-    let constraints = Constraints::resolve(
+    let mut constraints = Constraints::resolve(
         model.info(),
         &args.contacts,
         &args.hold,
         args.tau.as_deref(),
     )?;
+    if args.unilateral {
+        constraints.unilateral = Some(match &args.friction {
+            Some(f) => friction(f)?,
+            None => catland_runtime::contact::Friction::Coulomb(0.8),
+        });
+    }
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut emit = |state: &State| -> Result<(), CliError> {
@@ -447,6 +467,7 @@ fn impact(args: ImpactArgs) -> Result<(), CliError> {
         return Err(CliError::NothingHits);
     }
     let e = restitution(&args.restitution)?;
+    let friction = friction(&args.friction)?;
     let state = State {
         q: args.q,
         qd: args.qd_minus,
@@ -457,7 +478,7 @@ fn impact(args: ImpactArgs) -> Result<(), CliError> {
         *field = if *field == "q" { "--q" } else { "--qd-minus" };
         CliError::State(e)
     })?;
-    let report = impact_report(model.as_ref(), &state, &contacts, &stops, e)?;
+    let report = impact_report(model.as_ref(), &state, &contacts, &stops, e, friction)?;
     let line = serde_json::to_string(&report).expect("reports serialize");
     emit_text(&(line + "\n"))
 }

@@ -11,7 +11,7 @@
 
 use nalgebra::Vector2;
 
-use super::{AnchoredForce, Surface, Touchdown};
+use super::{AnchoredForce, Friction, Surface, Touchdown};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeformableGround {
@@ -25,6 +25,12 @@ pub struct DeformableGround {
     pub damping: f64,
     /// di, the depth at which damping reaches Cvs, m (paper: 0.01).
     pub damping_depth: f64,
+    /// Caps the tangential force at μ·F_n (ours; the paper's anchor holds
+    /// any tangential force: `NoSlip`). A tip whose tangential force
+    /// reaches the cap slides with F_t = −μ F_n sign(v_t) and re-anchors
+    /// where its tangential velocity vanishes; the tangential spring's
+    /// energy when it starts sliding is booked as released.
+    pub friction: Friction,
 }
 
 /// The cubic step s²(3 − 2s) of s = x / width clamped to [0, 1].
@@ -58,6 +64,10 @@ impl Surface for DeformableGround {
         Touchdown::Anchor
     }
 
+    fn friction(&self) -> Friction {
+        self.friction
+    }
+
     fn anchored_force(
         &self,
         anchor: Vector2<f64>,
@@ -67,10 +77,15 @@ impl Surface for DeformableGround {
         let d = position - anchor;
         let c = self.damping * cubic_step(self.level - position.y, self.damping_depth);
         let damper = -c * velocity;
+        let spring = Vector2::new(self.spring(d.x), self.spring(d.y));
+        let tangential_energy = self.spring_energy(d.x);
         AnchoredForce {
-            force: Vector2::new(self.spring(d.x), self.spring(d.y)) + damper,
+            force: spring + damper,
+            spring,
+            damper,
             damper_power: damper.dot(&velocity),
-            stored_energy: self.spring_energy(d.x) + self.spring_energy(d.y),
+            stored_energy: tangential_energy + self.spring_energy(d.y),
+            tangential_energy,
         }
     }
 }

@@ -10,6 +10,8 @@ pub mod rigid;
 
 pub use deformable::DeformableGround;
 use nalgebra::Vector2;
+
+pub use crate::dynamics::complementarity::Friction;
 pub use rigid::RigidGround;
 
 /// What happens when a tip reaches the surface moving down.
@@ -24,15 +26,21 @@ pub enum Touchdown {
 }
 
 /// The force of an anchored spring-damper on a tip, before the
-/// no-pulling rule is applied.
+/// no-pulling rule and the friction limit are applied.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AnchoredForce {
-    /// Force on the robot at the tip [Fx, Fy], N.
+    /// Force on the robot at the tip [Fx, Fy], N: `spring + damper`.
     pub force: Vector2<f64>,
+    /// The spring's part, per axis, N.
+    pub spring: Vector2<f64>,
+    /// The damper's part, per axis, N.
+    pub damper: Vector2<f64>,
     /// Power of the damping part on the robot (≤ 0), W.
     pub damper_power: f64,
     /// Energy stored in the spring, J.
     pub stored_energy: f64,
+    /// The part of `stored_energy` in the tangential (x) spring, J.
+    pub tangential_energy: f64,
 }
 
 /// A flat ground at `y = level()`.
@@ -44,6 +52,10 @@ pub trait Surface: Send + Sync {
     /// How a tip arriving with downward normal speed `normal_speed` (> 0,
     /// m/s) is received.
     fn touchdown(&self, normal_speed: f64) -> Touchdown;
+    /// Coulomb friction between a tip and the surface: the rigid ground's
+    /// contacts and the deformable ground's tangential force (capped at
+    /// μ·F_n) obey it.
+    fn friction(&self) -> Friction;
     /// The spring-damper force on a tip anchored at `anchor`, at `position`
     /// moving with `velocity`. Only deformable surfaces anchor tips; the
     /// default is no force.
@@ -56,8 +68,11 @@ pub trait Surface: Send + Sync {
         let _ = (anchor, position, velocity);
         AnchoredForce {
             force: Vector2::zeros(),
+            spring: Vector2::zeros(),
+            damper: Vector2::zeros(),
             damper_power: 0.0,
             stored_energy: 0.0,
+            tangential_energy: 0.0,
         }
     }
 }

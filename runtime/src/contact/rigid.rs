@@ -7,8 +7,12 @@
 //! holds any tangential force (unlimited friction, as in the paper); the
 //! simulator reports the friction ratio |λx|/λy. It is released when its
 //! normal force would become negative.
+//!
+//! Ours: Coulomb friction with μ (`friction`); with a finite μ a contact
+//! sticks inside the cone and slides on its edge, decided together with
+//! every other contact and limit (see [`crate::dynamics::complementarity`]).
 
-use super::{Surface, Touchdown};
+use super::{Friction, Surface, Touchdown};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RigidGround {
@@ -21,6 +25,9 @@ pub struct RigidGround {
     pub tangential_restitution: f64,
     /// Normal arrival speed below which the impact is plastic, m/s.
     pub bounce_threshold: f64,
+    /// Coulomb friction of the contacts (ours, default 0.8); `NoSlip` is
+    /// the paper's pivot.
+    pub friction: Friction,
 }
 
 impl Surface for RigidGround {
@@ -30,6 +37,10 @@ impl Surface for RigidGround {
 
     fn level(&self) -> f64 {
         self.level
+    }
+
+    fn friction(&self) -> Friction {
+        self.friction
     }
 
     fn touchdown(&self, normal_speed: f64) -> Touchdown {

@@ -13,42 +13,64 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
-/// Active constraint rows: `T q̈ = rhs` with T k × N.
-#[derive(Clone, Debug)]
+/// Active constraint rows `T q̈ = rhs`, at most N of them, fixed-size (no
+/// allocation). Each row may bring its constraint force along a direction
+/// other than the row itself (a sliding contact's force is n − μ s t while
+/// its row is n: [`ConstraintRows::push_with_force`]).
+#[derive(Clone, Copy, Debug)]
 pub struct ConstraintRows<const N: usize> {
-    /// T_cn, one row per scalar constraint.
-    pub jacobian: DMatrix<f64>,
-    /// d_λ, one entry per row.
-    pub rhs: DVector<f64>,
+    /// T_cn in its first `len` rows.
+    pub jacobian: SMatrix<f64, N, N>,
+    /// The force direction of each row (F; equal to T unless a row was
+    /// pushed with its own force).
+    pub forces: SMatrix<f64, N, N>,
+    /// d_λ in its first `len` entries.
+    pub rhs: SVector<f64, N>,
+    len: usize,
+    symmetric: bool,
 }
 
 impl<const N: usize> ConstraintRows<N> {
     pub fn empty() -> Self {
         ConstraintRows {
-            jacobian: DMatrix::zeros(0, N),
-            rhs: DVector::zeros(0),
+            jacobian: SMatrix::zeros(),
+            forces: SMatrix::zeros(),
+            rhs: SVector::zeros(),
+            len: 0,
+            symmetric: true,
         }
     }
 
+    /// Rows pushed (more than N are counted, not stored: always dependent).
     pub fn len(&self) -> usize {
-        self.rhs.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.rhs.is_empty()
+        self.len == 0
     }
 
-    /// Appends the rows `j q̈ = rhs` (j is r × N).
+    /// Appends the rows `j q̈ = rhs` (j is r × N), each acting along itself.
     pub fn push<const R: usize>(&mut self, j: &SMatrix<f64, R, N>, rhs: &SVector<f64, R>) {
-        let k = self.len();
-        let mut jacobian = DMatrix::zeros(k + R, N);
-        jacobian.rows_mut(0, k).copy_from(&self.jacobian);
-        jacobian.rows_mut(k, R).copy_from(j);
-        let mut all = DVector::zeros(k + R);
-        all.rows_mut(0, k).copy_from(&self.rhs);
-        all.rows_mut(k, R).copy_from(rhs);
-        self.jacobian = jacobian;
-        self.rhs = all;
+        for r in 0..R {
+            self.push_row(&j.row(r).into_owned(), rhs[r]);
+        }
+    }
+
+    /// Appends one row `j q̈ = rhs` whose force acts along `j`.
+    pub fn push_row(&mut self, j: &SMatrix<f64, 1, N>, rhs: f64) {
+        self.push_with_force(j, j, rhs);
+    }
+
+    /// Appends one row `j q̈ = rhs` whose multiplier acts along `force`.
+    pub fn push_with_force(&mut self, j: &SMatrix<f64, 1, N>, force: &SMatrix<f64, 1, N>, rhs: f64) {
+        if self.len < N {
+            self.jacobian.set_row(self.len, j);
+            self.forces.set_row(self.len, force);
+            self.rhs[self.len] = rhs;
+        }
+        self.symmetric &= j == force;
+        self.len += 1;
     }
 }
 
@@ -62,19 +84,21 @@ pub enum SolveError {
 }
 
 /// q̈ and λ of paper Eq. (1).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ConstrainedAcceleration<const N: usize> {
     pub qdd: SVector<f64, N>,
-    /// One multiplier per constraint row, in row order.
-    pub lambda: DVector<f64>,
+    /// One multiplier per constraint row in its first `rows` entries.
+    pub lambda: SVector<f64, N>,
+    pub rows: usize,
 }
 
-/// Solves paper Eq. (1) for q̈ and λ. `forces` is d_EOM + Q_nc.
+/// Solves paper Eq. (1) for q̈ and λ: `M̄ q̈ = forces + Fᵀ λ`, `T q̈ = rhs`.
+/// `forces` is d_EOM + Q_nc.
 ///
-/// Allocation-free apart from λ: the k ≤ N rows are padded to an N × N
-/// block (padding rows get an identity in the Schur complement and a zero
-/// multiplier), so both Cholesky factorisations are fixed-size. More than N
-/// rows are always dependent.
+/// Allocation-free: the k ≤ N rows are padded to an N × N block (padding
+/// rows get an identity in the Schur complement and a zero multiplier).
+/// With F = T the Schur complement T M̄⁻¹ Tᵀ is factored by Cholesky,
+/// otherwise by LU with full pivoting. More than N rows are always dependent.
 pub fn solve<const N: usize>(
     mass_matrix: &SMatrix<f64, N, N>,
     forces: &SVector<f64, N>,
@@ -86,42 +110,78 @@ pub fn solve<const N: usize>(
     if k == 0 {
         return Ok(ConstrainedAcceleration {
             qdd: free,
-            lambda: DVector::zeros(0),
+            lambda: SVector::zeros(),
+            rows: 0,
         });
     }
     if k > N {
         return Err(SolveError::DependentConstraints(k));
     }
-    let mut t = SMatrix::<f64, N, N>::zeros();
-    let mut rhs = SVector::<f64, N>::zeros();
-    for i in 0..k {
-        for j in 0..N {
-            t[(i, j)] = constraints.jacobian[(i, j)];
-        }
-        rhs[i] = constraints.rhs[i];
-    }
-    // M̄⁻¹ Tᵀ and the Schur complement T M̄⁻¹ Tᵀ, identity on the padding.
-    let m_inv_tt = chol.solve(&t.transpose());
-    let mut schur = t * m_inv_tt;
+    let t = &constraints.jacobian;
+    // M̄⁻¹ Fᵀ and the Schur complement T M̄⁻¹ Fᵀ, identity on the padding.
+    let m_inv_ft = chol.solve(&constraints.forces.transpose());
+    let mut schur = t * m_inv_ft;
     for i in k..N {
         schur[(i, i)] = 1.0;
     }
-    let rhs = rhs - t * free;
-    let lambda = schur
-        .cholesky()
-        .filter(|c| {
-            // A pivot far below the matrix's scale is a dependent row.
-            let l = c.l_dirty();
-            let scale = (0..k).map(|i| schur[(i, i)]).fold(0.0, f64::max);
-            (0..k).all(|i| l[(i, i)] * l[(i, i)] > 1e-12 * scale)
-        })
-        .map(|c| c.solve(&rhs))
-        .ok_or(SolveError::DependentConstraints(k))?;
-    let qdd = free + m_inv_tt * lambda;
+    let rhs = constraints.rhs - t * free;
+    let scale = (0..k).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
+    let lambda = if constraints.symmetric {
+        schur
+            .cholesky()
+            .filter(|c| {
+                // A pivot far below the matrix's scale is a dependent row.
+                let l = c.l_dirty();
+                (0..k).all(|i| l[(i, i)] * l[(i, i)] > 1e-12 * scale)
+            })
+            .map(|c| c.solve(&rhs))
+    } else {
+        lu_solve(schur, rhs, 1e-12 * scale)
+    }
+    .ok_or(SolveError::DependentConstraints(k))?;
+    let mut lambda = lambda;
+    for i in k..N {
+        lambda[i] = 0.0;
+    }
     Ok(ConstrainedAcceleration {
-        qdd,
-        lambda: DVector::from_iterator(k, lambda.iter().take(k).copied()),
+        qdd: free + m_inv_ft * lambda,
+        lambda,
+        rows: k,
     })
+}
+
+/// Solves `a x = b` by Gaussian elimination with partial pivoting (fixed
+/// size, in place); `None` when a pivot is not above `tolerance`.
+fn lu_solve<const N: usize>(
+    mut a: SMatrix<f64, N, N>,
+    mut b: SVector<f64, N>,
+    tolerance: f64,
+) -> Option<SVector<f64, N>> {
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs()))?;
+        if a[(pivot, col)].abs() <= tolerance {
+            return None;
+        }
+        a.swap_rows(col, pivot);
+        b.swap_rows(col, pivot);
+        for row in col + 1..N {
+            let f = a[(row, col)] / a[(col, col)];
+            if f != 0.0 {
+                for c in col..N {
+                    a[(row, c)] -= f * a[(col, c)];
+                }
+                b[row] -= f * b[col];
+            }
+        }
+    }
+    for row in (0..N).rev() {
+        let mut v = b[row];
+        for c in row + 1..N {
+            v -= a[(row, c)] * b[c];
+        }
+        b[row] = v / a[(row, row)];
+    }
+    Some(b)
 }
 
 /// [`solve`] with run-time sizes, for size-erased models (tools, the CLI):

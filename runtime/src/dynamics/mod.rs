@@ -1,6 +1,7 @@
 //! The rigid-body dynamics of one instant: constrained accelerations (paper
 //! Eq. 1), Newtonian impacts (Eq. 3) and in-joint impulses (Eq. 4/8).
 
+pub mod complementarity;
 pub mod constrained;
 pub mod impact;
 pub mod in_joint;

@@ -16,10 +16,10 @@ pub enum EventKind {
     Touchdown(usize),
     /// A pivot's or slider's normal force reaches zero.
     Liftoff(usize),
-    /// A sliding tip's tangential velocity reaches zero: it pivots.
+    /// A sliding tip's tangential velocity reaches zero (rigid: the active
+    /// set decides whether it sticks; deformable: it re-anchors).
     Stick(usize),
-    /// A pivot that would pull starts sliding (an active-set change, not a
-    /// crossing).
+    /// A sticking tip's tangential force reaches the friction limit μ F_n.
     Slip(usize),
     /// An anchored tip's normal force reaches zero while below the surface.
     Unload(usize),
@@ -109,7 +109,9 @@ pub struct EventSwitches {
     pub saturation: bool,
 }
 
-/// g for every event of the current modes.
+/// g for every event of the current modes. Touching tips' kinematics come
+/// from `flow` (computed once per evaluation); open tips and protected
+/// points are evaluated here.
 pub fn event_values<M: Model<N>, const N: usize>(
     system: &System<M, N>,
     x: &Continuous<N>,
@@ -117,42 +119,47 @@ pub fn event_values<M: Model<N>, const N: usize>(
     flow: &Flow<N>,
     switches: EventSwitches,
 ) -> EventValues {
-    let mut values = Vec::new();
+    let mut values = Vec::with_capacity(4 * modes.contacts.len() + 3 * modes.joints.len() + 8);
     let mut push = |k, g, c| values.push((k, g, c));
     if let Some(surface) = system.surface {
         let level = surface.level();
+        let limited = system.friction().is_finite();
         for (i, mode) in modes.contacts.iter().enumerate() {
-            let height = system.model.point_position(system.tips[i], &x.q).y - level;
-            match mode {
-                ContactMode::Open => push(EventKind::Touchdown(i), height, Crossing::Entering),
-                ContactMode::Pivot { .. } => push(
-                    EventKind::Liftoff(i),
-                    flow.normal_force[i],
-                    Crossing::Falling,
-                ),
-                ContactMode::Slide { .. } => {
+            let tip = &flow.tips[i];
+            match *mode {
+                ContactMode::Open => {
+                    let height = system.model.point_position(system.tips[i], &x.q).y - level;
+                    push(EventKind::Touchdown(i), height, Crossing::Entering)
+                }
+                ContactMode::Pivot { .. } => {
+                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling);
+                    if limited {
+                        push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling);
+                    }
+                }
+                ContactMode::Slide { direction, .. } => {
+                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling);
                     push(
-                        EventKind::Liftoff(i),
-                        flow.normal_force[i],
+                        EventKind::Stick(i),
+                        direction * tip.velocity.x,
                         Crossing::Falling,
                     );
-                    let v = system.model.point_jacobian(system.tips[i], &x.q) * x.qd;
-                    push(EventKind::Stick(i), v.x, Crossing::Either);
                 }
-                ContactMode::Anchored { loaded, .. } => {
-                    push(EventKind::Leave(i), -height, Crossing::Falling);
-                    if *loaded {
-                        push(
-                            EventKind::Unload(i),
-                            flow.normal_force[i],
-                            Crossing::Falling,
-                        );
-                    } else {
-                        push(
-                            EventKind::Reload(i),
-                            -flow.normal_force[i],
-                            Crossing::Falling,
-                        );
+                ContactMode::Anchored {
+                    loaded, sliding, ..
+                } => {
+                    push(EventKind::Leave(i), level - tip.position.y, Crossing::Falling);
+                    if !loaded {
+                        push(EventKind::Reload(i), -tip.normal, Crossing::Falling);
+                        continue;
+                    }
+                    push(EventKind::Unload(i), tip.normal, Crossing::Falling);
+                    match sliding {
+                        None if limited => {
+                            push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling)
+                        }
+                        None => {}
+                        Some(s) => push(EventKind::Stick(i), s * tip.velocity.x, Crossing::Falling),
                     }
                 }
             }
@@ -213,10 +220,11 @@ pub fn event_values<M: Model<N>, const N: usize>(
             }
         }
         if switches.saturation && system.powered {
-            let tau = flow.torque[j].demanded;
+            let (lo, hi) = system.servos[j].torque_bounds(qd);
+            let tau = flow.demanded[j];
             push(
                 EventKind::Saturation(j),
-                joint.max_torque - tau.abs(),
+                (hi - tau).min(tau - lo),
                 Crossing::Either,
             );
         }

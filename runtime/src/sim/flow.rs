@@ -1,15 +1,21 @@
 //! The continuous part of the hybrid system: q̈ for a frozen set of contact
 //! and joint modes (paper Eq. 1 with the servo torques, the deformable
-//! ground's forces and the active switching constraints).
+//! ground's forces and the closed switching constraints), in named stages
+//! over fixed-size buffers: applied forces ([`System::applied`]), closed
+//! rows ([`System::closed_rows`]), the solve and what it means
+//! ([`System::flow`]).
 
 use std::ops::{Add, Mul};
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
+use nalgebra::{SMatrix, SVector, Vector2};
 
-use crate::contact::Surface;
+use crate::contact::{Friction, Surface};
 use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
 use crate::model::{Model, ModelInfo};
-use crate::sim::servo::{CommandSchedule, Servo, ServoTorque};
+use crate::sim::servo::{CommandSchedule, Servo};
+
+/// Most tips a simulation may have (fixed-size per-tip buffers).
+pub const MAX_TIPS: usize = 8;
 
 /// Work done on the robot since the start, J, by source. Integrated with
 /// the state, so the energy balance closes to the integrator's accuracy.
@@ -24,6 +30,8 @@ pub struct Work {
     /// ∫ λ·(T q̇) dt of the contact and stop constraints: zero for exact
     /// constraints, so it measures the drift correction's effect.
     pub constraint: f64,
+    /// ∫ F_t v_t dt of sliding friction, rigid and deformable (≤ 0).
+    pub friction: f64,
 }
 
 impl Add for Work {
@@ -34,6 +42,7 @@ impl Add for Work {
             damper: self.damper + o.damper,
             speed_limit: self.speed_limit + o.speed_limit,
             constraint: self.constraint + o.constraint,
+            friction: self.friction + o.friction,
         }
     }
 }
@@ -46,6 +55,7 @@ impl Mul<f64> for Work {
             damper: self.damper * s,
             speed_limit: self.speed_limit * s,
             constraint: self.constraint * s,
+            friction: self.friction * s,
         }
     }
 }
@@ -62,24 +72,40 @@ pub struct Continuous<const N: usize> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ContactMode {
     Open,
-    /// Rigid ground: the tip is held at `anchor` (x and y).
-    Pivot {
-        anchor: Vector2<f64>,
-    },
-    /// Rigid ground, sliding: only the normal row is held (y = `height`),
-    /// the tip moves freely along the surface until its tangential velocity
-    /// vanishes (then it pivots). The state a pivot falls back to when
-    /// holding it would need a pulling normal force (Painlevé-like cases),
-    /// and the state after an impact whose tangential row slipped.
-    Slide {
-        height: f64,
-    },
+    /// Rigid ground, sticking: the tip is held at `anchor` (x and y).
+    Pivot { anchor: Vector2<f64> },
+    /// Rigid ground, sliding with tangential velocity of sign `direction`:
+    /// the normal row holds y = `height`, friction is −μ λ_n `direction`.
+    Slide { height: f64, direction: f64 },
     /// Deformable ground: a spring-damper anchored at `anchor`; `loaded`
-    /// while its normal force is positive.
+    /// while its normal force is positive; `sliding` (the sign of the
+    /// tangential velocity) while its tangential force is at μ·F_n.
     Anchored {
         anchor: Vector2<f64>,
         loaded: bool,
+        sliding: Option<f64>,
     },
+}
+
+impl ContactMode {
+    /// A rigid contact that holds the tip on the surface.
+    pub fn is_closed_rigid(&self) -> bool {
+        matches!(self, ContactMode::Pivot { .. } | ContactMode::Slide { .. })
+    }
+
+    /// The name used in outputs.
+    pub fn name(&self) -> &'static str {
+        match self {
+            ContactMode::Open => "open",
+            ContactMode::Pivot { .. } => "pivot",
+            ContactMode::Slide { .. } => "slide",
+            ContactMode::Anchored { loaded: false, .. } => "unloaded",
+            ContactMode::Anchored {
+                sliding: Some(_), ..
+            } => "anchored_sliding",
+            ContactMode::Anchored { .. } => "anchored",
+        }
+    }
 }
 
 /// A revolute joint's switching constraint (SPEC.md §5).
@@ -87,13 +113,9 @@ pub enum ContactMode {
 pub enum JointMode {
     Free,
     /// Held at its upper (or lower) angle limit: q̈_j = 0.
-    AtStop {
-        upper: bool,
-    },
+    AtStop { upper: bool },
     /// Held at its speed limit (positive or negative): q̈_j = 0.
-    AtSpeed {
-        positive: bool,
-    },
+    AtSpeed { positive: bool },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -114,18 +136,11 @@ pub struct Stabilization {
     pub position_gain: f64,
 }
 
-/// Position and Jacobian of a tip, computed once per evaluation.
-#[derive(Clone, Copy, Debug)]
-struct TipKinematics<const N: usize> {
-    position: Vector2<f64>,
-    jacobian: SMatrix<f64, 2, N>,
-}
-
 /// Everything fixed during a simulation.
 pub struct System<'a, M, const N: usize> {
     pub model: &'a M,
     pub info: &'static ModelInfo,
-    /// Point indices of the tips that may touch the ground.
+    /// Point indices of the tips that may touch the ground (≤ [`MAX_TIPS`]).
     pub tips: Vec<usize>,
     /// Point indices of the protected points (a crash if below the ground).
     pub protected: Vec<usize>,
@@ -135,192 +150,184 @@ pub struct System<'a, M, const N: usize> {
     pub stabilization: Stabilization,
 }
 
+/// What the flow knows of one tip.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TipFlow {
+    /// Position and velocity (touching tips only; zero for open ones).
+    pub position: Vector2<f64>,
+    pub velocity: Vector2<f64>,
+    /// The ground force on the robot (λ of a rigid contact, the applied
+    /// spring-damper force of an anchored tip), N.
+    pub force: Vector2<f64>,
+    /// A rigid contact's λ_n, or an anchored tip's spring-damper F_y before
+    /// the no-pulling rule; 0 for open tips.
+    pub normal: f64,
+    /// μ F_n − |F_t| of a sticking contact (the friction cone's margin);
+    /// +∞ without a friction limit.
+    pub friction_margin: f64,
+}
+
 /// q̈ and everything else known at one state.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Flow<const N: usize> {
     pub qdd: SVector<f64, N>,
     pub work_rate: Work,
-    /// Per joint.
-    pub torque: Vec<ServoTorque>,
-    /// Per tip: the ground force on the robot (λ of a pivot, the applied
-    /// spring-damper force of an anchored tip), N.
-    pub contact_force: Vec<Vector2<f64>>,
-    /// Per tip: a pivot's λ_y, or an anchored tip's spring-damper F_y
-    /// before the no-pulling rule; 0 for open tips.
-    pub normal_force: Vec<f64>,
+    /// Servo torque per joint (first `joints` entries), before and after
+    /// saturation, N·m.
+    pub demanded: SVector<f64, N>,
+    pub applied: SVector<f64, N>,
+    /// Per tip, in the order of [`System::tips`].
+    pub tips: [TipFlow; MAX_TIPS],
     /// Per joint: the multiplier of its switching constraint (0 if free).
-    pub joint_lambda: Vec<f64>,
+    pub joint_lambda: SVector<f64, N>,
     /// Energy in the loaded springs of the deformable ground, J.
     pub stored_energy: f64,
 }
 
+/// The applied (non-constraint) part of one evaluation.
+pub struct Applied<const N: usize> {
+    pub mass: SMatrix<f64, N, N>,
+    /// d_EOM + servo torques + deformable ground forces.
+    pub forces: SVector<f64, N>,
+    pub flow: Flow<N>,
+}
+
 impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
     /// Angle limit the joint is held at, by mode.
-    fn stop_angle(&self, j: usize, upper: bool) -> f64 {
+    pub fn stop_angle(&self, j: usize, upper: bool) -> f64 {
         let joint = &self.info.joints[j];
         if upper { joint.upper } else { joint.lower }
     }
 
-    /// Paper Eq. (1) with the servo torques and the ground forces, for the
-    /// given modes, at time `t` (the servo reference moves with time).
-    pub fn flow(
+    /// μ of the surface (∞ without one or for `NoSlip`).
+    pub fn friction(&self) -> f64 {
+        self.surface
+            .map_or(Friction::NoSlip, |s| s.friction())
+            .coefficient()
+    }
+
+    /// Stage 1: M̄, d_EOM, the servo torques and the deformable ground's
+    /// forces for the given modes; the flow without constraint forces.
+    pub fn applied(
         &self,
         t: f64,
         x: &Continuous<N>,
         modes: &Modes,
         schedule: &CommandSchedule,
-    ) -> Result<Flow<N>, SolveError> {
+    ) -> Applied<N> {
         let (q, qd) = (&x.q, &x.qd);
         let (mass, mut forces) = self.model.mass_matrix_and_d_eom(q, qd);
-        let joints = self.info.joints;
-        let mut work_rate = Work::default();
-        let mut torque = Vec::with_capacity(joints.len());
-        for (j, joint) in joints.iter().enumerate() {
-            let c = joint.coordinate;
-            let tau = if self.powered {
-                self.servos[j].torque(
+        let mut flow = Flow {
+            qdd: SVector::zeros(),
+            work_rate: Work::default(),
+            demanded: SVector::zeros(),
+            applied: SVector::zeros(),
+            tips: [TipFlow::default(); MAX_TIPS],
+            joint_lambda: SVector::zeros(),
+            stored_energy: 0.0,
+        };
+        if self.powered {
+            for (j, joint) in self.info.joints.iter().enumerate() {
+                let c = joint.coordinate;
+                let tau = self.servos[j].torque(
                     schedule.feedforward(j),
                     schedule.reference(j, t),
                     schedule.velocity(j),
                     q[c],
                     qd[c],
-                )
-            } else {
-                ServoTorque {
-                    demanded: 0.0,
-                    applied: 0.0,
-                }
-            };
-            forces[c] += tau.applied;
-            work_rate.servo += tau.applied * qd[c];
-            torque.push(tau);
-        }
-        let tips = self.tips.len();
-        // Position and Jacobian of every tip touching the ground, once.
-        let kinematics: Vec<Option<TipKinematics<N>>> = modes
-            .contacts
-            .iter()
-            .zip(&self.tips)
-            .map(|(mode, &p)| {
-                (*mode != ContactMode::Open).then(|| TipKinematics {
-                    position: self.model.point_position(p, q),
-                    jacobian: self.model.point_jacobian(p, q),
-                })
-            })
-            .collect();
-        let mut contact_force = vec![Vector2::zeros(); tips];
-        let mut normal_force = vec![0.0; tips];
-        let mut stored_energy = 0.0;
-        let mut rows = 0;
-        for (i, mode) in modes.contacts.iter().enumerate() {
-            match mode {
-                ContactMode::Open => {}
-                ContactMode::Pivot { .. } => rows += 2,
-                ContactMode::Slide { .. } => rows += 1,
-                ContactMode::Anchored { anchor, loaded } => {
-                    let TipKinematics {
-                        position,
-                        jacobian: jac,
-                    } = kinematics[i].expect("touching tips have kinematics");
-                    let surface = self.surface.expect("anchored tips need a surface");
-                    let f = surface.anchored_force(*anchor, position, jac * qd);
-                    normal_force[i] = f.force.y;
-                    if *loaded {
-                        forces += jac.transpose() * f.force;
-                        contact_force[i] = f.force;
-                        work_rate.damper += f.damper_power;
-                        stored_energy += f.stored_energy;
-                    }
-                }
+                );
+                forces[c] += tau.applied;
+                flow.work_rate.servo += tau.applied * qd[c];
+                flow.demanded[j] = tau.demanded;
+                flow.applied[j] = tau.applied;
             }
         }
-        rows += modes
-            .joints
-            .iter()
-            .filter(|m| **m != JointMode::Free)
-            .count();
-        let system = self.constraint_rows(rows, q, qd, modes, &kinematics);
-        let solution = solve(&mass, &forces, &system)?;
-        let lambda = &solution.lambda;
-        let mut joint_lambda = vec![0.0; joints.len()];
-        let mut k = 0;
+        let mu = self.friction();
         for (i, mode) in modes.contacts.iter().enumerate() {
-            let (f, rows) = match mode {
-                ContactMode::Pivot { .. } => (Vector2::new(lambda[k], lambda[k + 1]), 2),
-                ContactMode::Slide { .. } => (Vector2::new(0.0, lambda[k]), 1),
-                _ => continue,
+            let tip = &mut flow.tips[i];
+            tip.friction_margin = f64::INFINITY;
+            let ContactMode::Anchored {
+                anchor,
+                loaded,
+                sliding,
+            } = *mode
+            else {
+                continue;
             };
-            k += rows;
-            let v = kinematics[i]
-                .expect("touching tips have kinematics")
-                .jacobian
-                * qd;
-            work_rate.constraint += f.dot(&v);
-            contact_force[i] = f;
-            normal_force[i] = f.y;
-        }
-        for (j, mode) in modes.joints.iter().enumerate() {
-            let c = joints[j].coordinate;
-            match mode {
-                JointMode::Free => continue,
-                JointMode::AtStop { .. } => work_rate.constraint += lambda[k] * qd[c],
-                JointMode::AtSpeed { .. } => work_rate.speed_limit += lambda[k] * qd[c],
+            let p = self.tips[i];
+            let jac = self.model.point_jacobian(p, q);
+            tip.position = self.model.point_position(p, q);
+            tip.velocity = jac * qd;
+            let surface = self.surface.expect("anchored tips need a surface");
+            let f = surface.anchored_force(anchor, tip.position, tip.velocity);
+            tip.normal = f.force.y;
+            if !loaded {
+                continue;
             }
-            joint_lambda[j] = lambda[k];
-            k += 1;
+            let force = match sliding {
+                None => {
+                    tip.friction_margin = mu * f.force.y - f.force.x.abs();
+                    flow.work_rate.damper += f.damper_power;
+                    flow.stored_energy += f.stored_energy;
+                    f.force
+                }
+                Some(s) => {
+                    let fx = -s * mu * f.force.y;
+                    flow.work_rate.damper += f.damper.y * tip.velocity.y;
+                    flow.work_rate.friction += fx * tip.velocity.x;
+                    flow.stored_energy += f.stored_energy - f.tangential_energy;
+                    Vector2::new(fx, f.force.y)
+                }
+            };
+            forces += jac.transpose() * force;
+            tip.force = force;
         }
-        Ok(Flow {
-            qdd: solution.qdd,
-            work_rate,
-            torque,
-            contact_force,
-            normal_force,
-            joint_lambda,
-            stored_energy,
-        })
+        Applied { mass, forces, flow }
     }
 
-    /// The rows of every closed constraint, assembled once.
-    fn constraint_rows(
+    /// Stage 2: the rows of every closed constraint, with their Baumgarte
+    /// terms; a sliding contact's force acts along n − μ s t. Fills the
+    /// touching tips' kinematics into `flow`.
+    pub fn closed_rows(
         &self,
-        rows: usize,
-        q: &SVector<f64, N>,
-        qd: &SVector<f64, N>,
+        x: &Continuous<N>,
         modes: &Modes,
-        kinematics: &[Option<TipKinematics<N>>],
+        flow: &mut Flow<N>,
     ) -> ConstraintRows<N> {
+        let (q, qd) = (&x.q, &x.qd);
         let Stabilization {
             velocity_gain: kv,
             position_gain: kp,
         } = self.stabilization;
-        let mut jacobian = DMatrix::zeros(rows, N);
-        let mut rhs = DVector::zeros(rows);
-        let mut k = 0;
+        let mu = self.friction();
+        let mut rows = ConstraintRows::empty();
         for (i, mode) in modes.contacts.iter().enumerate() {
-            let p = self.tips[i];
-            if let ContactMode::Pivot { anchor } = mode {
-                let TipKinematics {
-                    position,
-                    jacobian: jac,
-                } = kinematics[i].expect("touching tips have kinematics");
-                let drift = position - anchor;
-                let b = -self.model.point_jdot_qd(p, q, qd) - kv * (jac * qd) - kp * drift;
-                jacobian.rows_mut(k, 2).copy_from(&jac);
-                rhs[k] = b.x;
-                rhs[k + 1] = b.y;
-                k += 2;
+            if !mode.is_closed_rigid() {
+                continue;
             }
-            if let ContactMode::Slide { height } = mode {
-                let TipKinematics {
-                    position,
-                    jacobian: jac,
-                } = kinematics[i].expect("touching tips have kinematics");
-                let drift = position.y - height;
-                let b =
-                    -self.model.point_jdot_qd(p, q, qd).y - kv * (jac.row(1) * qd)[0] - kp * drift;
-                jacobian.row_mut(k).copy_from(&jac.row(1));
-                rhs[k] = b;
-                k += 1;
+            let p = self.tips[i];
+            let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(p, q);
+            let position = self.model.point_position(p, q);
+            let velocity = jac * qd;
+            let jdot = self.model.point_jdot_qd(p, q, qd);
+            flow.tips[i].position = position;
+            flow.tips[i].velocity = velocity;
+            match *mode {
+                ContactMode::Pivot { anchor } => {
+                    let b = -jdot - kv * velocity - kp * (position - anchor);
+                    rows.push(&jac, &b);
+                }
+                ContactMode::Slide { height, direction } => {
+                    let b = -jdot.y - kv * velocity.y - kp * (position.y - height);
+                    let normal = jac.row(1).into_owned();
+                    let force = if mu.is_finite() && mu > 0.0 {
+                        normal - jac.row(0) * (mu * direction)
+                    } else {
+                        normal
+                    };
+                    rows.push_with_force(&normal, &force, b);
+                }
+                _ => unreachable!("closed rigid modes"),
             }
         }
         for (j, mode) in modes.joints.iter().enumerate() {
@@ -335,11 +342,68 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                     -kv * (qd[c] - if positive { limit } else { -limit })
                 }
             };
-            jacobian[(k, c)] = 1.0;
-            rhs[k] = b;
+            let mut row = SMatrix::<f64, 1, N>::zeros();
+            row[c] = 1.0;
+            rows.push_row(&row, b);
+        }
+        rows
+    }
+
+    /// Paper Eq. (1) with the servo torques and the ground forces, for the
+    /// given modes, at time `t` (the servo reference moves with time).
+    pub fn flow(
+        &self,
+        t: f64,
+        x: &Continuous<N>,
+        modes: &Modes,
+        schedule: &CommandSchedule,
+    ) -> Result<Flow<N>, SolveError> {
+        let Applied {
+            mass,
+            forces,
+            mut flow,
+        } = self.applied(t, x, modes, schedule);
+        let rows = self.closed_rows(x, modes, &mut flow);
+        let solution = solve(&mass, &forces, &rows)?;
+        flow.qdd = solution.qdd;
+        let lambda = &solution.lambda;
+        let qd = &x.qd;
+        let mu = self.friction();
+        let mut k = 0;
+        for (i, mode) in modes.contacts.iter().enumerate() {
+            let tip = &mut flow.tips[i];
+            match *mode {
+                ContactMode::Pivot { .. } => {
+                    let f = Vector2::new(lambda[k], lambda[k + 1]);
+                    k += 2;
+                    flow.work_rate.constraint += f.dot(&tip.velocity);
+                    tip.force = f;
+                    tip.normal = f.y;
+                    tip.friction_margin = mu * f.y - f.x.abs();
+                }
+                ContactMode::Slide { direction, .. } => {
+                    let n = lambda[k];
+                    k += 1;
+                    let fx = if mu.is_finite() { -mu * direction * n } else { 0.0 };
+                    flow.work_rate.constraint += n * tip.velocity.y;
+                    flow.work_rate.friction += fx * tip.velocity.x;
+                    tip.force = Vector2::new(fx, n);
+                    tip.normal = n;
+                }
+                _ => {}
+            }
+        }
+        for (j, mode) in modes.joints.iter().enumerate() {
+            let c = self.info.joints[j].coordinate;
+            match mode {
+                JointMode::Free => continue,
+                JointMode::AtStop { .. } => flow.work_rate.constraint += lambda[k] * qd[c],
+                JointMode::AtSpeed { .. } => flow.work_rate.speed_limit += lambda[k] * qd[c],
+            }
+            flow.joint_lambda[j] = lambda[k];
             k += 1;
         }
-        ConstraintRows { jacobian, rhs }
+        Ok(flow)
     }
 }
 

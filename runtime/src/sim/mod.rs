@@ -2,9 +2,12 @@
 //! between events, the event functions, the servo and its command schedule,
 //! and what a run reports.
 
+mod active_set;
 pub mod events;
 pub mod flow;
+mod impact;
 pub mod record;
+mod sample;
 pub mod servo;
 pub mod simulate;
 

@@ -24,7 +24,7 @@ pub struct Sample {
     pub reference: Vec<f64>,
     /// Per tip: ground force on the robot [Fx, Fy], N.
     pub contact_force: Vec<[f64; 2]>,
-    /// Per tip: `open`, `pivot`, `anchored` or `unloaded`.
+    /// Per tip: `open`, `pivot`, `slide`, `anchored`, `anchored_sliding` or `unloaded`.
     pub contact_mode: Vec<&'static str>,
     pub tip_position: Vec<[f64; 2]>,
     pub tip_velocity: Vec<[f64; 2]>,
@@ -59,8 +59,8 @@ pub struct ImpactRecord {
     pub stop_impulses: Vec<(String, f64)>,
     /// Constraints released because their impulse would pull.
     pub released: Vec<String>,
-    /// Contacts whose impulse was normal only (tangential row dropped).
-    pub slipped: Vec<String>,
+    /// Contacts on the friction cone's edge: sliding after the impact.
+    pub sliding: Vec<String>,
     /// Contacts that left the surface after the impact (bounced).
     pub bounced: Vec<String>,
     /// (contact, [e_t, e_n]) used.
@@ -73,6 +73,9 @@ pub struct ImpactRecord {
     pub joint_impulses: Vec<JointImpulseRecord>,
     /// Largest rotational residual of a revolute joint, N·m·s (0 for ideal joints).
     pub rotational_residual: f64,
+    /// Largest violation of a complementarity condition of the impact
+    /// problem, or |P·w| (≈ 1e-15).
+    pub complementarity_residual: f64,
 }
 
 /// The force impulse a joint transmits in an impact (parent on child), N·s.
@@ -117,6 +120,8 @@ pub struct Dissipation {
     pub speed_limits: f64,
     /// −∫ λ·(T q̇) of contacts and stops: the drift correction's share.
     pub constraints: f64,
+    /// −∫ F_t v_t of sliding friction (rigid and deformable ground).
+    pub friction: f64,
 }
 
 impl Dissipation {
@@ -127,6 +132,7 @@ impl Dissipation {
             + self.servos
             + self.speed_limits
             + self.constraints
+            + self.friction
     }
 }
 
@@ -169,6 +175,9 @@ pub struct Summary {
     pub max_friction_ratio: f64,
     /// Largest normal force of a tip, N.
     pub max_normal_force: f64,
+    /// Largest violation of a complementarity condition (or |λ·w|) over
+    /// every impact and acceleration-level solve of the run.
+    pub max_complementarity_residual: f64,
     pub crashed: bool,
     /// Why the run stopped early, if it did.
     pub failure: Option<String>,

@@ -89,6 +89,12 @@ pub struct Servo {
     pub max_torque: f64,
     /// Commands beyond ±max_speed are clamped (the motor's speed limit).
     pub max_speed: f64,
+    /// The motor's torque–speed envelope (ours, SPEC.md §5): the torque
+    /// available in the direction of motion falls linearly from T_lim at
+    /// rest to 0 at u_lim (and brakes beyond it, as a DC motor's back-EMF
+    /// does), `τ ∈ [−T_lim·c(1 + q̇/u_lim), T_lim·c(1 − q̇/u_lim)]` with
+    /// c = clamp(·, −1, 1). `false`: `|τ| ≤ T_lim` at every speed.
+    pub envelope: bool,
 }
 
 /// The torque of one joint before saturation and after.
@@ -105,10 +111,24 @@ impl Servo {
             kd: joint.kd,
             max_torque: joint.max_torque,
             max_speed: joint.max_speed,
+            envelope: false,
         }
     }
 
-    /// τ = sat(τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇), ±T_lim).
+    /// The torque the motor can give at speed `qd`: (lowest, highest), N·m.
+    pub fn torque_bounds(&self, qd: f64) -> (f64, f64) {
+        if !self.envelope || !self.max_speed.is_finite() {
+            return (-self.max_torque, self.max_torque);
+        }
+        let r = qd / self.max_speed;
+        (
+            -self.max_torque * (1.0 + r).clamp(-1.0, 1.0),
+            self.max_torque * (1.0 - r).clamp(-1.0, 1.0),
+        )
+    }
+
+    /// τ = sat(τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇), [τ_min(q̇), τ_max(q̇)])
+    /// ([`Servo::torque_bounds`]).
     pub fn torque(
         &self,
         feedforward: f64,
@@ -119,9 +139,10 @@ impl Servo {
     ) -> ServoTorque {
         let qd_ref = qd_ref.clamp(-self.max_speed, self.max_speed);
         let demanded = feedforward + self.kp * (q_ref - q) + self.kd * (qd_ref - qd);
+        let (lo, hi) = self.torque_bounds(qd);
         ServoTorque {
             demanded,
-            applied: demanded.clamp(-self.max_torque, self.max_torque),
+            applied: demanded.clamp(lo, hi),
         }
     }
 }

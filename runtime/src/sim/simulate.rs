@@ -1,34 +1,32 @@
-//! The event-located hybrid simulator (SPEC.md §5–§6).
+//! The event-located hybrid simulator (SPEC.md §5–§6): the driver.
 //!
 //! Between events the modes (contacts, joint constraints) and the servo's
 //! command are frozen and the state is integrated with the classical
 //! Runge–Kutta method ([`crate::sim::flow::rk4_step`]); steps are cut at the
 //! control updates, at command changes (after the control delay) and at
 //! output times. A sign change of an event function inside a step is
-//! located by bisection ([`crate::sim::events`]) to `event_tolerance`; at the
-//! event the modes change, impacts (paper Eq. 3) are applied, and the
-//! active set is made consistent again (pulling constraints released,
-//! constraints that must close closed). A burst of events faster than the
-//! chatter limit stops the run with that reason.
+//! located by bisection ([`crate::sim::events`]) to `event_tolerance`. At the
+//! event every candidate contact and limit is decided at once
+//! ([`crate::sim::active_set`]): one impact complementarity problem if
+//! anything arrives with speed (paper Eq. 3, [`crate::sim::impact`]), then
+//! one acceleration-level problem that sets the modes. A burst of events
+//! faster than the chatter limit stops the run with that reason.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::VecDeque;
 use std::time::Instant;
 
-use nalgebra::{SVector, Vector2};
+use nalgebra::SVector;
 
-use crate::contact::{Surface, Touchdown};
-use crate::control::controller::{ContactState, Controller, JointLimit, Observation};
+use crate::contact::Surface;
+use crate::control::controller::Controller;
 use crate::dynamics::constrained::SolveError;
-use crate::dynamics::impact::{ImpactConstraint, solve_impact};
-use crate::dynamics::in_joint::in_joint_impulses;
 use crate::model::Model;
 use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values};
 use crate::sim::flow::{
-    ContactMode, Continuous, Flow, JointMode, Modes, Stabilization, System, Work, rk4_step,
+    ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, Stabilization, System, Work,
+    rk4_step,
 };
-use crate::sim::record::{
-    Dissipation, Event, ImpactRecord, JointImpulseRecord, Observer, Sample, Summary,
-};
+use crate::sim::record::{Dissipation, Observer, Summary};
 use crate::sim::servo::{CommandSchedule, Servo};
 
 /// How motor speed limits act (SPEC.md §5).
@@ -38,6 +36,10 @@ pub enum SpeedLimit {
     Constraint,
     /// Only the servo's commands are clamped.
     ServoOnly,
+    /// The motor's torque–speed envelope (ours): no constraint row; the
+    /// torque available in the direction of motion falls linearly from
+    /// T_lim at rest to 0 at u_lim ([`Servo::envelope`]), commands clamped.
+    Envelope,
     /// No speed limit at all.
     Off,
 }
@@ -78,8 +80,12 @@ pub enum SimError {
     Solve { t: f64, source: SolveError },
     #[error("at t = {t:.6} s: the state is not finite ({what})")]
     NonFinite { t: f64, what: String },
-    #[error("crash at t = {t:.6} s: protected point `{point}` reached the ground")]
-    Crash { t: f64, point: String },
+    #[error(
+        "crash at t = {t:.6} s: protected point `{point}` reached the ground at {speed:.3} m/s"
+    )]
+    Crash { t: f64, point: String, speed: f64 },
+    #[error("at t = {t:.6} s: the impact problem has no consistent solution: {message}")]
+    ImpactInconsistent { t: f64, message: String },
     #[error("at t = 0: `{point}` starts {depth:.3e} m below the ground")]
     InitialPenetration { point: String, depth: f64 },
     #[error(
@@ -88,39 +94,51 @@ pub enum SimError {
     Chatter { t: f64, events: usize, window: f64 },
     #[error("stopped at t = {t:.6} s after {0} events (limit `max_events`)", .events)]
     TooManyEvents { t: f64, events: usize },
-    #[error("at t = {t:.6} s: the active set did not settle after {iterations} changes")]
-    ActiveSet { t: f64, iterations: usize },
+    #[error(
+        "at t = {t:.6} s: no consistent contact and limit set after {rounds} rounds (rows {rows}; relative violation {violation:.3e})"
+    )]
+    ActiveSet {
+        t: f64,
+        rounds: usize,
+        rows: String,
+        violation: f64,
+    },
     #[error("at t = {t:.6} s: the controller failed: {message}")]
     Controller { t: f64, message: String },
     #[error("model `{0}` can only be simulated as generated code (rebuild with it in models/)")]
     Unsupported(String),
     #[error("writing output: {0}")]
     Output(String),
+    #[error("{0} contact tips; at most {max} are supported", max = MAX_TIPS)]
+    TooManyTips(usize),
 }
 
 /// Limits below which a state counts as "at" a surface or limit.
-const POSITION_TOLERANCE: f64 = 1e-9;
-const VELOCITY_TOLERANCE: f64 = 1e-9;
-const MAX_SETTLE: usize = 64;
+pub(super) const POSITION_TOLERANCE: f64 = 1e-9;
+/// |v_n| below which a tip at the surface is at rest on it (m/s), and an
+/// outward joint speed below which a joint at its stop rests there (rad/s).
+pub(super) const VELOCITY_TOLERANCE: f64 = 1e-9;
+/// |v_t| below which a touching tip counts as not sliding, m/s.
+pub(super) const TANGENTIAL_REST: f64 = 1e-6;
 
-struct Sim<'a, M, const N: usize> {
-    system: System<'a, M, N>,
-    config: &'a SimConfig,
-    controller: &'a mut dyn Controller,
-    observer: &'a mut dyn Observer,
-    switches: EventSwitches,
-    t: f64,
-    x: Continuous<N>,
-    flow: Flow<N>,
-    modes: Modes,
-    schedule: CommandSchedule,
-    impact_loss: f64,
-    released_elastic: f64,
-    summary: Summary,
-    recent_events: VecDeque<f64>,
-    event_count: usize,
-    next_output: usize,
-    next_control: usize,
+pub(super) struct Sim<'a, M, const N: usize> {
+    pub(super) system: System<'a, M, N>,
+    pub(super) config: &'a SimConfig,
+    pub(super) controller: &'a mut dyn Controller,
+    pub(super) observer: &'a mut dyn Observer,
+    pub(super) switches: EventSwitches,
+    pub(super) t: f64,
+    pub(super) x: Continuous<N>,
+    pub(super) flow: Flow<N>,
+    pub(super) modes: Modes,
+    pub(super) schedule: CommandSchedule,
+    pub(super) impact_loss: f64,
+    pub(super) released_elastic: f64,
+    pub(super) summary: Summary,
+    pub(super) recent_events: VecDeque<f64>,
+    pub(super) event_count: usize,
+    pub(super) next_output: usize,
+    pub(super) next_control: usize,
 }
 
 /// Simulates `model` from (q0, q̇0) and reports to `observer`. The summary
@@ -137,16 +155,16 @@ pub fn simulate<M: Model<N>, const N: usize>(
 ) -> (Summary, Option<SimError>) {
     let start = Instant::now();
     let info = model.info();
-    let speed_off = config.speed_limit == SpeedLimit::Off;
     let servos = info
         .joints
         .iter()
         .map(|j| Servo {
-            max_speed: if speed_off {
+            max_speed: if config.speed_limit == SpeedLimit::Off {
                 f64::INFINITY
             } else {
                 j.max_speed
             },
+            envelope: config.speed_limit == SpeedLimit::Envelope,
             ..Servo::of(j)
         })
         .collect();
@@ -184,16 +202,19 @@ pub fn simulate<M: Model<N>, const N: usize>(
         work: Work::default(),
     };
     let schedule = CommandSchedule::holding(&posture);
+    let fail = |e: SimError| {
+        let summary = Summary {
+            failure: Some(e.to_string()),
+            ..summary.clone()
+        };
+        (summary, Some(e))
+    };
+    if config.tips.len() > MAX_TIPS {
+        return fail(SimError::TooManyTips(config.tips.len()));
+    }
     let flow = match system.flow(0.0, &x, &modes, &schedule) {
         Ok(f) => f,
-        Err(source) => {
-            let e = SimError::Solve { t: 0.0, source };
-            let summary = Summary {
-                failure: Some(e.to_string()),
-                ..summary
-            };
-            return (summary, Some(e));
-        }
+        Err(source) => return fail(SimError::Solve { t: 0.0, source }),
     };
     let mut sim = Sim {
         switches: EventSwitches {
@@ -226,7 +247,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
 impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     fn run(&mut self) -> Result<(), SimError> {
         self.check_initial()?;
-        self.settle()?;
+        self.settle(&[])?;
         self.time_events()?;
         let end = self.config.duration;
         while self.t < end - 1e-12 {
@@ -258,7 +279,6 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 self.after_step();
                 let clock = Instant::now();
                 self.handle(&kinds)?;
-                self.settle()?;
                 self.summary.time_split.event_handling += clock.elapsed().as_secs_f64();
                 self.record()?;
                 if (self.t - t_next).abs() < 1e-12 {
@@ -283,6 +303,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             servos: -w.servo,
             speed_limits: -w.speed_limit,
             constraints: -w.constraint,
+            friction: -w.friction,
         };
         let energy_end = self.energy();
         let s = &mut self.summary;
@@ -314,18 +335,25 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         Ok(())
     }
 
-    fn energy(&self) -> f64 {
+    pub(super) fn energy(&self) -> f64 {
         let (q, qd) = (&self.x.q, &self.x.qd);
         self.system.model.kinetic_energy(q, qd)
             + self.system.model.potential_energy(q)
             + self.flow.stored_energy
     }
 
-    fn flow_at(&mut self, t: f64, x: &Continuous<N>) -> Result<Flow<N>, SimError> {
+    pub(super) fn flow_at(&mut self, t: f64, x: &Continuous<N>) -> Result<Flow<N>, SimError> {
         self.summary.flow_evaluations += 1;
         self.system
             .flow(t, x, &self.modes, &self.schedule)
             .map_err(|source| SimError::Solve { t, source })
+    }
+
+    /// The flow at the current state and modes.
+    pub(super) fn refresh(&mut self) -> Result<(), SimError> {
+        let x = self.x;
+        self.flow = self.flow_at(self.t, &x)?;
+        Ok(())
     }
 
     /// One Runge–Kutta step of `h` from the current state, and the flow at its end.
@@ -388,26 +416,28 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     }
 
     /// Drift, penetration and force extremes after a step.
-    fn after_step(&mut self) {
+    pub(super) fn after_step(&mut self) {
         let level = self.system.surface.map_or(0.0, |s| s.level());
         for (i, mode) in self.modes.contacts.iter().enumerate() {
-            let p = self.system.tips[i];
-            let position = self.system.model.point_position(p, &self.x.q);
-            if self.system.surface.is_some() {
-                let s = &mut self.summary;
-                s.max_penetration = s.max_penetration.max(level - position.y);
-            }
-            let f = self.flow.contact_force[i];
-            self.summary.max_normal_force = self.summary.max_normal_force.max(f.y);
-            if let ContactMode::Slide { height } = mode {
-                let s = &mut self.summary;
-                s.max_drift = s.max_drift.max((position.y - height).abs());
-            }
-            if let ContactMode::Pivot { anchor } = mode {
-                let s = &mut self.summary;
-                s.max_drift = s.max_drift.max((position - anchor).norm());
-                if f.y > 1e-6 * self.system.info.weight().max(1e-12) {
-                    s.max_friction_ratio = s.max_friction_ratio.max(f.x.abs() / f.y);
+            let tip = self.flow.tips[i];
+            let s = &mut self.summary;
+            s.max_normal_force = s.max_normal_force.max(tip.force.y);
+            match *mode {
+                ContactMode::Open => {}
+                ContactMode::Anchored { .. } => {
+                    s.max_penetration = s.max_penetration.max(level - tip.position.y);
+                }
+                ContactMode::Slide { height, .. } => {
+                    s.max_penetration = s.max_penetration.max(level - tip.position.y);
+                    s.max_drift = s.max_drift.max((tip.position.y - height).abs());
+                }
+                ContactMode::Pivot { anchor } => {
+                    s.max_penetration = s.max_penetration.max(level - tip.position.y);
+                    s.max_drift = s.max_drift.max((tip.position - anchor).norm());
+                    if tip.force.y > 1e-6 * self.system.info.weight().max(1e-12) {
+                        s.max_friction_ratio =
+                            s.max_friction_ratio.max(tip.force.x.abs() / tip.force.y);
+                    }
                 }
             }
         }
@@ -428,7 +458,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             self.next_control += 1;
             let contacts = self.contact_states();
             let joints = self.joint_limits();
-            let obs = Observation {
+            let obs = crate::control::controller::Observation {
                 t,
                 q: self.x.q.as_slice(),
                 qd: self.x.qd.as_slice(),
@@ -444,681 +474,13 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         }
         if self.schedule.next_change().is_some_and(|at| due(at, t)) {
             self.schedule.advance_to(t + 1e-12);
-            self.flow = self.flow_at(t, &self.x.clone())?;
-            self.settle()?;
+            self.refresh()?;
+            self.settle(&[])?;
         }
         if due(self.next_output as f64 * self.config.output_interval, t) {
             self.next_output += 1;
             self.record()?;
         }
         Ok(())
-    }
-
-    fn contact_states(&self) -> Vec<ContactState> {
-        self.modes
-            .contacts
-            .iter()
-            .enumerate()
-            .map(|(i, mode)| {
-                let (name, anchor) = match *mode {
-                    ContactMode::Open => ("open", None),
-                    ContactMode::Pivot { anchor } => ("pivot", Some([anchor.x, anchor.y])),
-                    ContactMode::Slide { .. } => ("slide", None),
-                    ContactMode::Anchored { anchor, loaded } => (
-                        if loaded { "anchored" } else { "unloaded" },
-                        Some([anchor.x, anchor.y]),
-                    ),
-                };
-                let f = self.flow.contact_force[i];
-                ContactState {
-                    point: self.system.tips[i],
-                    mode: name,
-                    force: [f.x, f.y],
-                    anchor,
-                }
-            })
-            .collect()
-    }
-
-    fn joint_limits(&self) -> Vec<JointLimit> {
-        self.modes
-            .joints
-            .iter()
-            .map(|mode| match *mode {
-                JointMode::Free => JointLimit::Free,
-                JointMode::AtStop { upper: true } => JointLimit::UpperStop,
-                JointMode::AtStop { upper: false } => JointLimit::LowerStop,
-                JointMode::AtSpeed { positive } => JointLimit::Speed { positive },
-            })
-            .collect()
-    }
-
-    fn tip_name(&self, i: usize) -> String {
-        self.system.info.points[self.system.tips[i]]
-            .name
-            .to_string()
-    }
-
-    fn joint_name(&self, j: usize) -> &'static str {
-        self.system.info.joints[j].name
-    }
-
-    /// Applies the mode changes of the events crossed at this instant.
-    fn handle(&mut self, kinds: &[EventKind]) -> Result<(), SimError> {
-        let mut touchdowns = Vec::new();
-        let mut stops = Vec::new();
-        for &kind in kinds {
-            if let EventKind::Crash(p) = kind {
-                let point = self.system.info.points[p].name.to_string();
-                self.emit(kind, point.clone(), BTreeMap::new(), None)?;
-                return Err(SimError::Crash { t: self.t, point });
-            }
-        }
-        for &kind in kinds {
-            let mut values = BTreeMap::new();
-            let subject = match kind {
-                EventKind::Touchdown(i) => {
-                    touchdowns.push(i);
-                    let v = self.tip_velocity(i);
-                    values.insert("normal_speed", -v.y);
-                    values.insert("tangential_speed", v.x);
-                    self.tip_name(i)
-                }
-                EventKind::StopReached(j, upper) => {
-                    stops.push((j, upper));
-                    values.insert("speed", self.x.qd[self.system.info.joints[j].coordinate]);
-                    self.joint_name(j).to_string()
-                }
-                EventKind::Liftoff(i) => {
-                    self.modes.contacts[i] = ContactMode::Open;
-                    self.tip_name(i)
-                }
-                EventKind::Stick(i) => {
-                    let p = self.system.tips[i];
-                    let anchor = self.system.model.point_position(p, &self.x.q);
-                    self.modes.contacts[i] = ContactMode::Pivot { anchor };
-                    self.tip_name(i)
-                }
-                EventKind::Unload(i) | EventKind::Reload(i) => {
-                    let loaded = matches!(kind, EventKind::Reload(_));
-                    self.set_loaded(i, loaded);
-                    self.tip_name(i)
-                }
-                EventKind::Leave(i) => {
-                    self.set_loaded(i, false);
-                    self.modes.contacts[i] = ContactMode::Open;
-                    self.tip_name(i)
-                }
-                EventKind::StopReleased(j) | EventKind::SpeedReleased(j) => {
-                    values.insert("lambda", self.flow.joint_lambda[j]);
-                    self.modes.joints[j] = JointMode::Free;
-                    self.joint_name(j).to_string()
-                }
-                // The active-set update decides whether the limit holds.
-                EventKind::SpeedReached(..) => continue,
-                EventKind::Saturation(j) => {
-                    values.insert("torque", self.flow.torque[j].demanded);
-                    self.joint_name(j).to_string()
-                }
-                EventKind::Crash(_) | EventKind::Slip(_) => unreachable!("not crossing events"),
-            };
-            self.emit(kind, subject, values, None)?;
-        }
-        self.touch_and_stop(&touchdowns, &stops)?;
-        self.flow = self.flow_at(self.t, &self.x.clone())?;
-        Ok(())
-    }
-
-    /// Switches an anchored tip's load; the spring energy that appears or
-    /// vanishes with it is booked.
-    fn set_loaded(&mut self, i: usize, loaded: bool) {
-        if let ContactMode::Anchored {
-            anchor,
-            loaded: was,
-        } = self.modes.contacts[i]
-        {
-            if was != loaded {
-                let surface = self.system.surface.expect("anchored needs a surface");
-                let p = self.system.tips[i];
-                let position = self.system.model.point_position(p, &self.x.q);
-                let f = surface.anchored_force(anchor, position, self.tip_velocity(i));
-                self.released_elastic += if loaded { -1.0 } else { 1.0 } * f.stored_energy;
-            }
-            self.modes.contacts[i] = ContactMode::Anchored { anchor, loaded };
-        }
-    }
-
-    fn tip_velocity(&self, i: usize) -> Vector2<f64> {
-        self.system
-            .model
-            .point_jacobian(self.system.tips[i], &self.x.q)
-            * self.x.qd
-    }
-
-    /// Touchdowns (an impact on rigid ground, an anchor on deformable
-    /// ground) and stops reached, handled together.
-    fn touch_and_stop(&mut self, tips: &[usize], stops: &[(usize, bool)]) -> Result<(), SimError> {
-        let mut impact_tips = Vec::new();
-        for &i in tips {
-            let surface = self.system.surface.expect("touchdown needs a surface");
-            let speed = -self.tip_velocity(i).y;
-            match surface.touchdown(speed) {
-                Touchdown::Anchor => {
-                    let p = self.system.tips[i];
-                    let position = self.system.model.point_position(p, &self.x.q);
-                    let anchor = Vector2::new(position.x, surface.level());
-                    self.modes.contacts[i] = ContactMode::Anchored {
-                        anchor,
-                        loaded: true,
-                    };
-                }
-                Touchdown::Impact { tangential, normal } => {
-                    impact_tips.push((i, tangential, normal))
-                }
-            }
-        }
-        if !impact_tips.is_empty() || !stops.is_empty() {
-            self.impact(&impact_tips, stops)?;
-        }
-        Ok(())
-    }
-
-    /// Paper Eq. (3) with every closed pivot and held stop, the new contacts
-    /// (tip, e_t, e_n) and the new stops (joint, upper).
-    fn impact(
-        &mut self,
-        new_tips: &[(usize, f64, f64)],
-        new_stops: &[(usize, bool)],
-    ) -> Result<(), SimError> {
-        let (q, qd_minus) = (self.x.q, self.x.qd);
-        let model = self.system.model;
-        let info = self.system.info;
-        let mut constraints = Vec::new();
-        let mut restitution = Vec::new();
-        let mut tips_in = Vec::new();
-        for (i, mode) in self.modes.contacts.iter().enumerate() {
-            if let ContactMode::Pivot { .. } | ContactMode::Slide { .. } = mode {
-                let jac = model.point_jacobian(self.system.tips[i], &q);
-                constraints.push(ImpactConstraint::contact(&self.tip_name(i), &jac, 0.0, 0.0));
-                tips_in.push(i);
-            }
-        }
-        for &(i, e_t, e_n) in new_tips {
-            let jac = model.point_jacobian(self.system.tips[i], &q);
-            constraints.push(ImpactConstraint::contact(&self.tip_name(i), &jac, e_n, e_t));
-            restitution.push((self.tip_name(i), [e_t, e_n]));
-            tips_in.push(i);
-        }
-        let mut stops_in = Vec::new();
-        for (j, mode) in self.modes.joints.iter().enumerate() {
-            if let JointMode::AtStop { upper } = *mode {
-                stops_in.push((j, upper));
-            }
-        }
-        stops_in.extend_from_slice(new_stops);
-        for &(j, upper) in &stops_in {
-            let name = format!("{}_stop", info.joints[j].name);
-            constraints.push(ImpactConstraint::joint_stop(
-                &name,
-                info.joints[j].coordinate,
-                N,
-                upper,
-            ));
-        }
-        let mass = model.mass_matrix(&q);
-        let result = solve_impact(&mass, &qd_minus, &constraints)
-            .map_err(|source| SimError::Solve { t: self.t, source })?;
-        let ke_before = model.kinetic_energy(&q, &qd_minus);
-        let ke_after = model.kinetic_energy(&q, &result.qd_plus);
-        self.x.qd = result.qd_plus;
-        self.impact_loss += ke_before - ke_after;
-        let impulse = |name: &str| {
-            result
-                .impulses
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, r)| r.clone())
-        };
-        let mut record = ImpactRecord {
-            contact_impulses: Vec::new(),
-            stop_impulses: Vec::new(),
-            released: result.released.clone(),
-            slipped: result.slipped.clone(),
-            bounced: Vec::new(),
-            restitution,
-            kinetic_energy_before: ke_before,
-            kinetic_energy_after: ke_after,
-            qd_minus: qd_minus.as_slice().to_vec(),
-            qd_plus: result.qd_plus.as_slice().to_vec(),
-            joint_impulses: Vec::new(),
-            rotational_residual: 0.0,
-        };
-        for i in tips_in {
-            let name = self.tip_name(i);
-            let p = self.system.tips[i];
-            let kept = impulse(&name);
-            let v = model.point_jacobian(p, &q) * self.x.qd;
-            let slipped = result.slipped.contains(&name);
-            let position = model.point_position(p, &q);
-            self.modes.contacts[i] = match (&kept, self.modes.contacts[i]) {
-                (Some(_), _) if slipped && v.y <= VELOCITY_TOLERANCE => {
-                    ContactMode::Slide { height: position.y }
-                }
-                (Some(_), ContactMode::Pivot { anchor }) if v.y <= VELOCITY_TOLERANCE => {
-                    ContactMode::Pivot { anchor }
-                }
-                (Some(_), _) if v.y <= VELOCITY_TOLERANCE => {
-                    ContactMode::Pivot { anchor: position }
-                }
-                (Some(_), _) => {
-                    record.bounced.push(name.clone());
-                    ContactMode::Open
-                }
-                (None, _) => ContactMode::Open,
-            };
-            if let Some(r) = kept {
-                record.contact_impulses.push((name, [r[0], r[1]]));
-            }
-        }
-        for (j, upper) in stops_in {
-            let name = format!("{}_stop", info.joints[j].name);
-            self.modes.joints[j] = match impulse(&name) {
-                Some(r) => {
-                    record
-                        .stop_impulses
-                        .push((info.joints[j].name.to_string(), r[0]));
-                    JointMode::AtStop { upper }
-                }
-                None => JointMode::Free,
-            };
-        }
-        for mode in self.modes.joints.iter_mut() {
-            if let JointMode::AtSpeed { .. } = mode {
-                *mode = JointMode::Free;
-            }
-        }
-        self.joint_impulses(&q, &(self.x.qd - qd_minus), &mut record)?;
-        let mut values = BTreeMap::new();
-        values.insert("energy_loss", ke_before - ke_after);
-        self.emit_impact(values, record)
-    }
-
-    /// In-joint impulses of an impact (paper Eq. 4/8) into its record.
-    fn joint_impulses(
-        &self,
-        q: &SVector<f64, N>,
-        delta: &SVector<f64, N>,
-        record: &mut ImpactRecord,
-    ) -> Result<(), SimError> {
-        let info = self.system.info;
-        let contacts: Vec<(usize, Vector2<f64>)> = record
-            .contact_impulses
-            .iter()
-            .map(|(n, r)| (info.point_index(n).expect("tip"), Vector2::new(r[0], r[1])))
-            .collect();
-        let stops: Vec<(usize, f64)> = record
-            .stop_impulses
-            .iter()
-            .map(|(n, r)| {
-                (
-                    info.joints[info.joint_index(n).expect("joint")].coordinate,
-                    *r,
-                )
-            })
-            .collect();
-        let result =
-            in_joint_impulses(self.system.model, q, delta, &contacts, &stops).map_err(|e| {
-                SimError::NonFinite {
-                    t: self.t,
-                    what: format!("in-joint impulses: {e}"),
-                }
-            })?;
-        record.rotational_residual = result.rotational_residual;
-        record.joint_impulses = result
-            .joints
-            .iter()
-            .map(|j| JointImpulseRecord {
-                joint: j.name.clone(),
-                x: j.force.x,
-                y: j.force.y,
-                parallel: j.child_axis.parallel,
-                perpendicular: j.child_axis.perpendicular,
-                parent_parallel: j.parent_axis.parallel,
-                parent_perpendicular: j.parent_axis.perpendicular,
-                moment: j.moment,
-            })
-            .collect();
-        Ok(())
-    }
-
-    /// Makes the active set consistent: releases pulling constraints and
-    /// closes those the state runs into, until nothing changes.
-    ///
-    /// A constraint released right after this update closed it is not closed
-    /// again in the same update (neither state is consistent, as in
-    /// Painlevé-like cases); the integrator goes on and the events of the
-    /// next steps decide, under the chatter limit.
-    fn settle(&mut self) -> Result<(), SimError> {
-        let mut closed = Vec::new();
-        let mut blocked = Vec::new();
-        for _ in 0..MAX_SETTLE {
-            self.flow = self.flow_at(self.t, &self.x.clone())?;
-            if let Some(released) = self.release_one()? {
-                let reopened = match released {
-                    EventKind::Liftoff(i) | EventKind::Unload(i) => EventKind::Touchdown(i),
-                    EventKind::StopReleased(j) => EventKind::StopReached(j, true),
-                    EventKind::SpeedReleased(j) => EventKind::SpeedReached(j, true),
-                    other => other,
-                };
-                if closed.contains(&reopened) {
-                    blocked.push(reopened);
-                }
-                continue;
-            }
-            match self.close_one(&blocked)? {
-                Some(kind) => closed.push(kind),
-                None => return Ok(()),
-            }
-        }
-        Err(SimError::ActiveSet {
-            t: self.t,
-            iterations: MAX_SETTLE,
-        })
-    }
-
-    /// Releases the most pulling constraint, if any.
-    fn release_one(&mut self) -> Result<Option<EventKind>, SimError> {
-        let tolerance = 1e-9 * self.system.info.weight().max(1.0);
-        let mut worst: Option<(f64, EventKind)> = None;
-        let mut consider = |pull: f64, kind| {
-            if pull > tolerance && worst.is_none_or(|(w, _)| pull > w) {
-                worst = Some((pull, kind));
-            }
-        };
-        for (i, mode) in self.modes.contacts.iter().enumerate() {
-            match mode {
-                ContactMode::Pivot { .. } | ContactMode::Slide { .. } => {
-                    consider(-self.flow.normal_force[i], EventKind::Liftoff(i))
-                }
-                ContactMode::Anchored { loaded: true, .. } => {
-                    consider(-self.flow.normal_force[i], EventKind::Unload(i))
-                }
-                _ => {}
-            }
-        }
-        for (j, mode) in self.modes.joints.iter().enumerate() {
-            let lambda = self.flow.joint_lambda[j];
-            match *mode {
-                JointMode::Free => {}
-                JointMode::AtStop { upper } => consider(
-                    if upper { lambda } else { -lambda },
-                    EventKind::StopReleased(j),
-                ),
-                JointMode::AtSpeed { positive } => consider(
-                    if positive { lambda } else { -lambda },
-                    EventKind::SpeedReleased(j),
-                ),
-            }
-        }
-        match worst {
-            // A pivot that would pull first tries sliding.
-            Some((_, EventKind::Liftoff(i)))
-                if matches!(self.modes.contacts[i], ContactMode::Pivot { .. }) =>
-            {
-                let p = self.system.tips[i];
-                let height = self.system.model.point_position(p, &self.x.q).y;
-                self.modes.contacts[i] = ContactMode::Slide { height };
-                self.emit(EventKind::Slip(i), self.tip_name(i), BTreeMap::new(), None)?;
-                Ok(Some(EventKind::Slip(i)))
-            }
-            Some((_, kind)) => {
-                self.handle(&[kind])?;
-                Ok(Some(kind))
-            }
-            None => Ok(None),
-        }
-    }
-
-    /// Closes one constraint the state runs into, if any, and says which
-    /// (as the kind `Touchdown(tip)`, `StopReached(joint, true)` or
-    /// `SpeedReached(joint, true)`).
-    fn close_one(&mut self, blocked: &[EventKind]) -> Result<Option<EventKind>, SimError> {
-        if let Some(surface) = self.system.surface {
-            for i in 0..self.modes.contacts.len() {
-                let p = self.system.tips[i];
-                let height = self.system.model.point_position(p, &self.x.q).y - surface.level();
-                let kind = EventKind::Touchdown(i);
-                if self.modes.contacts[i] != ContactMode::Open
-                    || height > POSITION_TOLERANCE
-                    || blocked.contains(&kind)
-                {
-                    continue;
-                }
-                let v = self.tip_velocity(i).y;
-                let a = (self.system.model.point_jacobian(p, &self.x.q) * self.flow.qdd
-                    + self.system.model.point_jdot_qd(p, &self.x.q, &self.x.qd))
-                .y;
-                if v < -VELOCITY_TOLERANCE {
-                    self.handle(&[kind])?;
-                    return Ok(Some(kind));
-                }
-                if v <= VELOCITY_TOLERANCE && a < 0.0 {
-                    // Resting contact: closes without an impulse.
-                    let position = self.system.model.point_position(p, &self.x.q);
-                    self.modes.contacts[i] = match surface.touchdown(0.0) {
-                        Touchdown::Impact { .. } => ContactMode::Pivot { anchor: position },
-                        Touchdown::Anchor => ContactMode::Anchored {
-                            anchor: Vector2::new(position.x, surface.level()),
-                            loaded: true,
-                        },
-                    };
-                    let mut values = BTreeMap::new();
-                    values.insert("normal_speed", -v);
-                    self.emit(kind, self.tip_name(i), values, None)?;
-                    return Ok(Some(kind));
-                }
-            }
-        }
-        for j in 0..self.modes.joints.len() {
-            if self.modes.joints[j] != JointMode::Free {
-                continue;
-            }
-            let joint = &self.system.info.joints[j];
-            let c = joint.coordinate;
-            let (q, qd, qdd) = (self.x.q[c], self.x.qd[c], self.flow.qdd[c]);
-            let stop = EventKind::StopReached(j, true);
-            if self.switches.joint_stops && !blocked.contains(&stop) {
-                for upper in [true, false] {
-                    let (beyond, outward) = if upper {
-                        (q >= joint.upper - POSITION_TOLERANCE, 1.0)
-                    } else {
-                        (q <= joint.lower + POSITION_TOLERANCE, -1.0)
-                    };
-                    let (v, a) = (outward * qd, outward * qdd);
-                    if !beyond {
-                        continue;
-                    }
-                    if v > VELOCITY_TOLERANCE {
-                        self.handle(&[EventKind::StopReached(j, upper)])?;
-                        return Ok(Some(stop));
-                    }
-                    if v >= -VELOCITY_TOLERANCE && a > 0.0 {
-                        self.modes.joints[j] = JointMode::AtStop { upper };
-                        let mut values = BTreeMap::new();
-                        values.insert("speed", qd);
-                        self.emit(
-                            EventKind::StopReached(j, upper),
-                            joint.name.into(),
-                            values,
-                            None,
-                        )?;
-                        return Ok(Some(stop));
-                    }
-                }
-            }
-            let speed = EventKind::SpeedReached(j, true);
-            if self.switches.speed_limit_constraint
-                && !blocked.contains(&speed)
-                && qd.abs() >= joint.max_speed - VELOCITY_TOLERANCE
-                && qdd * qd.signum() > 0.0
-            {
-                self.modes.joints[j] = JointMode::AtSpeed { positive: qd > 0.0 };
-                let mut values = BTreeMap::new();
-                values.insert("speed", qd);
-                let kind = EventKind::SpeedReached(j, qd > 0.0);
-                self.emit(kind, joint.name.to_string(), values, None)?;
-                return Ok(Some(speed));
-            }
-        }
-        Ok(None)
-    }
-
-    fn count_event(&mut self, kind: &'static str) -> Result<(), SimError> {
-        *self.summary.events.entry(kind.to_string()).or_default() += 1;
-        self.event_count += 1;
-        let t = self.t;
-        if self.event_count > self.config.max_events {
-            return Err(SimError::TooManyEvents {
-                t,
-                events: self.event_count,
-            });
-        }
-        self.recent_events.push_back(t);
-        let window = self.config.chatter_window;
-        while self.recent_events.front().is_some_and(|&s| s < t - window) {
-            self.recent_events.pop_front();
-        }
-        if self.recent_events.len() > self.config.chatter_events {
-            return Err(SimError::Chatter {
-                t,
-                events: self.recent_events.len(),
-                window,
-            });
-        }
-        Ok(())
-    }
-
-    fn emit(
-        &mut self,
-        kind: EventKind,
-        subject: String,
-        values: BTreeMap<&'static str, f64>,
-        impact: Option<ImpactRecord>,
-    ) -> Result<(), SimError> {
-        let event = Event {
-            t: self.t,
-            kind: kind.name(),
-            subject,
-            values,
-            impact,
-        };
-        self.observer
-            .event(&event)
-            .map_err(|e| SimError::Output(e.to_string()))?;
-        self.count_event(kind.name())
-    }
-
-    fn emit_impact(
-        &mut self,
-        values: BTreeMap<&'static str, f64>,
-        record: ImpactRecord,
-    ) -> Result<(), SimError> {
-        let event = Event {
-            t: self.t,
-            kind: "impact",
-            subject: String::new(),
-            values,
-            impact: Some(record),
-        };
-        self.observer
-            .event(&event)
-            .map_err(|e| SimError::Output(e.to_string()))?;
-        self.count_event("impact")
-    }
-
-    /// Passes a sample of the current state to the observer.
-    fn record(&mut self) -> Result<(), SimError> {
-        let clock = Instant::now();
-        let sample = self.sample();
-        self.observer
-            .sample(&sample)
-            .map_err(|e| SimError::Output(e.to_string()))?;
-        self.summary.time_split.output += clock.elapsed().as_secs_f64();
-        Ok(())
-    }
-
-    fn sample(&self) -> Sample {
-        let model = self.system.model;
-        let (q, qd, f) = (&self.x.q, &self.x.qd, &self.flow);
-        let joints = self.system.info.joints;
-        let pair = |v: Vector2<f64>| [v.x, v.y];
-        let mut drift: f64 = 0.0;
-        let mut active = Vec::new();
-        let mut contact_mode = Vec::new();
-        for (i, mode) in self.modes.contacts.iter().enumerate() {
-            let p = self.system.tips[i];
-            contact_mode.push(match mode {
-                ContactMode::Open => "open",
-                ContactMode::Pivot { anchor } => {
-                    drift = drift.max((model.point_position(p, q) - anchor).norm());
-                    active.push(self.tip_name(i));
-                    "pivot"
-                }
-                ContactMode::Slide { height } => {
-                    drift = drift.max((model.point_position(p, q).y - height).abs());
-                    active.push(self.tip_name(i));
-                    "slide"
-                }
-                ContactMode::Anchored { loaded: true, .. } => {
-                    active.push(self.tip_name(i));
-                    "anchored"
-                }
-                ContactMode::Anchored { .. } => "unloaded",
-            });
-        }
-        for (j, mode) in self.modes.joints.iter().enumerate() {
-            match mode {
-                JointMode::Free => {}
-                JointMode::AtStop { .. } => active.push(format!("{}_stop", joints[j].name)),
-                JointMode::AtSpeed { .. } => active.push(format!("{}_speed", joints[j].name)),
-            }
-        }
-        let com_jacobian = model.com_jacobian(q);
-        Sample {
-            t: self.t,
-            q: q.as_slice().to_vec(),
-            qd: qd.as_slice().to_vec(),
-            qdd: f.qdd.as_slice().to_vec(),
-            torque: f.torque.iter().map(|t| t.applied).collect(),
-            command: (0..joints.len())
-                .map(|j| self.schedule.velocity(j))
-                .collect(),
-            reference: (0..joints.len())
-                .map(|j| self.schedule.reference(j, self.t))
-                .collect(),
-            contact_force: f.contact_force.iter().map(|v| pair(*v)).collect(),
-            contact_mode,
-            tip_position: self
-                .system
-                .tips
-                .iter()
-                .map(|&p| pair(model.point_position(p, q)))
-                .collect(),
-            tip_velocity: (0..self.system.tips.len())
-                .map(|i| pair(self.tip_velocity(i)))
-                .collect(),
-            com_position: pair(model.com_position(q)),
-            com_velocity: pair(com_jacobian * qd),
-            com_acceleration: pair(com_jacobian * f.qdd + model.com_jdot_qd(q, qd)),
-            kinetic_energy: model.kinetic_energy(q, qd),
-            potential_energy: model.potential_energy(q),
-            elastic_energy: f.stored_energy,
-            work: self.x.work,
-            impact_loss: self.impact_loss,
-            released_elastic: self.released_elastic,
-            drift,
-            active,
-            controller: self.controller.status(),
-        }
     }
 }

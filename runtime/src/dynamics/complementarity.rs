@@ -1,0 +1,561 @@
+//! One complementarity problem per instant (SPEC.md §5): every candidate
+//! contact and limit row of an impact (paper Eq. 3) or of an acceleration
+//! solve (paper Eq. 1) is decided together.
+//!
+//! With y the unknown (Δq̇ of an impact, q̈ of a continuous phase) and
+//! y_free its value without constraint forces,
+//!
+//! ```text
+//! M̄ (y − y_free) = Σ_contacts (n λ_n + t λ_t) + Σ_limits a λ_a
+//! contact, normal row:      w_n = n·y + b_n ≥ 0  ⟂  λ_n ≥ 0
+//! contact, tangential row:  w_t = t·y + b_t;  |λ_t| ≤ μ λ_n;
+//!                           stick: w_t = 0;  slide: λ_t = −μ s λ_n, s·w_t ≥ 0
+//! limit row (stop, speed):  w_a = a·y + b_a ≥ 0  ⟂  λ_a ≥ 0
+//! ```
+//!
+//! For an impact, w_n = v_n⁺ + e v_n⁻ (Newton's restitution on the normal
+//! row), w_t = v_t⁺ + e_t v_t⁻ and a stop's w = −(outward q̇⁺); for a
+//! continuous phase the w are the accelerations of the closed rows (with
+//! their drift correction). A limit row is written so that its force pushes
+//! the joint back inside (a ≥ 0 side is the allowed one).
+//!
+//! **Solved exactly by enumeration of active sets** (ours, SPEC.md §5):
+//! each contact is separated, sticking, or sliding one way or the other;
+//! each limit row is active or not. For one assignment the closed rows give
+//! a square linear system `C M̄⁻¹ Fᵀ λ = −(C y_free + b)` (F = C except that
+//! a sliding contact's force direction is n − μ s t, so the system is not
+//! symmetric then); its solution is accepted when every condition above
+//! holds to a relative tolerance. Assignments are tried in order of their
+//! Hamming distance from a guess (the modes before the event), so the
+//! first consistent one is the one closest to the past: continuity where
+//! friction makes the problem non-unique. An assignment whose rows are
+//! dependent is skipped (a consistent assignment with independent rows
+//! exists when a frictionless solution exists). With μ = ∞ (`NoSlip`) and
+//! every contact pushing this is exactly paper Eq. (3) or Eq. (1).
+//! No assignment consistent (Painlevé-type inconsistency at the
+//! acceleration level) is an error that reports the least-violating one.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Coulomb friction of a contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Friction {
+    /// |λ_t| ≤ μ λ_n.
+    Coulomb(f64),
+    /// Unlimited friction: the paper's pivot (μ = ∞).
+    NoSlip,
+}
+
+impl Friction {
+    /// μ, infinite for [`Friction::NoSlip`].
+    pub fn coefficient(self) -> f64 {
+        match self {
+            Friction::Coulomb(mu) => mu,
+            Friction::NoSlip => f64::INFINITY,
+        }
+    }
+}
+
+/// The tangential freedom of a contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Tangential {
+    /// Stick (w_t = 0 inside the cone) or slide on the cone's edge.
+    Free,
+    /// Already sliding with tangential velocity of sign `s` (±1): the
+    /// friction force is −μ s λ_n and there is no stick row.
+    Sliding(f64),
+}
+
+/// The two rows of a contact.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactRows {
+    /// n (1 × N as a vector): w_n = n·y + b_n.
+    pub normal: DVector<f64>,
+    /// t: w_t = t·y + b_t.
+    pub tangent: DVector<f64>,
+    pub normal_offset: f64,
+    pub tangent_offset: f64,
+    pub friction: Friction,
+    pub tangential: Tangential,
+}
+
+/// A unilateral scalar row: w = a·y + b ≥ 0 ⟂ λ ≥ 0, force aᵀλ.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LimitRow {
+    pub row: DVector<f64>,
+    pub offset: f64,
+}
+
+/// What a contact does in a solution.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactStatus {
+    /// λ = 0, w_n ≥ 0.
+    Separated,
+    /// w_n = 0, w_t = 0, |λ_t| ≤ μ λ_n.
+    Stick,
+    /// w_n = 0, λ_t = −μ s λ_n, s·w_t ≥ 0 (s = ±1).
+    Slide(f64),
+}
+
+/// The problem of one instant.
+#[derive(Clone, Debug)]
+pub struct Problem {
+    /// M̄ (N × N), symmetric positive definite.
+    pub mass: DMatrix<f64>,
+    /// y without constraint forces.
+    pub free: DVector<f64>,
+    pub contacts: Vec<ContactRows>,
+    pub limits: Vec<LimitRow>,
+    /// Bilateral rows `a·y + b = 0` (held joints), always closed, λ free.
+    pub bilateral: Vec<LimitRow>,
+}
+
+/// The assignment to try first: one status per contact and one flag per limit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Guess {
+    pub contacts: Vec<ContactStatus>,
+    pub limits: Vec<bool>,
+}
+
+impl Guess {
+    /// Every contact sticking (or sliding, when it must) and every limit active.
+    pub fn all_engaged(problem: &Problem) -> Self {
+        Guess {
+            contacts: problem
+                .contacts
+                .iter()
+                .map(|c| match c.tangential {
+                    Tangential::Sliding(s) => ContactStatus::Slide(s),
+                    Tangential::Free if c.friction.coefficient() == 0.0 => {
+                        ContactStatus::Slide(1.0)
+                    }
+                    Tangential::Free => ContactStatus::Stick,
+                })
+                .collect(),
+            limits: vec![true; problem.limits.len()],
+        }
+    }
+}
+
+/// A contact's outcome.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactOutcome {
+    pub status: ContactStatus,
+    /// λ_n, λ_t (impulses or forces on the robot along n and t).
+    pub normal: f64,
+    pub tangent: f64,
+    /// w_n, w_t at the solution.
+    pub normal_value: f64,
+    pub tangent_value: f64,
+}
+
+/// A limit row's outcome.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LimitOutcome {
+    pub active: bool,
+    pub force: f64,
+    pub value: f64,
+}
+
+/// A consistent solution.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    pub y: DVector<f64>,
+    pub contacts: Vec<ContactOutcome>,
+    pub limits: Vec<LimitOutcome>,
+    /// The multipliers of the bilateral rows.
+    pub bilateral: Vec<f64>,
+    /// The largest violation of any condition or complementarity product
+    /// |λ w|, in the problem's units (0 up to rounding).
+    pub residual: f64,
+    /// Assignments tried before this one was accepted.
+    pub tried: usize,
+}
+
+/// Which row of the problem a violation is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Row {
+    ContactNormal(usize),
+    ContactTangent(usize),
+    Limit(usize),
+}
+
+/// No assignment satisfies every condition.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error(
+    "no consistent contact and limit set after {tried} assignments; the least violating one fails on {rows:?} by {violation:.3e} (relative)"
+)]
+pub struct Inconsistent {
+    pub tried: usize,
+    /// The rows the least-violating assignment fails on.
+    pub rows: Vec<Row>,
+    /// Its largest relative violation.
+    pub violation: f64,
+    /// The least-violating assignment.
+    pub best: Option<Solution>,
+}
+
+/// Relative tolerance of the consistency check.
+pub const TOLERANCE: f64 = 1e-9;
+/// Assignments tried at most.
+const MAX_TRIES: usize = 200_000;
+
+/// The statuses a contact may take.
+fn contact_options(c: &ContactRows) -> Vec<ContactStatus> {
+    let mu = c.friction.coefficient();
+    let mut options = vec![ContactStatus::Separated];
+    match c.tangential {
+        Tangential::Sliding(s) => options.push(ContactStatus::Slide(s.signum())),
+        Tangential::Free if mu == 0.0 => options.push(ContactStatus::Slide(1.0)),
+        Tangential::Free if mu.is_infinite() => options.push(ContactStatus::Stick),
+        Tangential::Free => options.extend([
+            ContactStatus::Stick,
+            ContactStatus::Slide(1.0),
+            ContactStatus::Slide(-1.0),
+        ]),
+    }
+    options
+}
+
+/// Calls `visit` on every assignment (one option index per position),
+/// ordered by the number of positions that differ from `guess`, until it
+/// returns true or [`MAX_TRIES`] were visited. Returns how many were.
+fn by_distance(counts: &[usize], guess: &[usize], mut visit: impl FnMut(&[usize]) -> bool) -> usize {
+    /// Every assignment that differs from `current` at exactly `d`
+    /// positions at or after `from`.
+    fn walk(
+        counts: &[usize],
+        current: &mut Vec<usize>,
+        from: usize,
+        d: usize,
+        visited: &mut usize,
+        visit: &mut dyn FnMut(&[usize]) -> bool,
+    ) -> bool {
+        if d == 0 {
+            *visited += 1;
+            return visit(current) || *visited >= MAX_TRIES;
+        }
+        for pos in from..counts.len() {
+            if counts.len() - pos < d {
+                break;
+            }
+            let keep = current[pos];
+            for option in (0..counts[pos]).filter(|&o| o != keep) {
+                current[pos] = option;
+                if walk(counts, current, pos + 1, d - 1, visited, visit) {
+                    current[pos] = keep;
+                    return true;
+                }
+            }
+            current[pos] = keep;
+        }
+        false
+    }
+    let mut current = guess.to_vec();
+    let mut visited = 0;
+    for d in 0..=counts.len() {
+        if walk(counts, &mut current, 0, d, &mut visited, &mut visit) {
+            break;
+        }
+    }
+    visited
+}
+
+/// M̄⁻¹ applied to each row, computed once per problem.
+struct Inverted {
+    normal: Vec<DVector<f64>>,
+    tangent: Vec<DVector<f64>>,
+    limit: Vec<DVector<f64>>,
+    bilateral: Vec<DVector<f64>>,
+}
+
+/// A closed row of one assignment: the row, its offset, and the force
+/// column M̄⁻¹ Fᵀ it brings.
+struct Closed<'a> {
+    row: &'a DVector<f64>,
+    offset: f64,
+    force: DVector<f64>,
+}
+
+/// The outcome of one assignment before the check.
+struct Trial {
+    solution: Solution,
+    /// Largest relative violation and the rows it is on.
+    violation: f64,
+    rows: Vec<Row>,
+}
+
+impl Problem {
+    /// Solves the problem, trying assignments in order of distance from
+    /// `guess`.
+    pub fn solve(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
+        let chol = self.mass.clone().cholesky().ok_or(Inconsistent {
+            tried: 0,
+            rows: Vec::new(),
+            violation: f64::INFINITY,
+            best: None,
+        })?;
+        let inv = Inverted {
+            normal: self.contacts.iter().map(|c| chol.solve(&c.normal)).collect(),
+            tangent: self.contacts.iter().map(|c| chol.solve(&c.tangent)).collect(),
+            limit: self.limits.iter().map(|l| chol.solve(&l.row)).collect(),
+            bilateral: self.bilateral.iter().map(|l| chol.solve(&l.row)).collect(),
+        };
+        let options: Vec<Vec<ContactStatus>> = self.contacts.iter().map(contact_options).collect();
+        let mut counts: Vec<usize> = options.iter().map(Vec::len).collect();
+        counts.extend(std::iter::repeat_n(2, self.limits.len()));
+        let mut start: Vec<usize> = options
+            .iter()
+            .zip(&guess.contacts)
+            .map(|(o, g)| o.iter().position(|s| s == g).unwrap_or(0))
+            .collect();
+        start.resize(self.contacts.len(), 0);
+        start.extend(
+            (0..self.limits.len()).map(|k| usize::from(guess.limits.get(k).copied().unwrap_or(true))),
+        );
+        let scale_w = self.value_scale();
+        // The λ that would change a row value by scale_w: the floor of the
+        // λ scale (so that λ ≈ 0 is judged against what matters).
+        let mobility = inv
+            .normal
+            .iter()
+            .zip(&self.contacts)
+            .map(|(m, c)| c.normal.dot(m))
+            .chain(inv.limit.iter().zip(&self.limits).map(|(m, l)| l.row.dot(m)))
+            .fold(1e-300, f64::max);
+        let scales = (scale_w, scale_w / mobility);
+        let mut best: Option<Trial> = None;
+        let mut accepted: Option<Solution> = None;
+        let tried = by_distance(&counts, &start, |assignment| {
+            let statuses: Vec<ContactStatus> = options
+                .iter()
+                .zip(assignment)
+                .map(|(o, &i)| o[i])
+                .collect();
+            let active: Vec<bool> = assignment[self.contacts.len()..]
+                .iter()
+                .map(|&i| i == 1)
+                .collect();
+            let Some(trial) = self.trial(&inv, &statuses, &active, scales) else {
+                return false;
+            };
+            if trial.violation <= TOLERANCE {
+                accepted = Some(trial.solution);
+                return true;
+            }
+            if best.as_ref().is_none_or(|b| trial.violation < b.violation) {
+                best = Some(trial);
+            }
+            false
+        });
+        match accepted {
+            Some(mut s) => {
+                s.tried = tried;
+                Ok(s)
+            }
+            None => Err(Inconsistent {
+                tried,
+                rows: best.as_ref().map(|b| b.rows.clone()).unwrap_or_default(),
+                violation: best.as_ref().map_or(f64::INFINITY, |b| b.violation),
+                best: best.map(|b| b.solution),
+            }),
+        }
+    }
+
+    /// The scale of the row values without constraint forces.
+    fn value_scale(&self) -> f64 {
+        let mut s: f64 = 1e-12;
+        for c in &self.contacts {
+            s = s.max((c.normal.dot(&self.free) + c.normal_offset).abs());
+            s = s.max((c.tangent.dot(&self.free) + c.tangent_offset).abs());
+        }
+        for l in &self.limits {
+            s = s.max((l.row.dot(&self.free) + l.offset).abs());
+        }
+        s
+    }
+
+    /// Solves one assignment and measures how far it is from consistent;
+    /// `None` when its closed rows are dependent.
+    fn trial(
+        &self,
+        inv: &Inverted,
+        statuses: &[ContactStatus],
+        active: &[bool],
+        scales: (f64, f64),
+    ) -> Option<Trial> {
+        let mut closed: Vec<Closed> = Vec::new();
+        for (i, (c, status)) in self.contacts.iter().zip(statuses).enumerate() {
+            let mu = c.friction.coefficient();
+            match *status {
+                ContactStatus::Separated => {}
+                ContactStatus::Stick => {
+                    closed.push(Closed {
+                        row: &c.normal,
+                        offset: c.normal_offset,
+                        force: inv.normal[i].clone(),
+                    });
+                    closed.push(Closed {
+                        row: &c.tangent,
+                        offset: c.tangent_offset,
+                        force: inv.tangent[i].clone(),
+                    });
+                }
+                ContactStatus::Slide(s) => {
+                    let force = if mu == 0.0 {
+                        inv.normal[i].clone()
+                    } else {
+                        &inv.normal[i] - &inv.tangent[i] * (mu * s)
+                    };
+                    closed.push(Closed {
+                        row: &c.normal,
+                        offset: c.normal_offset,
+                        force,
+                    });
+                }
+            }
+        }
+        for (k, l) in self.limits.iter().enumerate() {
+            if active[k] {
+                closed.push(Closed {
+                    row: &l.row,
+                    offset: l.offset,
+                    force: inv.limit[k].clone(),
+                });
+            }
+        }
+        for (l, force) in self.bilateral.iter().zip(&inv.bilateral) {
+            closed.push(Closed {
+                row: &l.row,
+                offset: l.offset,
+                force: force.clone(),
+            });
+        }
+        let k = closed.len();
+        let mut y = self.free.clone();
+        let mut lambda = DVector::zeros(k);
+        if k > 0 {
+            if k > self.free.len() {
+                return None;
+            }
+            let g = DMatrix::from_fn(k, k, |r, c| closed[r].row.dot(&closed[c].force));
+            let rhs = DVector::from_fn(k, |r, _| -(closed[r].row.dot(&self.free) + closed[r].offset));
+            let lu = g.clone().full_piv_lu();
+            // A pivot far below the matrix's scale is a dependent row.
+            let scale = g.amax().max(f64::MIN_POSITIVE);
+            let u = lu.u();
+            if (0..k).any(|i| u[(i, i)].abs() <= 1e-11 * scale) {
+                return None;
+            }
+            lambda = lu.solve(&rhs)?;
+            for (c, l) in closed.iter().zip(lambda.iter()) {
+                y.axpy(*l, &c.force, 1.0);
+            }
+        }
+        Some(self.check(y, &lambda, statuses, active, scales))
+    }
+
+    /// Every condition of the problem at y with the closed rows' λ.
+    fn check(
+        &self,
+        y: DVector<f64>,
+        lambda: &DVector<f64>,
+        statuses: &[ContactStatus],
+        active: &[bool],
+        (scale_w, lambda_floor): (f64, f64),
+    ) -> Trial {
+        let scale_l = lambda.amax().max(lambda_floor);
+        let mut next = 0;
+        let mut take = || {
+            let v = lambda[next];
+            next += 1;
+            v
+        };
+        let mut contacts = Vec::with_capacity(self.contacts.len());
+        let mut limits = Vec::with_capacity(self.limits.len());
+        // (relative violation, raw violation, row)
+        let mut worst = (0.0_f64, Vec::new());
+        let mut residual: f64 = 0.0;
+        let mut note = |rel: f64, raw: f64, row: Row| {
+            residual = residual.max(raw);
+            if rel > TOLERANCE {
+                if rel > worst.0 {
+                    worst.0 = rel;
+                }
+                worst.1.push(row);
+            }
+        };
+        for (i, (c, &status)) in self.contacts.iter().zip(statuses).enumerate() {
+            let w_n = c.normal.dot(&y) + c.normal_offset;
+            let w_t = c.tangent.dot(&y) + c.tangent_offset;
+            let mu = c.friction.coefficient();
+            let (l_n, l_t) = match status {
+                ContactStatus::Separated => (0.0, 0.0),
+                ContactStatus::Stick => {
+                    let n = take();
+                    (n, take())
+                }
+                ContactStatus::Slide(s) => {
+                    let n = take();
+                    (n, if mu == 0.0 { 0.0 } else { -mu * s * n })
+                }
+            };
+            match status {
+                ContactStatus::Separated => {
+                    note((-w_n).max(0.0) / scale_w, (-w_n).max(0.0), Row::ContactNormal(i))
+                }
+                _ => {
+                    note((-l_n).max(0.0) / scale_l, (-l_n).max(0.0), Row::ContactNormal(i));
+                    note(0.0, (l_n * w_n).abs(), Row::ContactNormal(i));
+                }
+            }
+            match status {
+                ContactStatus::Stick if mu.is_finite() => {
+                    let excess = (l_t.abs() - mu * l_n).max(0.0);
+                    note(excess / scale_l, excess, Row::ContactTangent(i));
+                }
+                ContactStatus::Slide(s) if mu > 0.0 => {
+                    let wrong = (-s * w_t).max(0.0);
+                    note(wrong / scale_w, wrong * l_n.abs(), Row::ContactTangent(i));
+                }
+                _ => {}
+            }
+            contacts.push(ContactOutcome {
+                status,
+                normal: l_n,
+                tangent: l_t,
+                normal_value: w_n,
+                tangent_value: w_t,
+            });
+        }
+        for (k, l) in self.limits.iter().enumerate() {
+            let w = l.row.dot(&y) + l.offset;
+            let force = if active[k] { take() } else { 0.0 };
+            if active[k] {
+                note((-force).max(0.0) / scale_l, (-force).max(0.0), Row::Limit(k));
+                note(0.0, (force * w).abs(), Row::Limit(k));
+            } else {
+                note((-w).max(0.0) / scale_w, (-w).max(0.0), Row::Limit(k));
+            }
+            limits.push(LimitOutcome {
+                active: active[k],
+                force,
+                value: w,
+            });
+        }
+        let bilateral = (0..self.bilateral.len()).map(|_| take()).collect();
+        Trial {
+            solution: Solution {
+                y,
+                contacts,
+                limits,
+                bilateral,
+                residual,
+                tried: 0,
+            },
+            violation: worst.0,
+            rows: worst.1,
+        }
+    }
+}

@@ -1,0 +1,233 @@
+//! What the driver reports: events (with the chatter and event limits),
+//! samples of the state, and what controllers observe.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::Vector2;
+
+use crate::control::controller::{ContactState, JointLimit};
+use crate::model::Model;
+use crate::sim::flow::{ContactMode, JointMode};
+use crate::sim::record::{Event, ImpactRecord, Sample};
+use crate::sim::simulate::SimError;
+
+use super::simulate::Sim;
+
+impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
+    pub(super) fn tip_name(&self, i: usize) -> String {
+        self.system.info.points[self.system.tips[i]]
+            .name
+            .to_string()
+    }
+
+    pub(super) fn joint_name(&self, j: usize) -> &'static str {
+        self.system.info.joints[j].name
+    }
+
+    pub(super) fn tip_velocity(&self, i: usize) -> Vector2<f64> {
+        self.system
+            .model
+            .point_jacobian(self.system.tips[i], &self.x.q)
+            * self.x.qd
+    }
+
+    /// Switches an anchored tip's load; the spring energy that appears or
+    /// vanishes with it is booked.
+    pub(super) fn set_loaded(&mut self, i: usize, loaded: bool) {
+        if let ContactMode::Anchored {
+            anchor,
+            loaded: was,
+            sliding,
+        } = self.modes.contacts[i]
+        {
+            if was != loaded {
+                let surface = self.system.surface.expect("anchored needs a surface");
+                let p = self.system.tips[i];
+                let position = self.system.model.point_position(p, &self.x.q);
+                let f = surface.anchored_force(anchor, position, self.tip_velocity(i));
+                let stored = match sliding {
+                    Some(_) => f.stored_energy - f.tangential_energy,
+                    None => f.stored_energy,
+                };
+                self.released_elastic += if loaded { -1.0 } else { 1.0 } * stored;
+            }
+            self.modes.contacts[i] = ContactMode::Anchored {
+                anchor,
+                loaded,
+                sliding,
+            };
+        }
+    }
+
+    fn count_event(&mut self, kind: &'static str) -> Result<(), SimError> {
+        *self.summary.events.entry(kind.to_string()).or_default() += 1;
+        self.event_count += 1;
+        let t = self.t;
+        if self.event_count > self.config.max_events {
+            return Err(SimError::TooManyEvents {
+                t,
+                events: self.event_count,
+            });
+        }
+        self.recent_events.push_back(t);
+        let window = self.config.chatter_window;
+        while self.recent_events.front().is_some_and(|&s| s < t - window) {
+            self.recent_events.pop_front();
+        }
+        if self.recent_events.len() > self.config.chatter_events {
+            return Err(SimError::Chatter {
+                t,
+                events: self.recent_events.len(),
+                window,
+            });
+        }
+        Ok(())
+    }
+
+    /// Passes an event to the observer and counts it.
+    pub(super) fn emit(
+        &mut self,
+        kind: &'static str,
+        subject: String,
+        values: BTreeMap<&'static str, f64>,
+        impact: Option<ImpactRecord>,
+    ) -> Result<(), SimError> {
+        let event = Event {
+            t: self.t,
+            kind,
+            subject,
+            values,
+            impact,
+        };
+        self.observer
+            .event(&event)
+            .map_err(|e| SimError::Output(e.to_string()))?;
+        self.count_event(kind)
+    }
+
+    /// Passes a sample of the current state to the observer.
+    pub(super) fn record(&mut self) -> Result<(), SimError> {
+        let clock = Instant::now();
+        let sample = self.sample();
+        self.observer
+            .sample(&sample)
+            .map_err(|e| SimError::Output(e.to_string()))?;
+        self.summary.time_split.output += clock.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    pub(super) fn contact_states(&self) -> Vec<ContactState> {
+        self.modes
+            .contacts
+            .iter()
+            .enumerate()
+            .map(|(i, mode)| {
+                let anchor = match *mode {
+                    ContactMode::Pivot { anchor } | ContactMode::Anchored { anchor, .. } => {
+                        Some([anchor.x, anchor.y])
+                    }
+                    _ => None,
+                };
+                let f = self.flow.tips[i].force;
+                ContactState {
+                    point: self.system.tips[i],
+                    mode: match mode {
+                        // Controllers plan a sliding anchor as an anchor.
+                        ContactMode::Anchored {
+                            loaded: true,
+                            sliding: Some(_),
+                            ..
+                        } => "anchored",
+                        m => m.name(),
+                    },
+                    force: [f.x, f.y],
+                    anchor,
+                }
+            })
+            .collect()
+    }
+
+    pub(super) fn joint_limits(&self) -> Vec<JointLimit> {
+        self.modes
+            .joints
+            .iter()
+            .map(|mode| match *mode {
+                JointMode::Free => JointLimit::Free,
+                JointMode::AtStop { upper: true } => JointLimit::UpperStop,
+                JointMode::AtStop { upper: false } => JointLimit::LowerStop,
+                JointMode::AtSpeed { positive } => JointLimit::Speed { positive },
+            })
+            .collect()
+    }
+
+    fn sample(&self) -> Sample {
+        let model = self.system.model;
+        let (q, qd, f) = (&self.x.q, &self.x.qd, &self.flow);
+        let joints = self.system.info.joints;
+        let pair = |v: Vector2<f64>| [v.x, v.y];
+        let mut drift: f64 = 0.0;
+        let mut active = Vec::new();
+        let mut contact_mode = Vec::new();
+        for (i, mode) in self.modes.contacts.iter().enumerate() {
+            let position = f.tips[i].position;
+            match *mode {
+                ContactMode::Pivot { anchor } => drift = drift.max((position - anchor).norm()),
+                ContactMode::Slide { height, .. } => {
+                    drift = drift.max((position.y - height).abs())
+                }
+                _ => {}
+            }
+            if !matches!(
+                mode,
+                ContactMode::Open | ContactMode::Anchored { loaded: false, .. }
+            ) {
+                active.push(self.tip_name(i));
+            }
+            contact_mode.push(mode.name());
+        }
+        for (j, mode) in self.modes.joints.iter().enumerate() {
+            match mode {
+                JointMode::Free => {}
+                JointMode::AtStop { .. } => active.push(format!("{}_stop", joints[j].name)),
+                JointMode::AtSpeed { .. } => active.push(format!("{}_speed", joints[j].name)),
+            }
+        }
+        let com_jacobian = model.com_jacobian(q);
+        let tips = self.system.tips.len();
+        Sample {
+            t: self.t,
+            q: q.as_slice().to_vec(),
+            qd: qd.as_slice().to_vec(),
+            qdd: f.qdd.as_slice().to_vec(),
+            torque: f.applied.iter().take(joints.len()).copied().collect(),
+            command: (0..joints.len())
+                .map(|j| self.schedule.velocity(j))
+                .collect(),
+            reference: (0..joints.len())
+                .map(|j| self.schedule.reference(j, self.t))
+                .collect(),
+            contact_force: f.tips[..tips].iter().map(|t| pair(t.force)).collect(),
+            contact_mode,
+            tip_position: self
+                .system
+                .tips
+                .iter()
+                .map(|&p| pair(model.point_position(p, q)))
+                .collect(),
+            tip_velocity: (0..tips).map(|i| pair(self.tip_velocity(i))).collect(),
+            com_position: pair(model.com_position(q)),
+            com_velocity: pair(com_jacobian * qd),
+            com_acceleration: pair(com_jacobian * f.qdd + model.com_jdot_qd(q, qd)),
+            kinetic_energy: model.kinetic_energy(q, qd),
+            potential_energy: model.potential_energy(q),
+            elastic_energy: f.stored_energy,
+            work: self.x.work,
+            impact_loss: self.impact_loss,
+            released_elastic: self.released_elastic,
+            drift,
+            active,
+            controller: self.controller.status(),
+        }
+    }
+}
