@@ -247,6 +247,7 @@ pub fn unilateral_acceleration(
                 } else {
                     Tangential::Free
                 },
+                held: false,
             }
         })
         .collect();

@@ -5,6 +5,7 @@
 
 pub mod animation;
 pub mod contact;
+pub mod drops;
 pub mod experiment;
 pub mod figures;
 pub mod interpreted;

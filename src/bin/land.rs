@@ -92,6 +92,18 @@ enum Command {
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
     },
+    /// The simulator's drop matrix: cat7 from rest over fall heights × both
+    /// grounds × {Hold, Passive} × 3 postures × 5 inclinations × 3 friction
+    /// coefficients, in parallel; writes drops.txt and drops.json. Exits
+    /// non-zero if any run fails (chatter, solver error, non-finite state)
+    /// or its energy balance misses 1e-6 of its initial energy.
+    Drops {
+        /// Only these fall heights, m (default: 0.01,0.02,0.05,0.1,0.3,1,2,5).
+        #[arg(long, value_delimiter = ',')]
+        heights: Vec<f64>,
+        #[arg(long, default_value = "out/drops")]
+        out: PathBuf,
+    },
     /// Run a scenario file: writes timeseries.csv, events.jsonl and
     /// summary.json to DIR. A failed run (crash, singular system,
     /// non-finite state) exits non-zero and keeps the files up to the failure.
@@ -280,11 +292,40 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(Command::Models) => emit_text(&(models::MODEL_NAMES.join("\n") + "\n")),
         Some(Command::Simulate { scenario, out }) => simulate(&scenario, &out),
+        Some(Command::Drops { heights, out }) => drops(&heights, &out),
         Some(Command::Sweep {
             heights,
             scenario,
             out,
         }) => sweep(&heights, &scenario, &out),
+    }
+}
+
+fn drops(heights: &[f64], out: &Path) -> Result<(), CliError> {
+    let cases: Vec<_> = catland::drops::matrix()
+        .into_iter()
+        .filter(|c| heights.is_empty() || heights.contains(&c.height))
+        .collect();
+    let start = std::time::Instant::now();
+    let results = catland::drops::run_all(&cases);
+    catland::drops::write(&results, out).map_err(CliError::Products)?;
+    let failed: Vec<_> = results.iter().filter(|r| !r.acceptable()).collect();
+    let mut text = catland::drops::table(&failed.iter().map(|r| (*r).clone()).collect::<Vec<_>>());
+    text += &format!(
+        "{}\nin {:.1} s; table and JSON in {}\n",
+        catland::drops::totals(&results),
+        start.elapsed().as_secs_f64(),
+        out.display()
+    );
+    emit_text(&text)?;
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::Products(format!(
+            "{} of {} drop runs failed or missed the energy balance (listed above)",
+            failed.len(),
+            results.len()
+        )))
     }
 }
 

@@ -56,6 +56,13 @@ pub trait Surface: Send + Sync {
     /// contacts and the deformable ground's tangential force (capped at
     /// μ·F_n) obey it.
     fn friction(&self) -> Friction;
+    /// Normal speed below which a contact is at rest: an arrival slower is
+    /// plastic, and a resting contact that a neighbour's impact would lift
+    /// slower stays closed (no Zeno sequence). 0 for surfaces that do not
+    /// impulse.
+    fn resting_speed(&self) -> f64 {
+        0.0
+    }
     /// The spring-damper force on a tip anchored at `anchor`, at `position`
     /// moving with `velocity`. Only deformable surfaces anchor tips; the
     /// default is no force.

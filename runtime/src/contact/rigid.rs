@@ -43,6 +43,10 @@ impl Surface for RigidGround {
         self.friction
     }
 
+    fn resting_speed(&self) -> f64 {
+        self.bounce_threshold
+    }
+
     fn touchdown(&self, normal_speed: f64) -> Touchdown {
         if normal_speed < self.bounce_threshold {
             Touchdown::Impact {

@@ -34,6 +34,9 @@
 //! every contact pushing this is exactly paper Eq. (3) or Eq. (1).
 //! No assignment consistent (Painlevé-type inconsistency at the
 //! acceleration level) is an error that reports the least-violating one.
+//! μ = ∞ (`NoSlip`, the paper's pivot) can be inconsistent where any finite
+//! μ is not (sticking would need a pulling normal force); the large-μ limit
+//! [`NO_SLIP_LIMIT`] is solved then.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -78,6 +81,10 @@ pub struct ContactRows {
     pub tangent_offset: f64,
     pub friction: Friction,
     pub tangential: Tangential,
+    /// Both rows stay closed whatever λ (a pin: ours, how a simulation
+    /// ends a Zeno sequence — a resting contact that a neighbour's plastic
+    /// impact would lift slower than the bounce threshold stays put).
+    pub held: bool,
 }
 
 /// A unilateral scalar row: w = a·y + b ≥ 0 ⟂ λ ≥ 0, force aᵀλ.
@@ -196,25 +203,40 @@ pub struct Inconsistent {
     pub best: Option<Solution>,
 }
 
+/// The friction coefficient that stands for μ = ∞ when μ = ∞ has no
+/// consistent solution: sticking would need a pulling normal force or
+/// impulse, which any finite μ resolves by sliding (the velocity-level
+/// problem with finite μ always has a solution).
+pub const NO_SLIP_LIMIT: f64 = 1e4;
+
 /// Relative tolerance of the consistency check.
 pub const TOLERANCE: f64 = 1e-9;
 /// Assignments tried at most.
 const MAX_TRIES: usize = 200_000;
 
 /// The statuses a contact may take.
+/// The statuses a contact may take, engaged ones first (among assignments
+/// at the same distance from the guess, a contact that stays on the ground
+/// is preferred: an impact without collision in a Painlevé case, rather
+/// than the zero impulse that is also consistent at v_n = 0).
 fn contact_options(c: &ContactRows) -> Vec<ContactStatus> {
     let mu = c.friction.coefficient();
-    let mut options = vec![ContactStatus::Separated];
-    match c.tangential {
-        Tangential::Sliding(s) => options.push(ContactStatus::Slide(s.signum())),
-        Tangential::Free if mu == 0.0 => options.push(ContactStatus::Slide(1.0)),
-        Tangential::Free if mu.is_infinite() => options.push(ContactStatus::Stick),
-        Tangential::Free => options.extend([
+    if c.held {
+        return vec![ContactStatus::Stick];
+    }
+    let mut options = match c.tangential {
+        // Unlimited friction cannot slide: the tip sticks (its tangential
+        // velocity is the drift the caller corrects).
+        _ if mu.is_infinite() => vec![ContactStatus::Stick],
+        Tangential::Sliding(s) => vec![ContactStatus::Slide(s.signum())],
+        Tangential::Free if mu == 0.0 => vec![ContactStatus::Slide(1.0)],
+        Tangential::Free => vec![
             ContactStatus::Stick,
             ContactStatus::Slide(1.0),
             ContactStatus::Slide(-1.0),
-        ]),
-    }
+        ],
+    };
+    options.push(ContactStatus::Separated);
     options
 }
 
@@ -288,8 +310,24 @@ struct Trial {
 
 impl Problem {
     /// Solves the problem, trying assignments in order of distance from
-    /// `guess`.
+    /// `guess`. Without a consistent assignment under μ = ∞ (`NoSlip`),
+    /// solves again in the large-μ limit [`NO_SLIP_LIMIT`].
     pub fn solve(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
+        match self.enumerate(guess) {
+            Err(e) if self.contacts.iter().any(|c| c.friction == Friction::NoSlip) => {
+                let mut limit = self.clone();
+                for c in &mut limit.contacts {
+                    if c.friction == Friction::NoSlip {
+                        c.friction = Friction::Coulomb(NO_SLIP_LIMIT);
+                    }
+                }
+                limit.enumerate(guess).map_err(|_| e)
+            }
+            result => result,
+        }
+    }
+
+    fn enumerate(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
         let chol = self.mass.clone().cholesky().ok_or(Inconsistent {
             tried: 0,
             rows: Vec::new(),
@@ -349,6 +387,9 @@ impl Problem {
             }
             false
         });
+        if accepted.is_none() && std::env::var_os("CATLAND_DEBUG_LCP").is_some() {
+            eprintln!("LCP-FAIL {self:?}");
+        }
         match accepted {
             Some(mut s) => {
                 s.tried = tried;
@@ -505,17 +546,21 @@ impl Problem {
                 ContactStatus::Separated => {
                     note((-w_n).max(0.0) / scale_w, (-w_n).max(0.0), Row::ContactNormal(i))
                 }
+                _ if c.held => {}
                 _ => {
                     note((-l_n).max(0.0) / scale_l, (-l_n).max(0.0), Row::ContactNormal(i));
                     note(0.0, (l_n * w_n).abs(), Row::ContactNormal(i));
                 }
             }
             match status {
+                _ if c.held => {}
                 ContactStatus::Stick if mu.is_finite() => {
                     let excess = (l_t.abs() - mu * l_n).max(0.0);
                     note(excess / scale_l, excess, Row::ContactTangent(i));
                 }
-                ContactStatus::Slide(s) if mu > 0.0 => {
+                // A slide that starts (v_t = 0) must start against its
+                // friction; one already sliding may decelerate.
+                ContactStatus::Slide(s) if mu > 0.0 && c.tangential == Tangential::Free => {
                     let wrong = (-s * w_t).max(0.0);
                     note(wrong / scale_w, wrong * l_n.abs(), Row::ContactTangent(i));
                 }

@@ -14,6 +14,9 @@
 //! inside the cone or sliding on its edge against the slip; per joint at a
 //! stop, `P_s ≥ 0 ⟂ q̇⁺ ≥ 0` in the stop's direction (plastic). With every
 //! contact pushing, every stop holding and μ = ∞ this is exactly Eq. (3).
+//! When μ = ∞ (`NoSlip`) has no consistent solution (sticking would need a
+//! pulling normal impulse) the large-μ limit is used
+//! ([`crate::dynamics::complementarity::NO_SLIP_LIMIT`]).
 //!
 //! One solver serves the fixed-size models ([`solve_impact`], the
 //! simulator) and size-erased ones ([`solve_impact_dyn`], the CLI).
@@ -39,6 +42,9 @@ pub enum ImpactKind {
         /// (e_t, e_n).
         restitution: (f64, f64),
         friction: Friction,
+        /// Stays closed whatever the sign of its normal impulse
+        /// ([`ContactRows::held`]).
+        held: bool,
     },
     /// A joint at a stop: coordinate, and whether it is the upper stop.
     Stop { coordinate: usize, upper: bool },
@@ -70,6 +76,7 @@ impl ImpactConstraint {
                 jacobian: j.clone(),
                 restitution: (tangential_restitution, normal_restitution),
                 friction: Friction::NoSlip,
+                held: false,
             },
         }
     }
@@ -78,6 +85,14 @@ impl ImpactConstraint {
     pub fn with_friction(mut self, friction: Friction) -> Self {
         if let ImpactKind::Contact { friction: f, .. } = &mut self.kind {
             *f = friction;
+        }
+        self
+    }
+
+    /// The same contact held closed whatever the sign of its impulse.
+    pub fn held(mut self) -> Self {
+        if let ImpactKind::Contact { held: h, .. } = &mut self.kind {
+            *h = true;
         }
         self
     }
@@ -155,6 +170,7 @@ fn solve_rows(
                 jacobian,
                 restitution: (e_t, e_n),
                 friction,
+                held,
             } => {
                 let v = jacobian * qd_minus;
                 contacts.push(ContactRows {
@@ -164,6 +180,7 @@ fn solve_rows(
                     tangent_offset: (1.0 + e_t) * v[0],
                     friction: *friction,
                     tangential: Tangential::Free,
+                    held: *held,
                 });
             }
             ImpactKind::Stop { coordinate, upper } => {

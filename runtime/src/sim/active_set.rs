@@ -12,8 +12,10 @@
 //! same drift-correction terms as the flow, so the solution is the flow's.
 //! Its statuses are the new modes. When no assignment is consistent
 //! (Painlevé-type inconsistency) the touching tips get a tangential impact
-//! and the problem is solved again, a few rounds at most; a set that still
-//! fails is an error naming the rows, never a loop. The deformable ground's
+//! and the problem is solved again; if it still has no solution the speed
+//! limits' switching constraints yield (the motor model gives way before
+//! the contacts do); a set that still fails is an error naming the rows,
+//! never a loop. Each failed round is a `painleve` event. The deformable ground's
 //! switches (anchor, leave, unload, slip, stick) are explicit mode changes
 //! done in [`Sim::handle`] before settling.
 
@@ -21,7 +23,8 @@ use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector, SMatrix, Vector2};
 
-use crate::contact::Touchdown;
+use crate::contact::{Friction, Touchdown};
+use crate::dynamics::complementarity::NO_SLIP_LIMIT;
 use crate::dynamics::complementarity::{
     ContactRows, ContactStatus, Guess, Inconsistent, LimitRow, Problem, Row, Tangential,
 };
@@ -87,12 +90,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
                 EventKind::Touchdown(i) if !self.rigid() => self.anchor(i)?,
                 EventKind::Leave(i) => {
-                    self.set_loaded(i, false);
+                    self.release_anchor(i);
                     self.modes.contacts[i] = ContactMode::Open;
-                    self.emit(kind.name(), self.tip_name(i), BTreeMap::new(), None)?;
-                }
-                EventKind::Unload(i) | EventKind::Reload(i) => {
-                    self.set_loaded(i, matches!(kind, EventKind::Reload(_)));
                     self.emit(kind.name(), self.tip_name(i), BTreeMap::new(), None)?;
                 }
                 EventKind::Slip(i) | EventKind::Stick(i) if !self.rigid() => {
@@ -121,7 +120,6 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let v = self.tip_velocity(i);
         self.modes.contacts[i] = ContactMode::Anchored {
             anchor: Vector2::new(position.x, surface.level()),
-            loaded: true,
             sliding: None,
         };
         let mut values = BTreeMap::new();
@@ -134,10 +132,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// the tangential spring's energy is released) or stops sliding (it
     /// re-anchors where it is, with an unstretched tangential spring).
     fn anchored_friction(&mut self, i: usize, slip: bool) -> Result<(), SimError> {
-        let ContactMode::Anchored {
-            anchor, loaded, ..
-        } = self.modes.contacts[i]
-        else {
+        let ContactMode::Anchored { anchor, .. } = self.modes.contacts[i] else {
             return Ok(());
         };
         let tip = self.flow.tips[i];
@@ -149,11 +144,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         } else {
             (Vector2::new(tip.position.x, anchor.y), None)
         };
-        self.modes.contacts[i] = ContactMode::Anchored {
-            anchor,
-            loaded,
-            sliding,
-        };
+        self.modes.contacts[i] = ContactMode::Anchored { anchor, sliding };
         let mut values = BTreeMap::new();
         values.insert("tangential_speed", tip.velocity.x);
         values.insert("normal_force", tip.normal);
@@ -167,8 +158,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     pub(super) fn settle(&mut self, at_rest: &[usize]) -> Result<(), SimError> {
         let before = self.modes.clone();
         let mut announced = vec![false; self.modes.contacts.len()];
-        let mut at_rest = at_rest.to_vec();
-        let mut failure = None;
+                let mut failure = None;
         for round in 0..MAX_ROUNDS {
             let candidates = self.impact_candidates(round > 0);
             if candidates.arriving() {
@@ -176,13 +166,12 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     announced[i] |= arriving && before.contacts[i] == ContactMode::Open;
                 }
                 self.impact(&candidates, &before)?;
-                // A tangential impact leaves its tips at rest tangentially
-                // unless they slide on.
-                if round > 0 {
-                    at_rest.extend(candidates.tips.iter().map(|t| t.0));
-                }
             }
-            match self.decide_modes(&at_rest) {
+            // Last resort: the motor's speed limit yields (it is a motor
+            // model, not a contact; the joint runs free until its next
+            // event).
+            let speed_limits = round + 2 < MAX_ROUNDS;
+            match self.decide_modes(at_rest, speed_limits) {
                 Ok(()) => {
                     self.refresh()?;
                     return self.announce(&before, &announced);
@@ -256,7 +245,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// The acceleration-level complementarity problem over the touching
     /// rigid tips and the joints at their limits; sets the modes from its
     /// solution. On failure, the error and the names of the failing rows.
-    fn decide_modes(&mut self, at_rest: &[usize]) -> Result<(), (Inconsistent, String)> {
+    fn decide_modes(
+        &mut self,
+        at_rest: &[usize],
+        speed_limits: bool,
+    ) -> Result<(), (Inconsistent, String)> {
         let Stabilization {
             velocity_gain: kv,
             position_gain: kp,
@@ -282,7 +275,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let friction = self
             .system
             .surface
-            .map_or(crate::contact::Friction::NoSlip, |s| s.friction());
+            .map_or(Friction::NoSlip, |s| s.friction());
         let level = self.system.surface.map_or(0.0, |s| s.level());
         let mut tips = Vec::new();
         let mut contacts = Vec::new();
@@ -310,6 +303,12 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 } else {
                     Tangential::Sliding(v.x.signum())
                 };
+                // μ = ∞ cannot slide: a tip an impact left sliding slides
+                // in the large-μ limit until it sticks.
+                let friction = match (friction, tangential) {
+                    (Friction::NoSlip, Tangential::Sliding(_)) => Friction::Coulomb(NO_SLIP_LIMIT),
+                    (f, _) => f,
+                };
                 guess.contacts.push(match (*mode, tangential) {
                     (_, Tangential::Sliding(s)) => ContactStatus::Slide(s),
                     (ContactMode::Slide { direction, .. }, _) if friction.coefficient() > 0.0 => {
@@ -325,6 +324,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     tangent_offset: jdot.x + kv * v.x + kp * (position.x - anchor_x),
                     friction,
                     tangential,
+                    held: false,
                 });
                 tips.push((i, position));
             }
@@ -334,7 +334,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         for (j, joint) in self.system.info.joints.iter().enumerate() {
             let c = joint.coordinate;
             let limit = self.limit_at(j, q[c], qd[c]);
-            let Some(limit) = limit else { continue };
+            let Some(limit) = limit.filter(|l| speed_limits || matches!(l, Limit::Stop { .. }))
+            else {
+                continue;
+            };
             let (sign, offset) = match limit {
                 Limit::Stop { upper, .. } => {
                     let outward = if upper { 1.0 } else { -1.0 };

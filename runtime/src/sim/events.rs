@@ -21,10 +21,6 @@ pub enum EventKind {
     Stick(usize),
     /// A sticking tip's tangential force reaches the friction limit μ F_n.
     Slip(usize),
-    /// An anchored tip's normal force reaches zero while below the surface.
-    Unload(usize),
-    /// An unloaded anchored tip's normal force becomes positive again.
-    Reload(usize),
     /// An anchored tip comes back above the surface.
     Leave(usize),
     /// A protected point reaches the surface (index into the points).
@@ -49,8 +45,6 @@ impl EventKind {
             EventKind::Liftoff(_) => "liftoff",
             EventKind::Stick(_) => "stick",
             EventKind::Slip(_) => "slip",
-            EventKind::Unload(_) => "unload",
-            EventKind::Reload(_) => "reload",
             EventKind::Leave(_) => "leave",
             EventKind::Crash(_) => "crash",
             EventKind::StopReached(..) => "stop_reached",
@@ -62,16 +56,20 @@ impl EventKind {
     }
 }
 
-/// How g must cross zero to be an event.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// How g must cross zero to be an event. The margins are a hysteresis:
+/// a function that starts at zero (a contact closed at the instant its
+/// force vanished, a tip released at the surface) triggers only once it is
+/// clearly beyond, by more than the complementarity solve's tolerance, so
+/// an event is never followed by its own echo.
+#[derive(Clone, Copy, Debug, PartialEq)]
 enum Crossing {
-    /// From positive to ≤ 0.
-    Falling,
-    /// Either way.
+    /// From above −margin to ≤ −margin.
+    Falling(f64),
+    /// Either way through 0.
     Either,
-    /// To ≤ 0 from above, or further down from ≤ 0 (a tip left just below
-    /// the surface by a located event must not sink unnoticed).
-    Entering,
+    /// To ≤ −margin from above, or a further margin down from below (a tip
+    /// left below the surface by a located event must not sink unnoticed).
+    Entering(f64),
 }
 
 /// The event functions of one state, in a fixed order for given modes.
@@ -82,10 +80,21 @@ pub struct EventValues {
 
 fn triggered(crossing: Crossing, before: f64, after: f64) -> bool {
     match crossing {
-        Crossing::Falling => before > 0.0 && after <= 0.0,
+        Crossing::Falling(m) => before > -m && after <= -m,
         Crossing::Either => (before > 0.0) != (after > 0.0),
-        Crossing::Entering => after <= 0.0 && (before > 0.0 || after < before),
+        Crossing::Entering(m) => after <= -m && (before > -m || after < before - m),
     }
+}
+
+/// Hysteresis margins of the event functions (see [`Crossing`]).
+#[derive(Clone, Copy, Debug)]
+struct Margins {
+    /// Heights and joint angles, m or rad.
+    position: f64,
+    /// Tangential and joint speeds, m/s or rad/s.
+    speed: f64,
+    /// Contact forces, N.
+    force: f64,
 }
 
 impl EventValues {
@@ -121,6 +130,11 @@ pub fn event_values<M: Model<N>, const N: usize>(
 ) -> EventValues {
     let mut values = Vec::with_capacity(4 * modes.contacts.len() + 3 * modes.joints.len() + 8);
     let mut push = |k, g, c| values.push((k, g, c));
+    let m = Margins {
+        position: 1e-9,
+        speed: 1e-9,
+        force: 1e-7 * system.info.weight().max(1.0),
+    };
     if let Some(surface) = system.surface {
         let level = surface.level();
         let limited = system.friction().is_finite();
@@ -129,44 +143,45 @@ pub fn event_values<M: Model<N>, const N: usize>(
             match *mode {
                 ContactMode::Open => {
                     let height = system.model.point_position(system.tips[i], &x.q).y - level;
-                    push(EventKind::Touchdown(i), height, Crossing::Entering)
+                    push(EventKind::Touchdown(i), height, Crossing::Entering(m.position))
                 }
                 ContactMode::Pivot { .. } => {
-                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling);
+                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling(m.force));
                     if limited {
-                        push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling);
+                        push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling(m.force));
                     }
                 }
                 ContactMode::Slide { direction, .. } => {
-                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling);
+                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling(m.force));
                     push(
                         EventKind::Stick(i),
                         direction * tip.velocity.x,
-                        Crossing::Falling,
+                        Crossing::Falling(m.speed),
                     );
                 }
-                ContactMode::Anchored {
-                    loaded, sliding, ..
-                } => {
-                    push(EventKind::Leave(i), level - tip.position.y, Crossing::Falling);
-                    if !loaded {
-                        push(EventKind::Reload(i), -tip.normal, Crossing::Falling);
-                        continue;
-                    }
-                    push(EventKind::Unload(i), tip.normal, Crossing::Falling);
+                ContactMode::Anchored { sliding, .. } => {
+                    push(
+                        EventKind::Leave(i),
+                        level - tip.position.y,
+                        Crossing::Falling(m.position),
+                    );
                     match sliding {
                         None if limited => {
-                            push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling)
+                            push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling(m.force))
                         }
                         None => {}
-                        Some(s) => push(EventKind::Stick(i), s * tip.velocity.x, Crossing::Falling),
+                        Some(s) => push(
+                            EventKind::Stick(i),
+                            s * tip.velocity.x,
+                            Crossing::Falling(m.speed),
+                        ),
                     }
                 }
             }
         }
         for &p in &system.protected {
             let height = system.model.point_position(p, &x.q).y - level;
-            push(EventKind::Crash(p), height, Crossing::Entering);
+            push(EventKind::Crash(p), height, Crossing::Entering(m.position));
         }
     }
     for (j, mode) in modes.joints.iter().enumerate() {
@@ -178,12 +193,12 @@ pub fn event_values<M: Model<N>, const N: usize>(
                     push(
                         EventKind::StopReached(j, true),
                         joint.upper - q,
-                        Crossing::Falling,
+                        Crossing::Falling(m.position),
                     );
                     push(
                         EventKind::StopReached(j, false),
                         q - joint.lower,
-                        Crossing::Falling,
+                        Crossing::Falling(m.position),
                     );
                 }
                 if switches.speed_limit_constraint {
@@ -191,12 +206,12 @@ pub fn event_values<M: Model<N>, const N: usize>(
                     push(
                         EventKind::SpeedReached(j, true),
                         limit - qd,
-                        Crossing::Falling,
+                        Crossing::Falling(m.speed),
                     );
                     push(
                         EventKind::SpeedReached(j, false),
                         qd + limit,
-                        Crossing::Falling,
+                        Crossing::Falling(m.speed),
                     );
                 }
             }
@@ -206,7 +221,7 @@ pub fn event_values<M: Model<N>, const N: usize>(
                 push(
                     EventKind::StopReleased(j),
                     push_sign * flow.joint_lambda[j],
-                    Crossing::Falling,
+                    Crossing::Falling(1e-7 * joint.max_torque),
                 )
             }
             // The speed limit holds back: λ ≤ 0 at +limit, ≥ 0 at −limit.
@@ -215,7 +230,7 @@ pub fn event_values<M: Model<N>, const N: usize>(
                 push(
                     EventKind::SpeedReleased(j),
                     hold_sign * flow.joint_lambda[j],
-                    Crossing::Falling,
+                    Crossing::Falling(1e-7 * joint.max_torque),
                 )
             }
         }

@@ -11,6 +11,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::contact::{Friction, Surface};
 use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
+use crate::dynamics::complementarity::NO_SLIP_LIMIT;
 use crate::model::{Model, ModelInfo};
 use crate::sim::servo::{CommandSchedule, Servo};
 
@@ -77,12 +78,12 @@ pub enum ContactMode {
     /// Rigid ground, sliding with tangential velocity of sign `direction`:
     /// the normal row holds y = `height`, friction is −μ λ_n `direction`.
     Slide { height: f64, direction: f64 },
-    /// Deformable ground: a spring-damper anchored at `anchor`; `loaded`
-    /// while its normal force is positive; `sliding` (the sign of the
-    /// tangential velocity) while its tangential force is at μ·F_n.
+    /// Deformable ground: a spring-damper anchored at `anchor`, which never
+    /// pulls (its normal force is max(0, F_y), continuous in the state);
+    /// `sliding` (the sign of the tangential velocity) while its tangential
+    /// force is at μ·F_n.
     Anchored {
         anchor: Vector2<f64>,
-        loaded: bool,
         sliding: Option<f64>,
     },
 }
@@ -99,7 +100,6 @@ impl ContactMode {
             ContactMode::Open => "open",
             ContactMode::Pivot { .. } => "pivot",
             ContactMode::Slide { .. } => "slide",
-            ContactMode::Anchored { loaded: false, .. } => "unloaded",
             ContactMode::Anchored {
                 sliding: Some(_), ..
             } => "anchored_sliding",
@@ -206,6 +206,14 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             .coefficient()
     }
 
+    /// μ of a sliding contact: the surface's, or the large-μ limit
+    /// [`NO_SLIP_LIMIT`] for `NoSlip` (a tip that an impact left sliding
+    /// under μ = ∞ decelerates in that limit until it sticks).
+    pub fn sliding_friction(&self) -> f64 {
+        let mu = self.friction();
+        if mu.is_finite() { mu } else { NO_SLIP_LIMIT }
+    }
+
     /// Stage 1: M̄, d_EOM, the servo torques and the deformable ground's
     /// forces for the given modes; the flow without constraint forces.
     pub fn applied(
@@ -246,12 +254,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         for (i, mode) in modes.contacts.iter().enumerate() {
             let tip = &mut flow.tips[i];
             tip.friction_margin = f64::INFINITY;
-            let ContactMode::Anchored {
-                anchor,
-                loaded,
-                sliding,
-            } = *mode
-            else {
+            let ContactMode::Anchored { anchor, sliding } = *mode else {
                 continue;
             };
             let p = self.tips[i];
@@ -261,22 +264,22 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             let surface = self.surface.expect("anchored tips need a surface");
             let f = surface.anchored_force(anchor, tip.position, tip.velocity);
             tip.normal = f.force.y;
-            if !loaded {
-                continue;
-            }
+            // No pulling: the normal force is max(0, F_y); what the clamp
+            // takes away acts as damping (it dissipates the spring's power).
+            let normal = f.force.y.max(0.0);
+            flow.work_rate.damper += (normal - f.spring.y) * tip.velocity.y;
             let force = match sliding {
                 None => {
-                    tip.friction_margin = mu * f.force.y - f.force.x.abs();
-                    flow.work_rate.damper += f.damper_power;
+                    tip.friction_margin = mu * normal - f.force.x.abs();
+                    flow.work_rate.damper += f.damper.x * tip.velocity.x;
                     flow.stored_energy += f.stored_energy;
-                    f.force
+                    Vector2::new(f.force.x, normal)
                 }
                 Some(s) => {
-                    let fx = -s * mu * f.force.y;
-                    flow.work_rate.damper += f.damper.y * tip.velocity.y;
+                    let fx = -s * mu * normal;
                     flow.work_rate.friction += fx * tip.velocity.x;
                     flow.stored_energy += f.stored_energy - f.tangential_energy;
-                    Vector2::new(fx, f.force.y)
+                    Vector2::new(fx, normal)
                 }
             };
             forces += jac.transpose() * force;
@@ -299,7 +302,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             velocity_gain: kv,
             position_gain: kp,
         } = self.stabilization;
-        let mu = self.friction();
+        let mu = self.sliding_friction();
         let mut rows = ConstraintRows::empty();
         for (i, mode) in modes.contacts.iter().enumerate() {
             if !mode.is_closed_rigid() {
@@ -320,7 +323,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 ContactMode::Slide { height, direction } => {
                     let b = -jdot.y - kv * velocity.y - kp * (position.y - height);
                     let normal = jac.row(1).into_owned();
-                    let force = if mu.is_finite() && mu > 0.0 {
+                    let force = if mu > 0.0 {
                         normal - jac.row(0) * (mu * direction)
                     } else {
                         normal
@@ -369,6 +372,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         let lambda = &solution.lambda;
         let qd = &x.qd;
         let mu = self.friction();
+        let mu_slide = self.sliding_friction();
         let mut k = 0;
         for (i, mode) in modes.contacts.iter().enumerate() {
             let tip = &mut flow.tips[i];
@@ -384,7 +388,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 ContactMode::Slide { direction, .. } => {
                     let n = lambda[k];
                     k += 1;
-                    let fx = if mu.is_finite() { -mu * direction * n } else { 0.0 };
+                    let fx = -mu_slide * direction * n;
                     flow.work_rate.constraint += n * tip.velocity.y;
                     flow.work_rate.friction += fx * tip.velocity.x;
                     tip.force = Vector2::new(fx, n);

@@ -55,12 +55,27 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             ));
         }
         let mass = model.mass_matrix(&q);
-        let result = solve_impact(&mass, &qd_minus, &constraints).map_err(|e| {
-            SimError::ImpactInconsistent {
+        let solve = |constraints: &[ImpactConstraint]| {
+            solve_impact(&mass, &qd_minus, constraints).map_err(|e| SimError::ImpactInconsistent {
                 t: self.t,
                 message: e.to_string(),
+            })
+        };
+        let mut result = solve(&constraints)?;
+        // No Zeno: a resting tip that this impact would lift slower than
+        // the resting speed stays closed.
+        let resting = self.system.surface.map_or(0.0, |s| s.resting_speed());
+        let mut held = Vec::new();
+        for (k, &(i, .., arriving)) in candidates.tips.iter().enumerate() {
+            let v = model.point_jacobian(self.system.tips[i], &q) * result.qd_plus;
+            if !arriving && v.y > 0.0 && v.y < resting {
+                constraints[k] = constraints[k].clone().held();
+                held.push(self.tip_name(i));
             }
-        })?;
+        }
+        if !held.is_empty() {
+            result = solve(&constraints)?;
+        }
         let ke_before = model.kinetic_energy(&q, &qd_minus);
         let ke_after = model.kinetic_energy(&q, &result.qd_plus);
         self.x.qd = result.qd_plus;
@@ -88,6 +103,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             joint_impulses: Vec::new(),
             rotational_residual: 0.0,
             complementarity_residual: result.residual,
+            held,
         };
         let mut on_points = Vec::new();
         for &(i, ..) in &candidates.tips {

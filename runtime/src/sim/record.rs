@@ -76,6 +76,9 @@ pub struct ImpactRecord {
     /// Largest violation of a complementarity condition of the impact
     /// problem, or |P·w| (≈ 1e-15).
     pub complementarity_residual: f64,
+    /// Resting contacts this impact would have lifted slower than the
+    /// surface's resting speed, held closed instead (no Zeno sequence).
+    pub held: Vec<String>,
 }
 
 /// The force impulse a joint transmits in an impact (parent on child), N·s.

@@ -32,30 +32,18 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             * self.x.qd
     }
 
-    /// Switches an anchored tip's load; the spring energy that appears or
-    /// vanishes with it is booked.
-    pub(super) fn set_loaded(&mut self, i: usize, loaded: bool) {
-        if let ContactMode::Anchored {
-            anchor,
-            loaded: was,
-            sliding,
-        } = self.modes.contacts[i]
-        {
-            if was != loaded {
-                let surface = self.system.surface.expect("anchored needs a surface");
-                let p = self.system.tips[i];
-                let position = self.system.model.point_position(p, &self.x.q);
-                let f = surface.anchored_force(anchor, position, self.tip_velocity(i));
-                let stored = match sliding {
-                    Some(_) => f.stored_energy - f.tangential_energy,
-                    None => f.stored_energy,
-                };
-                self.released_elastic += if loaded { -1.0 } else { 1.0 } * stored;
-            }
-            self.modes.contacts[i] = ContactMode::Anchored {
-                anchor,
-                loaded,
-                sliding,
+    /// An anchored tip leaves the surface: the energy left in its springs
+    /// (the tangential one, or both when leaving while still compressed)
+    /// is booked as released.
+    pub(super) fn release_anchor(&mut self, i: usize) {
+        if let ContactMode::Anchored { anchor, sliding } = self.modes.contacts[i] {
+            let surface = self.system.surface.expect("anchored needs a surface");
+            let p = self.system.tips[i];
+            let position = self.system.model.point_position(p, &self.x.q);
+            let f = surface.anchored_force(anchor, position, self.tip_velocity(i));
+            self.released_elastic += match sliding {
+                Some(_) => f.stored_energy - f.tangential_energy,
+                None => f.stored_energy,
             };
         }
     }
@@ -135,9 +123,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     mode: match mode {
                         // Controllers plan a sliding anchor as an anchor.
                         ContactMode::Anchored {
-                            loaded: true,
-                            sliding: Some(_),
-                            ..
+                            sliding: Some(_), ..
                         } => "anchored",
                         m => m.name(),
                     },
@@ -178,10 +164,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
                 _ => {}
             }
-            if !matches!(
-                mode,
-                ContactMode::Open | ContactMode::Anchored { loaded: false, .. }
-            ) {
+            if *mode != ContactMode::Open {
                 active.push(self.tip_name(i));
             }
             contact_mode.push(mode.name());

@@ -117,7 +117,7 @@ pub enum SimError {
 pub(super) const POSITION_TOLERANCE: f64 = 1e-9;
 /// |v_n| below which a tip at the surface is at rest on it (m/s), and an
 /// outward joint speed below which a joint at its stop rests there (rad/s).
-pub(super) const VELOCITY_TOLERANCE: f64 = 1e-9;
+pub(super) const VELOCITY_TOLERANCE: f64 = 1e-6;
 /// |v_t| below which a touching tip counts as not sliding, m/s.
 pub(super) const TANGENTIAL_REST: f64 = 1e-6;
 
