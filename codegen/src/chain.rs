@@ -30,6 +30,7 @@ pub fn chain_spec(links: usize) -> ModelSpec {
                     max_torque: 5.0,
                 },
                 servo: ServoSpec { kp: 1.0, kd: 0.1 },
+                armature: 0.0,
             }),
             axis: Some((0.0, -1.0)),
         })

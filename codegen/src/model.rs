@@ -88,6 +88,12 @@ pub enum JointSpec {
         limits: LimitsSpec,
         motor: MotorSpec,
         servo: ServoSpec,
+        /// Rotor inertia reflected to the joint (a geared servo's rotor
+        /// times the gear ratio squared), kg·m², ≥ 0. Default 0 (the
+        /// paper). Added to M̄'s diagonal on the joint's coordinate
+        /// (SPEC.md §5; MuJoCo's `armature`, Pinocchio's `model.armature`).
+        #[serde(default)]
+        armature: f64,
     },
     Fixed {
         parent: String,
@@ -291,6 +297,9 @@ pub struct Joint {
     pub max_torque: f64,
     pub kp: f64,
     pub kd: f64,
+    /// Rotor inertia reflected to the joint, kg·m² (≥ 0; 0 = the paper):
+    /// added to M̄'s diagonal entry of this joint's coordinate (SPEC.md §5).
+    pub armature: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -488,6 +497,15 @@ fn positive(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
     }
 }
 
+fn non_negative(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
+    let v = finite(path.clone(), v)?;
+    if v >= 0.0 {
+        Ok(v)
+    } else {
+        Err((path, ErrorKind::Negative(v)))
+    }
+}
+
 fn pair(path: Vec<Step>, v: (f64, f64)) -> Result<[f64; 2], Fail> {
     Ok([finite(path.clone(), v.0)?, finite(path, v.1)?])
 }
@@ -602,6 +620,7 @@ fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
                 limits,
                 motor,
                 servo,
+                armature,
             }) => {
                 let np = at(&jp, &[Step::Field("name")]);
                 identifier(np.clone(), name)?;
@@ -630,6 +649,7 @@ fn validate(spec: &ModelSpec) -> Result<Model, Fail> {
                     max_torque: positive(at(&mp, &[Step::Field("max_torque")]), motor.max_torque)?,
                     kp: positive(at(&sp, &[Step::Field("kp")]), servo.kp)?,
                     kd: positive(at(&sp, &[Step::Field("kd")]), servo.kd)?,
+                    armature: non_negative(at(&jp, &[Step::Field("armature")]), *armature)?,
                 });
                 Attachment::Revolute {
                     parent,

@@ -654,3 +654,58 @@ fn control_delay_positive_with_the_paper_default() {
     assert_eq!(err.kind, ErrorKind::NonFinite(f64::INFINITY));
     check_located(&err, "control_delay", e.position_of("control_delay"));
 }
+
+#[test]
+fn armature_defaults_to_zero_and_is_read() {
+    let m = Model::parse(CAT7, FILE).unwrap();
+    assert!(m.joints.iter().all(|j| j.armature == 0.0));
+    let e = edit_after(
+        "name: \"qfs\"",
+        "servo: (kp: 1.2, kd: 1.2),",
+        "servo: (kp: 1.2, kd: 1.2), armature: 4e-4,",
+    );
+    let m = Model::parse(&e.src, FILE).unwrap();
+    let armature: Vec<f64> = m.joints.iter().map(|j| j.armature).collect();
+    assert_eq!(armature, [0.0, 0.0, 4e-4, 0.0, 0.0]);
+}
+
+#[test]
+fn negative_armature() {
+    let e = edit_after(
+        "name: \"qbt\"",
+        "servo: (kp: 1.2, kd: 1.2),",
+        "servo: (kp: 1.2, kd: 1.2), armature: -1e-4,",
+    );
+    let err = parse_err(&e);
+    assert_eq!(err.kind, ErrorKind::Negative(-1e-4));
+    check_located(&err, "bodies[6].joint.armature", e.position_of("armature"));
+    assert!(
+        err.to_string()
+            .ends_with("expected a number ≥ 0, found -0.0001"),
+        "{err}"
+    );
+}
+
+#[test]
+fn armature_must_be_finite_and_in_range() {
+    for (bad, want) in [
+        ("inf", ErrorKind::NonFinite(f64::INFINITY)),
+        ("1e13", ErrorKind::OutOfRange(1e13)),
+    ] {
+        let e = edit_after(
+            "name: \"qw\"",
+            "servo: (kp: 1.2, kd: 1.2),",
+            &format!("servo: (kp: 1.2, kd: 1.2), armature: {bad},"),
+        );
+        let err = parse_err(&e);
+        assert_eq!(err.kind, want);
+        check_located(&err, "bodies[1].joint.armature", e.position_of("armature"));
+    }
+    // NaN is neither ≥ 0 nor < 0: it must be caught as non-finite.
+    let e = edit_after(
+        "name: \"qw\"",
+        "servo: (kp: 1.2, kd: 1.2),",
+        "servo: (kp: 1.2, kd: 1.2), armature: NaN,",
+    );
+    assert!(matches!(parse_err(&e).kind, ErrorKind::NonFinite(v) if v.is_nan()));
+}
