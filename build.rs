@@ -1,16 +1,18 @@
-//! Generates the equations of motion of every `models/*.ron` into OUT_DIR.
+//! Generates the equations of motion of every `models/*.ron` into OUT_DIR,
+//! and of the test-only models in `tests/models/` into a separate file that
+//! only the tests include (the library's `models.rs` does not change).
 
 use std::path::Path;
 
-fn main() {
-    let models = Path::new("models");
-    println!("cargo::rerun-if-changed=models");
+fn generate(dir: &str, file: &str) {
+    let models = Path::new(dir);
+    println!("cargo::rerun-if-changed={dir}");
     match catland_codegen::compile_dir(models, &catland_codegen::Config::default()) {
         Ok(generated) => {
             for input in &generated.inputs {
                 println!("cargo::rerun-if-changed={}", input.display());
             }
-            let out = Path::new(&std::env::var("OUT_DIR").expect("OUT_DIR")).join("models.rs");
+            let out = Path::new(&std::env::var("OUT_DIR").expect("OUT_DIR")).join(file);
             std::fs::write(&out, generated.code).expect("write generated models");
         }
         Err(errors) => {
@@ -19,4 +21,9 @@ fn main() {
             }
         }
     }
+}
+
+fn main() {
+    generate("models", "models.rs");
+    generate("tests/models", "test_models.rs");
 }

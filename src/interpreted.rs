@@ -95,6 +95,7 @@ pub fn model_info(model: &catland_codegen::Model) -> ModelInfo {
             max_torque: j.max_torque,
             kp: j.kp,
             kd: j.kd,
+            armature: j.armature,
         })
         .collect();
     let points: Vec<PointInfo> = model

@@ -536,15 +536,16 @@ fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> TokenStream {
     let joints = model.joints.iter().enumerate().map(|(k, j)| {
         let coordinate = int(base + k);
         let (jn, body) = (&j.name, int(j.body));
-        let (lo, hi, sp, tq, kp, kd) = (
+        let (lo, hi, sp, tq, kp, kd, arm) = (
             float(j.lower),
             float(j.upper),
             float(j.max_speed),
             float(j.max_torque),
             float(j.kp),
             float(j.kd),
+            float(j.armature),
         );
-        quote!(rt::JointInfo { name: #jn, coordinate: #coordinate, body: #body, lower: #lo, upper: #hi, max_speed: #sp, max_torque: #tq, kp: #kp, kd: #kd })
+        quote!(rt::JointInfo { name: #jn, coordinate: #coordinate, body: #body, lower: #lo, upper: #hi, max_speed: #sp, max_torque: #tq, kp: #kp, kd: #kd, armature: #arm })
     });
     let points = model.points.iter().map(|p| {
         let (pn, body, at) = (&p.name, int(p.body), pair(p.at));

@@ -3,6 +3,15 @@
 //! Variables: `q[i]` is variable `i`, `q̇[i]` is variable `dof + i`. Every
 //! quantity is a [`Function`] of `q` (and `q̇`), evaluated by the emitter
 //! ([`crate::emit`]) and by the interpreter ([`crate::interp`]) alike.
+//!
+//! Rotor inertia (`armature`, SPEC.md §5, MuJoCo's convention): each
+//! revolute joint's armature is added to M̄'s diagonal entry of its
+//! coordinate, M̄ = T̄ᵀ M T̄ + diag(armature), in every function that holds
+//! M̄ (`mass_matrix`, `mass_matrix_and_d_eom`), and ½ armature q̇_j² to the
+//! kinetic energy, so that KE = ½ q̇ᵀ M̄ q̇. d_EOM does not change (a constant
+//! inertia on a coordinate has no convective term), nor do the momentum
+//! rows. With every armature 0 the graph, and so the emitted code, is the
+//! same node for node as without the feature.
 
 use crate::expr::{Graph, Id, OperationCount, Rate};
 use crate::model::{Attachment, Model, Root};
@@ -135,6 +144,17 @@ fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
     k
 }
 
+/// The armature (rotor inertia reflected to the joint, kg·m², SPEC.md §5)
+/// on each coordinate: the joint's value on a joint coordinate, 0 on the
+/// floating base.
+pub fn armature_by_coordinate(model: &Model) -> Vec<f64> {
+    let mut a = vec![0.0; model.dof()];
+    for (k, j) in model.joints.iter().enumerate() {
+        a[model.base_dof() + k] = j.armature;
+    }
+    a
+}
+
 impl Tmt {
     /// Builds every quantity of `model`.
     pub fn build(model: &Model) -> Tmt {
@@ -196,12 +216,16 @@ impl Tmt {
             outputs: k.angle.clone(),
         });
 
-        // M̄ = T̄ᵀ M T̄ with M = diag(m₁, m₁, I₁, …).
+        // M̄ = T̄ᵀ M T̄ + diag(armature) with M = diag(m₁, m₁, I₁, …).
         let inertia: Vec<f64> = model
             .bodies
             .iter()
             .flat_map(|b| [b.mass, b.mass, b.inertia])
             .collect();
+        let armature = armature_by_coordinate(model);
+        // Docs mention the armature only where there is one, so that models
+        // without it generate exactly the code they always did.
+        let has_armature = armature.iter().any(|&a| a != 0.0);
         let mut m_bar = vec![g.constant(0.0); dof * dof];
         for i in 0..dof {
             for j in i..dof {
@@ -212,20 +236,31 @@ impl Tmt {
                         g.mul(w, p)
                     })
                     .collect();
-                let e = g.sum(terms);
+                let mut e = g.sum(terms);
+                if i == j {
+                    // Folding drops `+ 0.0`: with no armature, M̄ is T̄ᵀ M T̄ node for node.
+                    let a = g.constant(armature[i]);
+                    e = g.add(e, a);
+                }
                 m_bar[i * dof + j] = e;
                 m_bar[j * dof + i] = e;
             }
         }
         functions.push(Function {
             name: "mass_matrix".into(),
-            doc: "M̄ = T̄ᵀ M T̄, the dof × dof mass matrix (paper Eq. 2).".into(),
+            doc: if has_armature {
+                "M̄ = T̄ᵀ M T̄ + diag(armature), the dof × dof mass matrix (paper Eq. 2; armature: SPEC.md §5).".into()
+            } else {
+                "M̄ = T̄ᵀ M T̄, the dof × dof mass matrix (paper Eq. 2).".into()
+            },
             inputs: Inputs::Q,
             shape: Shape::Matrix(dof, dof),
             outputs: m_bar.clone(),
         });
 
         // d_EOM = T̄ᵀ (f − M g), f the gravity forces; M̄ q̈ = d_EOM + Q_nc.
+        // The armature adds nothing here: it is a constant inertia on a
+        // joint coordinate, with no convective or gravity term (SPEC.md §5).
         let mut force = Vec::with_capacity(3 * nb);
         for (r, &c) in conv.iter().enumerate() {
             let w = g.constant(inertia[r]);
@@ -320,7 +355,11 @@ impl Tmt {
             });
         }
 
-        // Momenta as rows of q̇.
+        // Momenta as rows of q̇. The armature stays out of them (MuJoCo's
+        // `armature` convention: inertia on the joint coordinate only, no
+        // rotor body): it adds to M̄'s joint diagonal only, so the
+        // floating-base rows of M̄ do not change and the momenta, conserved
+        // in flight, are those of the bodies.
         let qd_var = |j: usize| (dof + j) as u32;
         let mut p_lin = [g.constant(0.0), g.constant(0.0)];
         let mut l_ang = g.constant(0.0);
@@ -352,6 +391,18 @@ impl Tmt {
             let p = g.mul(mgy, t[b][1]);
             pe = g.add(pe, p);
         }
+        // ½ armature q̇_j² per joint (SPEC.md §5), so that KE = ½ q̇ᵀ M̄ q̇
+        // exactly. Skipped, not folded, for a zero armature: its q̇_j² node
+        // would exist, unused, and renumber every later node.
+        for (c, &a) in armature.iter().enumerate() {
+            if a != 0.0 {
+                let qd = g.var(qd_var(c));
+                let qd2 = g.mul(qd, qd);
+                let w = g.constant(0.5 * a);
+                let e = g.mul(w, qd2);
+                ke = g.add(ke, e);
+            }
+        }
         let lin_rows: Vec<Id> = p_lin
             .iter()
             .flat_map(|&e| (0..dof).map(move |j| (e, j)))
@@ -376,7 +427,11 @@ impl Tmt {
         });
         functions.push(Function {
             name: "kinetic_energy".into(),
-            doc: "Kinetic energy ½ q̇ᵀ M̄ q̇ = Σ ½ (m v² + I ω²), J.".into(),
+            doc: if has_armature {
+                "Kinetic energy ½ q̇ᵀ M̄ q̇ = Σ ½ (m v² + I ω²) + Σ_joints ½ armature q̇_j², J (SPEC.md §5).".into()
+            } else {
+                "Kinetic energy ½ q̇ᵀ M̄ q̇ = Σ ½ (m v² + I ω²), J.".into()
+            },
             inputs: Inputs::QAndQd,
             shape: Shape::Scalar,
             outputs: vec![ke],

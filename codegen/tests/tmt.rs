@@ -1,6 +1,6 @@
 //! The TMT quantities (SPEC.md §4, paper §2.2) checked numerically, through
-//! the interpreter, at random states of cat7, hopper3, pendulum2 and a
-//! 5-link chain:
+//! the interpreter, at random states of cat7, hopper3, pendulum2, a 5-link
+//! chain and cat7 with armature (`tests/models/cat7_armature.ron`):
 //!
 //! - every Jacobian against central finite differences of its position;
 //! - every convective term against finite differences of J(q) q̇ along q̇;
@@ -48,6 +48,14 @@ static HOPPER3: LazyLock<Interpreter> = LazyLock::new(|| {
 });
 static PENDULUM2: LazyLock<Interpreter> = LazyLock::new(|| {
     let m = Model::parse(include_str!("../../models/pendulum2.ron"), "pendulum2.ron").unwrap();
+    Interpreter::new(m)
+});
+/// cat7 with a rotor inertia on every joint (SPEC.md §5): energy balance and,
+/// in flight, the momenta of the bodies hold with the armature in M̄.
+static CAT7_ARMATURE: LazyLock<Interpreter> = LazyLock::new(|| {
+    let src = include_str!("../../tests/models/cat7_armature.ron");
+    let m = Model::parse(src, "cat7_armature.ron").unwrap();
+    assert!(m.joints.iter().all(|j| j.armature > 0.0));
     Interpreter::new(m)
 });
 static CHAIN5: LazyLock<Interpreter> = LazyLock::new(|| Interpreter::new(chain::chain(5)));
@@ -349,6 +357,11 @@ fn mass_matrix_is_tmt(ip: &Interpreter, q: &[f64], qd: &[f64]) -> Result<(), Tes
             }
         }
     }
+    // + diag(armature) on the joint coordinates (SPEC.md §5).
+    for (k, j) in ip.model.joints.iter().enumerate() {
+        let c = ip.model.base_dof() + k;
+        want[c * n + c] += j.armature;
+    }
     assert_close(&m, &want, 1e-12, "mass_matrix")?;
     // KE = ½ q̇ᵀ M̄ q̇ (built independently, from body velocities).
     let ke = eval(ip, "kinetic_energy", q, qd)[0];
@@ -584,6 +597,7 @@ model_tests!(cat7, CAT7, floating: true);
 model_tests!(hopper3, HOPPER3, floating: true);
 model_tests!(pendulum2, PENDULUM2, floating: false);
 model_tests!(chain5, CHAIN5, floating: true);
+model_tests!(cat7_armature, CAT7_ARMATURE, floating: true);
 
 /// The checks above can fail: a Jacobian compared with the differences of
 /// another point's position is rejected.

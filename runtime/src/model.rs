@@ -68,6 +68,9 @@ pub struct JointInfo {
     /// Servo gains Kp (N·m/rad) and Kd (N·m·s/rad).
     pub kp: f64,
     pub kd: f64,
+    /// Rotor inertia reflected to the joint, kg·m² (0 = the paper): already
+    /// on M̄'s diagonal entry of `coordinate` (SPEC.md §5).
+    pub armature: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
