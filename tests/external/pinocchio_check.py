@@ -39,7 +39,9 @@ For each model this script
        impact --contacts    qd_plus, contact impulses: impulseDynamics(q, v, J, e)
                             (states whose impact releases a pulling contact are
                             skipped: Pinocchio keeps every contact); land's
-                            rotational residual (should be 0)
+                            rotational residual (should be 0; shown but not
+                            checked for a model with armature, which has no
+                            body in land's in-joint impulse balance)
 
 Error measure: for every entry, |ours - pinocchio| / max(1, |pinocchio|) (an
 absolute error for entries of magnitude < 1, a relative one above); the script
@@ -53,10 +55,26 @@ attaches their inertia to the universe joint and leaves it out of the COM, the
 centroidal map and the potential energy; catland does the same (README,
 "Conventions"), so Pinocchio's numbers are compared as they are.
 
+Rotor inertia (`armature`, SPEC §5): URDF has no field for it.  `land urdf`
+writes a non-zero one as Drake's `drake:rotor_inertia` (with
+`drake:gear_ratio`) in a `<transmission>` per joint, which Pinocchio ignores;
+this script reads those elements back from the same URDF and sets
+Pinocchio's `model.armature` (one entry per velocity coordinate) to
+rotor_inertia * gear_ratio**2, so crba, forwardDynamics and impulseDynamics
+include it as catland's M-bar does.  Pinocchio 3 counts it in
+computeKineticEnergy; for a Pinocchio that does not (checked against an
+explicit sum over the bodies), 1/2 sum(armature v^2) is added.  A model
+without armature has no such elements and is checked as before.
+
+A model is a name compiled into land, or a path to a model file (`.ron`),
+which is checked through land's interpreter (`--file PATH --interpreted`),
+e.g. tests/models/cat7_armature.ron (cat7 with armature on every joint).
+
 Usage (from the repository root):
 
     python3 tests/external/pinocchio_check.py                 # cat7 hopper3 pendulum2
     python3 tests/external/pinocchio_check.py hopper3 --states 200 --seed 7
+    python3 tests/external/pinocchio_check.py tests/models/cat7_armature.ron
     LAND=/path/to/land python3 tests/external/pinocchio_check.py --interpreted
 """
 
@@ -67,6 +85,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pinocchio as pin
@@ -91,11 +110,79 @@ def run_land(land, args):
     return proc.stdout
 
 
+def is_file(model):
+    """A model given as a path to its file rather than by its compiled name."""
+    return model.endswith(".ron")
+
+
+def model_name(model):
+    """The model's name: itself, or its file's stem."""
+    return os.path.splitext(os.path.basename(model))[0] if is_file(model) else model
+
+
 def model_args(model, interpreted):
     """land arguments selecting the generated model, or its file through the interpreter."""
+    if is_file(model):
+        return ["--file", model, "--interpreted"]
     if interpreted:
         return ["--file", os.path.join(REPO_ROOT, "models", f"{model}.ron"), "--interpreted"]
     return ["--model", model]
+
+
+def source_args(model):
+    """land arguments naming the model for `land urdf`."""
+    return ["--file", model] if is_file(model) else ["--model", model]
+
+
+DRAKE_NS = "http://drake.mit.edu"
+
+
+def urdf_armature(urdf):
+    """{joint: armature} from the URDF's transmissions: Drake's
+    drake:rotor_inertia times drake:gear_ratio squared (ratio default 1).
+    Joints without one are absent (armature 0)."""
+    root = ET.fromstring(urdf)
+
+    def value(actuator, tag):
+        for name in (f"{{{DRAKE_NS}}}{tag}", f"drake:{tag}"):
+            el = actuator.find(name)
+            if el is not None:
+                return float(el.attrib["value"])
+        return None
+
+    out = {}
+    for tr in root.findall("transmission"):
+        joint, actuator = tr.find("joint"), tr.find("actuator")
+        if joint is None or actuator is None:
+            continue
+        rotor = value(actuator, "rotor_inertia")
+        if rotor is None:
+            continue
+        ratio = value(actuator, "gear_ratio")
+        ratio = 1.0 if ratio is None else ratio
+        out[joint.attrib["name"]] = out.get(joint.attrib["name"], 0.0) + rotor * ratio * ratio
+    return out
+
+
+def load_pinocchio(land, model_ref):
+    """The model's URDF in Pinocchio, gravity (0, -g, 0), with the armature
+    the URDF carries set on model.armature; returns (model, data, {joint: armature})."""
+    urdf = run_land(land, ["urdf"] + source_args(model_ref))
+    model = pin.buildModelFromXML(urdf)
+    model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])
+    armature = urdf_armature(urdf)
+    arm = np.zeros(model.nv)
+    for joint, a in armature.items():
+        if not model.existJointName(joint):
+            raise StructuralError(f"transmission for unknown joint `{joint}`")
+        jid = model.getJointId(joint)
+        if model.nvs[jid] != 1:
+            raise StructuralError(f"armature on joint `{joint}` with nv = {model.nvs[jid]}")
+        arm[model.idx_vs[jid]] = a
+    model.armature = arm
+    if not np.array_equal(np.asarray(model.armature), arm):
+        raise StructuralError("could not set Pinocchio's model.armature")
+    return model, model.createData(), armature
 
 
 def land_dynamics(land, model, states, interpreted, extra=()):
@@ -225,8 +312,22 @@ def pinocchio_reference(model, data, cmap, point_frames, q, qd):
     ref["angular_momentum_row"] = Ag[5, ix].copy()
 
     # Energies.  The potential energy is also summed by hand (m g y of every
-    # moving body's COM) to pin down Pinocchio's sign and zero.
-    ref["kinetic_energy"] = np.array([pin.computeKineticEnergy(model, data, qp, vp)])
+    # moving body's COM) to pin down Pinocchio's sign and zero.  The kinetic
+    # energy is summed by hand over the bodies too, to tell whether this
+    # Pinocchio counts the armature (1/2 sum a v^2) in computeKineticEnergy.
+    ke_pin = pin.computeKineticEnergy(model, data, qp, vp)
+    ke_bodies = 0.5 * sum(
+        float(data.v[j].vector @ model.inertias[j].matrix() @ data.v[j].vector) for j in range(1, model.njoints)
+    )
+    ke_armature = 0.5 * float(np.sum(np.asarray(model.armature) * vp * vp))
+    tol_ke = 1e-12 * max(1.0, abs(ke_bodies + ke_armature))
+    if abs(ke_pin - (ke_bodies + ke_armature)) <= tol_ke:
+        ke = ke_pin
+    elif abs(ke_pin - ke_bodies) <= tol_ke:
+        ke = ke_pin + ke_armature  # a Pinocchio whose kinetic energy leaves the armature out
+    else:
+        raise StructuralError(f"computeKineticEnergy {ke_pin} is neither the bodies' {ke_bodies} nor with armature")
+    ref["kinetic_energy"] = np.array([ke])
     pe_pin = pin.computePotentialEnergy(model, data, qp)
     pin.forwardKinematics(model, data, qp)
     pe_sum = sum(
@@ -262,13 +363,12 @@ def rel_err(a, b):
 
 def check_model(name, args, rng):
     """Compare one model; return {quantity: max error} (and print a table)."""
-    urdf = run_land(args.land, ["urdf", "--model", name])
-    model = pin.buildModelFromXML(urdf)
-    model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])
-    data = model.createData()
+    model, data, armature = load_pinocchio(args.land, name)
 
     # Coordinate names (and the point names) come from land itself.
-    probe = json.loads(run_land(args.land, ["dynamics", "--model", name, "--q", ",".join(["0"] * model.nv)]))
+    probe = json.loads(
+        run_land(args.land, ["dynamics"] + model_args(name, args.interpreted) + ["--q", ",".join(["0"] * model.nv)])
+    )
     cmap = CoordinateMap(model, probe["coordinates"])
     point_frames = {}
     for p in probe["points"]:
@@ -289,6 +389,8 @@ def check_model(name, args, rng):
 
     print(f"== {name}: {len(states)} states, coordinates {cmap.coords}")
     print(f"   pinocchio joint order: {[model.names[j] for j in range(1, model.njoints)]}")
+    if armature:
+        print(f"   armature (model.armature, from the URDF's drake:rotor_inertia): {armature}")
     for key, err in errors.items():
         flag = "ok" if err <= args.tol else "FAIL"
         print(f"   {key:<32s} {err:10.3e}  {flag}")
@@ -297,7 +399,8 @@ def check_model(name, args, rng):
 
 # ------------------------------------------ contacts: Eq. (1) and impacts Eq. (3)
 
-CONTACT_SETS = {"cat7": [["rear_tip"], ["front_tip"], ["rear_tip", "front_tip"]]}
+CAT7_TIPS = [["rear_tip"], ["front_tip"], ["rear_tip", "front_tip"]]
+CONTACT_SETS = {"cat7": CAT7_TIPS, "cat7_armature": CAT7_TIPS}
 
 
 def csv(v):
@@ -308,15 +411,18 @@ def check_contacts(name, args, rng):
     """`land dynamics --contacts --tau` against pinocchio.forwardDynamics with the
     tips' Jacobians and drift, and `land impact` against pinocchio.impulseDynamics,
     for single and double contact at random states; return {quantity: max error}."""
-    urdf = run_land(args.land, ["urdf", "--model", name])
-    model = pin.buildModelFromXML(urdf)
-    model.gravity.linear = np.array([0.0, -GRAVITY, 0.0])
-    data = model.createData()
-    probe = json.loads(run_land(args.land, ["dynamics", "--model", name, "--q", ",".join(["0"] * model.nv)]))
+    model, data, armature = load_pinocchio(args.land, name)
+    probe = json.loads(
+        run_land(args.land, ["dynamics"] + model_args(name, args.interpreted) + ["--q", ",".join(["0"] * model.nv)])
+    )
     cmap = CoordinateMap(model, probe["coordinates"])
     ix = cmap.v_index
     joints = [c for c in cmap.coords if c not in ("x", "y", "theta")]
     errors, skipped = {}, 0
+    # land's in-joint impulses (paper Eq. 4/8) balance the bodies only; the
+    # armature has no body, so with one the rotational residual is not 0 and
+    # is shown, not checked (it is not a Pinocchio quantity either).
+    unchecked = {}
 
     def record(key, ours_val, ref):
         errors[key] = max(errors.get(key, 0.0), rel_err(ours_val, ref))
@@ -332,7 +438,7 @@ def check_contacts(name, args, rng):
         )
         return J, gamma
 
-    for tips in CONTACT_SETS.get(name, []):
+    for tips in CONTACT_SETS.get(model_name(name), []):
         label = "+".join(tips)
         states = [cmap.sample(rng) for _ in range(args.contact_states)]
         tau = rng.uniform(-1.0, 1.0, len(joints))
@@ -373,18 +479,30 @@ def check_contacts(name, args, rng):
             record(f"{label} impact qd_plus", np.array(out["qd_plus"]), v_after[ix])
             for k, t in enumerate(tips):
                 record(f"{label} impact impulse", np.array(out["contact_impulses"][t]), imp[2 * k : 2 * k + 2])
-            record(f"{label} impact rotational_residual", np.array([out["rotational_residual"]]), np.zeros(1))
+            residual = np.array([out["rotational_residual"]])
+            if armature:
+                key = f"{label} impact rotational_residual"
+                unchecked[key] = max(unchecked.get(key, 0.0), rel_err(residual, np.zeros(1)))
+            else:
+                record(f"{label} impact rotational_residual", residual, np.zeros(1))
     if errors:
         print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released or slipped)")
         for key, err in errors.items():
             flag = "ok" if err <= args.tol else "FAIL"
             print(f"   {key:<40s} {err:10.3e}  {flag}")
+        for key, err in unchecked.items():
+            print(f"   {key:<40s} {err:10.3e}  not checked: armature (no body in the in-joint balance)")
     return errors
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("models", nargs="*", default=DEFAULT_MODELS, help="models (default: %(default)s)")
+    parser.add_argument(
+        "models",
+        nargs="*",
+        default=DEFAULT_MODELS,
+        help="model names, or paths to .ron model files (checked through the interpreter) (default: %(default)s)",
+    )
     parser.add_argument(
         "--land",
         default=os.environ.get("LAND", os.path.join(REPO_ROOT, "target", "debug", "land")),
