@@ -28,6 +28,8 @@ pub struct DropCase {
     pub inclination: f64,
     /// `Coulomb(μ)` or `NoSlip`, as in a scenario file.
     pub friction: &'static str,
+    /// `Constraint` (the paper's switching constraint) or `Envelope`.
+    pub speed_limit: &'static str,
 }
 
 /// What became of it.
@@ -63,8 +65,8 @@ pub const INCLINATIONS: [f64; 5] = [-60.0, -30.0, 0.0, 30.0, 60.0];
 /// Friction, as written in a scenario file.
 pub const FRICTIONS: [&str; 3] = ["Coulomb(0.3)", "Coulomb(0.8)", "NoSlip"];
 
-/// The whole matrix, in a fixed order.
-pub fn matrix() -> Vec<DropCase> {
+/// The whole matrix, in a fixed order, with one speed-limit model.
+pub fn matrix(speed_limit: &'static str) -> Vec<DropCase> {
     let mut cases = Vec::new();
     for &height in &HEIGHTS {
         for ground in ["rigid", "deformable"] {
@@ -79,6 +81,7 @@ pub fn matrix() -> Vec<DropCase> {
                                 posture,
                                 inclination,
                                 friction,
+                                speed_limit,
                             });
                         }
                     }
@@ -147,10 +150,11 @@ pub fn scenario_text(case: &DropCase) -> String {
     let duration = (2.0 * case.height / 9.81).sqrt() + 2.0;
     format!(
         "Scenario(model: \"cat7\", initial: Drop(clearance: {h:?}, posture: {{ {p} }}, inclination: Deg({i:?})), \
-         ground: {ground}, controller: {controller}, duration: {duration:?}, output: (interval: {duration:?}))",
+         ground: {ground}, controller: {controller}, motors: (speed_limit: {s}), duration: {duration:?}, output: (interval: {duration:?}))",
         h = case.height,
         p = posture.join(", "),
         i = case.inclination,
+        s = case.speed_limit,
     )
 }
 

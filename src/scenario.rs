@@ -148,6 +148,14 @@ pub struct MotorSpec {
     /// Angle limits as switching constraints.
     #[serde(default = "yes")]
     pub joint_stops: bool,
+    /// rad/s: a joint at rest on its stop that another impact would move
+    /// off slower than this stays there (no Zeno sequence between stops).
+    #[serde(default = "default_stop_resting_speed")]
+    pub stop_resting_speed: f64,
+}
+
+fn default_stop_resting_speed() -> f64 {
+    0.05
 }
 
 impl Default for MotorSpec {
@@ -155,6 +163,7 @@ impl Default for MotorSpec {
         MotorSpec {
             speed_limit: SpeedLimitSpec::Constraint,
             joint_stops: true,
+            stop_resting_speed: default_stop_resting_speed(),
         }
     }
 }
@@ -199,6 +208,13 @@ pub struct IntegratorSpec {
     /// Locate torque-saturation switches as events.
     #[serde(default = "yes")]
     pub locate_saturation: bool,
+    /// Energy balance tolerance relative to the run's energy scale.
+    #[serde(default = "default_energy_tolerance")]
+    pub energy_tolerance: f64,
+}
+
+fn default_energy_tolerance() -> f64 {
+    1e-6
 }
 
 fn default_step() -> f64 {
@@ -212,6 +228,7 @@ impl Default for IntegratorSpec {
     fn default() -> Self {
         IntegratorSpec {
             step: default_step(),
+            energy_tolerance: default_energy_tolerance(),
             event_tolerance: default_event_tolerance(),
             locate_saturation: true,
         }
@@ -765,6 +782,10 @@ fn sim_config(
         control_period: period,
         control_delay: delay,
         joint_stops: spec.motors.joint_stops,
+        stop_resting_speed: non_negative(
+            sub("motors", "stop_resting_speed"),
+            spec.motors.stop_resting_speed,
+        )?,
         speed_limit: match spec.motors.speed_limit {
             SpeedLimitSpec::Constraint => SpeedLimit::Constraint,
             SpeedLimitSpec::ServoOnly => SpeedLimit::ServoOnly,
@@ -772,6 +793,10 @@ fn sim_config(
             SpeedLimitSpec::Off => SpeedLimit::Off,
         },
         locate_saturation: spec.integrator.locate_saturation,
+        energy_tolerance: positive(
+            sub("integrator", "energy_tolerance"),
+            spec.integrator.energy_tolerance,
+        )?,
         stabilization: Stabilization {
             velocity_gain: non_negative(
                 sub("stabilization", "velocity_gain"),

@@ -101,6 +101,10 @@ enum Command {
         /// Only these fall heights, m (default: 0.01,0.02,0.05,0.1,0.3,1,2,5).
         #[arg(long, value_delimiter = ',')]
         heights: Vec<f64>,
+        /// The motors' speed limit: the paper's switching constraint, or
+        /// the torque–speed envelope.
+        #[arg(long, value_enum, default_value = "constraint")]
+        speed_limit: SpeedLimitArg,
         #[arg(long, default_value = "out/drops")]
         out: PathBuf,
     },
@@ -292,7 +296,11 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }
         Some(Command::Models) => emit_text(&(models::MODEL_NAMES.join("\n") + "\n")),
         Some(Command::Simulate { scenario, out }) => simulate(&scenario, &out),
-        Some(Command::Drops { heights, out }) => drops(&heights, &out),
+        Some(Command::Drops {
+            heights,
+            speed_limit,
+            out,
+        }) => drops(&heights, speed_limit, &out),
         Some(Command::Sweep {
             heights,
             scenario,
@@ -301,8 +309,19 @@ fn run(cli: Cli) -> Result<(), CliError> {
     }
 }
 
-fn drops(heights: &[f64], out: &Path) -> Result<(), CliError> {
-    let cases: Vec<_> = catland::drops::matrix()
+/// `land drops --speed-limit`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum SpeedLimitArg {
+    Constraint,
+    Envelope,
+}
+
+fn drops(heights: &[f64], speed_limit: SpeedLimitArg, out: &Path) -> Result<(), CliError> {
+    let speed_limit = match speed_limit {
+        SpeedLimitArg::Constraint => "Constraint",
+        SpeedLimitArg::Envelope => "Envelope",
+    };
+    let cases: Vec<_> = catland::drops::matrix(speed_limit)
         .into_iter()
         .filter(|c| heights.is_empty() || heights.contains(&c.height))
         .collect();

@@ -34,9 +34,9 @@
 //! every contact pushing this is exactly paper Eq. (3) or Eq. (1).
 //! No assignment consistent (Painlevé-type inconsistency at the
 //! acceleration level) is an error that reports the least-violating one.
-//! μ = ∞ (`NoSlip`, the paper's pivot) can be inconsistent where any finite
-//! μ is not (sticking would need a pulling normal force); the large-μ limit
-//! [`NO_SLIP_LIMIT`] is solved then.
+//! μ = ∞ (`NoSlip`, the paper's pivot) can be inconsistent (sticking would
+//! need a pulling normal force); those contacts then slip freely
+//! ([`NO_SLIP_FALLBACK`]), as the paper's pivot is released when it pulls.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -173,8 +173,10 @@ pub struct Solution {
     pub limits: Vec<LimitOutcome>,
     /// The multipliers of the bilateral rows.
     pub bilateral: Vec<f64>,
-    /// The largest violation of any condition or complementarity product
-    /// |λ w|, in the problem's units (0 up to rounding).
+    /// The largest violation of any condition, relative to the problem's
+    /// force and row-value scales (λ against max |λ|, w against the free
+    /// row values), or of a complementarity product |λ w| relative to their
+    /// product: 0 up to rounding.
     pub residual: f64,
     /// Assignments tried before this one was accepted.
     pub tried: usize,
@@ -203,11 +205,12 @@ pub struct Inconsistent {
     pub best: Option<Solution>,
 }
 
-/// The friction coefficient that stands for μ = ∞ when μ = ∞ has no
-/// consistent solution: sticking would need a pulling normal force or
-/// impulse, which any finite μ resolves by sliding (the velocity-level
-/// problem with finite μ always has a solution).
-pub const NO_SLIP_LIMIT: f64 = 1e4;
+/// The friction coefficient a `NoSlip` contact slides with when μ = ∞ has
+/// no consistent solution (sticking would need a pulling normal force or
+/// impulse): the tip slips freely, as the paper's pivot does when its
+/// constraint would pull (ours). Frictionless problems always have a
+/// solution (their matrix is symmetric positive semi-definite).
+pub const NO_SLIP_FALLBACK: f64 = 0.0;
 
 /// Relative tolerance of the consistency check.
 pub const TOLERANCE: f64 = 1e-9;
@@ -311,14 +314,14 @@ struct Trial {
 impl Problem {
     /// Solves the problem, trying assignments in order of distance from
     /// `guess`. Without a consistent assignment under μ = ∞ (`NoSlip`),
-    /// solves again in the large-μ limit [`NO_SLIP_LIMIT`].
+    /// solves again with those contacts slipping freely ([`NO_SLIP_FALLBACK`]).
     pub fn solve(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
         match self.enumerate(guess) {
             Err(e) if self.contacts.iter().any(|c| c.friction == Friction::NoSlip) => {
                 let mut limit = self.clone();
                 for c in &mut limit.contacts {
                     if c.friction == Friction::NoSlip {
-                        c.friction = Friction::Coulomb(NO_SLIP_LIMIT);
+                        c.friction = Friction::Coulomb(NO_SLIP_FALLBACK);
                     }
                 }
                 limit.enumerate(guess).map_err(|_| e)
@@ -518,8 +521,11 @@ impl Problem {
         // (relative violation, raw violation, row)
         let mut worst = (0.0_f64, Vec::new());
         let mut residual: f64 = 0.0;
-        let mut note = |rel: f64, raw: f64, row: Row| {
-            residual = residual.max(raw);
+        // (relative violation, relative size for the report, row): the
+        // products |λ w| of closed rows vanish by construction and are
+        // reported, not checked.
+        let mut note = |rel: f64, report: f64, row: Row| {
+            residual = residual.max(report);
             if rel > TOLERANCE {
                 if rel > worst.0 {
                     worst.0 = rel;
@@ -544,25 +550,27 @@ impl Problem {
             };
             match status {
                 ContactStatus::Separated => {
-                    note((-w_n).max(0.0) / scale_w, (-w_n).max(0.0), Row::ContactNormal(i))
+                    let v = (-w_n).max(0.0) / scale_w;
+                    note(v, v, Row::ContactNormal(i))
                 }
                 _ if c.held => {}
                 _ => {
-                    note((-l_n).max(0.0) / scale_l, (-l_n).max(0.0), Row::ContactNormal(i));
-                    note(0.0, (l_n * w_n).abs(), Row::ContactNormal(i));
+                    let v = (-l_n).max(0.0) / scale_l;
+                    note(v, v, Row::ContactNormal(i));
+                    note(0.0, (l_n * w_n).abs() / (scale_l * scale_w), Row::ContactNormal(i));
                 }
             }
             match status {
                 _ if c.held => {}
                 ContactStatus::Stick if mu.is_finite() => {
                     let excess = (l_t.abs() - mu * l_n).max(0.0);
-                    note(excess / scale_l, excess, Row::ContactTangent(i));
+                    note(excess / scale_l, excess / scale_l, Row::ContactTangent(i));
                 }
                 // A slide that starts (v_t = 0) must start against its
                 // friction; one already sliding may decelerate.
                 ContactStatus::Slide(s) if mu > 0.0 && c.tangential == Tangential::Free => {
                     let wrong = (-s * w_t).max(0.0);
-                    note(wrong / scale_w, wrong * l_n.abs(), Row::ContactTangent(i));
+                    note(wrong / scale_w, wrong / scale_w, Row::ContactTangent(i));
                 }
                 _ => {}
             }
@@ -578,10 +586,12 @@ impl Problem {
             let w = l.row.dot(&y) + l.offset;
             let force = if active[k] { take() } else { 0.0 };
             if active[k] {
-                note((-force).max(0.0) / scale_l, (-force).max(0.0), Row::Limit(k));
-                note(0.0, (force * w).abs(), Row::Limit(k));
+                let v = (-force).max(0.0) / scale_l;
+                note(v, v, Row::Limit(k));
+                note(0.0, (force * w).abs() / (scale_l * scale_w), Row::Limit(k));
             } else {
-                note((-w).max(0.0) / scale_w, (-w).max(0.0), Row::Limit(k));
+                let v = (-w).max(0.0) / scale_w;
+                note(v, v, Row::Limit(k));
             }
             limits.push(LimitOutcome {
                 active: active[k],

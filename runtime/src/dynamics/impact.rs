@@ -15,8 +15,8 @@
 //! stop, `P_s ≥ 0 ⟂ q̇⁺ ≥ 0` in the stop's direction (plastic). With every
 //! contact pushing, every stop holding and μ = ∞ this is exactly Eq. (3).
 //! When μ = ∞ (`NoSlip`) has no consistent solution (sticking would need a
-//! pulling normal impulse) the large-μ limit is used
-//! ([`crate::dynamics::complementarity::NO_SLIP_LIMIT`]).
+//! pulling normal impulse) those contacts slip freely
+//! ([`crate::dynamics::complementarity::NO_SLIP_FALLBACK`]).
 //!
 //! One solver serves the fixed-size models ([`solve_impact`], the
 //! simulator) and size-erased ones ([`solve_impact_dyn`], the CLI).
@@ -46,8 +46,13 @@ pub enum ImpactKind {
         /// ([`ContactRows::held`]).
         held: bool,
     },
-    /// A joint at a stop: coordinate, and whether it is the upper stop.
-    Stop { coordinate: usize, upper: bool },
+    /// A joint at a stop: coordinate, and whether it is the upper stop;
+    /// `held`: the joint stays at its stop whatever the sign of its impulse.
+    Stop {
+        coordinate: usize,
+        upper: bool,
+        held: bool,
+    },
 }
 
 impl ImpactConstraint {
@@ -89,10 +94,11 @@ impl ImpactConstraint {
         self
     }
 
-    /// The same contact held closed whatever the sign of its impulse.
+    /// The same contact (or stop) held closed whatever the sign of its
+    /// impulse (ends a Zeno sequence; [`ContactRows::held`]).
     pub fn held(mut self) -> Self {
-        if let ImpactKind::Contact { held: h, .. } = &mut self.kind {
-            *h = true;
+        match &mut self.kind {
+            ImpactKind::Contact { held, .. } | ImpactKind::Stop { held, .. } => *held = true,
         }
         self
     }
@@ -103,7 +109,11 @@ impl ImpactConstraint {
     pub fn joint_stop(name: &str, coordinate: usize, upper: bool) -> Self {
         ImpactConstraint {
             name: name.to_string(),
-            kind: ImpactKind::Stop { coordinate, upper },
+            kind: ImpactKind::Stop {
+                coordinate,
+                upper,
+                held: false,
+            },
         }
     }
 }
@@ -164,6 +174,7 @@ fn solve_rows(
     let n = qd_minus.len();
     let mut contacts = Vec::new();
     let mut limits = Vec::new();
+    let mut bilateral = Vec::new();
     for c in constraints {
         match &c.kind {
             ImpactKind::Contact {
@@ -183,14 +194,23 @@ fn solve_rows(
                     held: *held,
                 });
             }
-            ImpactKind::Stop { coordinate, upper } => {
+            ImpactKind::Stop {
+                coordinate,
+                upper,
+                held,
+            } => {
                 let outward = if *upper { 1.0 } else { -1.0 };
                 let mut row = DVector::zeros(n);
                 row[*coordinate] = -outward;
-                limits.push(LimitRow {
+                let row = LimitRow {
                     row,
                     offset: -outward * qd_minus[*coordinate],
-                });
+                };
+                if *held {
+                    bilateral.push(row);
+                } else {
+                    limits.push(row);
+                }
             }
         }
     }
@@ -199,10 +219,10 @@ fn solve_rows(
         free: DVector::zeros(n),
         contacts,
         limits,
-        bilateral: Vec::new(),
+        bilateral,
     };
     let solution = problem.solve(&Guess::all_engaged(&problem))?;
-    let (mut ci, mut li) = (0, 0);
+    let (mut ci, mut li, mut bi) = (0, 0, 0);
     let mut impulses = Vec::new();
     let mut released = Vec::new();
     for c in constraints {
@@ -220,14 +240,20 @@ fn solve_rows(
                     });
                 }
             }
-            ImpactKind::Stop { upper, .. } => {
-                let o = solution.limits[li];
-                li += 1;
-                if o.active {
+            ImpactKind::Stop { upper, held, .. } => {
+                let (active, force) = if *held {
+                    bi += 1;
+                    (true, solution.bilateral[bi - 1])
+                } else {
+                    li += 1;
+                    let o = solution.limits[li - 1];
+                    (o.active, o.force)
+                };
+                if active {
                     let outward = if *upper { 1.0 } else { -1.0 };
                     impulses.push(ConstraintImpulse {
                         name: c.name.clone(),
-                        impulse: DVector::from_vec(vec![-outward * o.force]),
+                        impulse: DVector::from_vec(vec![-outward * force]),
                         sliding: false,
                     });
                 } else {

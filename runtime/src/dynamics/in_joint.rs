@@ -19,9 +19,9 @@
 //! leaves to the root, one body at a time.
 //!
 //! Checks that come for free: at a revolute joint the moment impulse must
-//! equal the joint-stop impulse on its coordinate (zero without a stop: an
-//! ideal pin transmits no moment); the difference is the joint's
-//! *rotational residual*. On a floating base nothing holds the root, so
+//! equal the joint-stop impulse on its coordinate plus its rotor's impulse
+//! `armature · Δq̇_j` (zero without a stop or rotor: an ideal pin transmits
+//! no moment); the difference is the joint's *rotational residual*. On a floating base nothing holds the root, so
 //! its own balance (what the world would have to supply) is a residual too;
 //! on a fixed base it is the world's reaction, reported as the joint `root`
 //! between `world` and the root body.
@@ -286,7 +286,22 @@ pub fn in_joint_impulses<M: Model<N>, const N: usize>(
     model.body_poses(q, &mut poses);
     model.body_jacobians(q, &mut jacobians);
     let jumps: Vec<Vector3<f64>> = jacobians.iter().map(|t| t * delta_qd).collect();
-    from_body_jumps(info, &poses, &jumps, contacts, stops)
+    let stops = with_rotors(info, delta_qd.as_slice(), stops);
+    from_body_jumps(info, &poses, &jumps, contacts, &stops)
+}
+
+/// The stop impulses plus each joint's rotor impulse `armature · Δq̇_j`: a
+/// geared servo's rotor (SPEC.md §5) exchanges that moment impulse between
+/// the two links of its joint, so an ideal joint's moment is the sum.
+fn with_rotors(info: &ModelInfo, delta_qd: &[f64], stops: &[(usize, f64)]) -> Vec<(usize, f64)> {
+    let mut all = stops.to_vec();
+    all.extend(
+        info.joints
+            .iter()
+            .filter(|j| j.armature != 0.0)
+            .map(|j| (j.coordinate, j.armature * delta_qd[j.coordinate])),
+    );
+    all
 }
 
 /// [`in_joint_impulses`] for a size-erased model (`q`, `delta_qd`: dof
@@ -318,5 +333,6 @@ pub fn in_joint_impulses_dyn(
             Vector3::new(v[0], v[1], v[2])
         })
         .collect();
-    from_body_jumps(model.info(), &poses, &jumps, contacts, stops)
+    let stops = with_rotors(model.info(), delta_qd, stops);
+    from_body_jumps(model.info(), &poses, &jumps, contacts, &stops)
 }

@@ -24,7 +24,7 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, DVector, SMatrix, Vector2};
 
 use crate::contact::{Friction, Touchdown};
-use crate::dynamics::complementarity::NO_SLIP_LIMIT;
+use crate::dynamics::complementarity::NO_SLIP_FALLBACK;
 use crate::dynamics::complementarity::{
     ContactRows, ContactStatus, Guess, Inconsistent, LimitRow, Problem, Row, Tangential,
 };
@@ -32,7 +32,7 @@ use crate::model::Model;
 use crate::sim::events::EventKind;
 use crate::sim::flow::{ContactMode, JointMode, Modes, Stabilization};
 use crate::sim::simulate::{
-    POSITION_TOLERANCE, SimError, SpeedLimit, TANGENTIAL_REST, VELOCITY_TOLERANCE,
+    POSITION_TOLERANCE, SimError, TANGENTIAL_REST, VELOCITY_TOLERANCE,
 };
 
 use super::simulate::Sim;
@@ -303,10 +303,12 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 } else {
                     Tangential::Sliding(v.x.signum())
                 };
-                // μ = ∞ cannot slide: a tip an impact left sliding slides
-                // in the large-μ limit until it sticks.
+                // μ = ∞ cannot slide: a tip an impact left slipping slips
+                // freely until it stops, then sticks.
                 let friction = match (friction, tangential) {
-                    (Friction::NoSlip, Tangential::Sliding(_)) => Friction::Coulomb(NO_SLIP_LIMIT),
+                    (Friction::NoSlip, Tangential::Sliding(_)) => {
+                        Friction::Coulomb(NO_SLIP_FALLBACK)
+                    }
                     (f, _) => f,
                 };
                 guess.contacts.push(match (*mode, tangential) {
@@ -391,7 +393,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
             }
         }
-        let speed_limited = self.config.speed_limit == SpeedLimit::Constraint;
+        let speed_limited = self.switches.speed_limit_constraint;
         if speed_limited && qd.abs() >= joint.max_speed - VELOCITY_TOLERANCE {
             return Some(Limit::Speed {
                 joint: j,

@@ -187,20 +187,22 @@ pub fn event_values<M: Model<N>, const N: usize>(
     for (j, mode) in modes.joints.iter().enumerate() {
         let joint = &system.info.joints[j];
         let (q, qd) = (x.q[joint.coordinate], x.qd[joint.coordinate]);
+        // A joint not held at a stop can reach one (also while it runs at
+        // its speed limit).
+        if switches.joint_stops && !matches!(mode, JointMode::AtStop { .. }) {
+            push(
+                EventKind::StopReached(j, true),
+                joint.upper - q,
+                Crossing::Falling(m.position),
+            );
+            push(
+                EventKind::StopReached(j, false),
+                q - joint.lower,
+                Crossing::Falling(m.position),
+            );
+        }
         match *mode {
             JointMode::Free => {
-                if switches.joint_stops {
-                    push(
-                        EventKind::StopReached(j, true),
-                        joint.upper - q,
-                        Crossing::Falling(m.position),
-                    );
-                    push(
-                        EventKind::StopReached(j, false),
-                        q - joint.lower,
-                        Crossing::Falling(m.position),
-                    );
-                }
                 if switches.speed_limit_constraint {
                     let limit = joint.max_speed;
                     push(

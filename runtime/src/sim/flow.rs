@@ -11,7 +11,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::contact::{Friction, Surface};
 use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
-use crate::dynamics::complementarity::NO_SLIP_LIMIT;
+use crate::dynamics::complementarity::NO_SLIP_FALLBACK;
 use crate::model::{Model, ModelInfo};
 use crate::sim::servo::{CommandSchedule, Servo};
 
@@ -206,12 +206,11 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             .coefficient()
     }
 
-    /// μ of a sliding contact: the surface's, or the large-μ limit
-    /// [`NO_SLIP_LIMIT`] for `NoSlip` (a tip that an impact left sliding
-    /// under μ = ∞ decelerates in that limit until it sticks).
+    /// μ of a sliding contact: the surface's, or [`NO_SLIP_FALLBACK`] for
+    /// `NoSlip` (a tip slips under μ = ∞ only where sticking would pull).
     pub fn sliding_friction(&self) -> f64 {
         let mu = self.friction();
-        if mu.is_finite() { mu } else { NO_SLIP_LIMIT }
+        if mu.is_finite() { mu } else { NO_SLIP_FALLBACK }
     }
 
     /// Stage 1: M̄, d_EOM, the servo torques and the deformable ground's

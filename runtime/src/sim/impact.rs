@@ -62,8 +62,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             })
         };
         let mut result = solve(&constraints)?;
-        // No Zeno: a resting tip that this impact would lift slower than
-        // the resting speed stays closed.
+        // No Zeno: a resting tip (stop) that this impact would lift
+        // (release) slower than the resting speed stays closed.
         let resting = self.system.surface.map_or(0.0, |s| s.resting_speed());
         let mut held = Vec::new();
         for (k, &(i, .., arriving)) in candidates.tips.iter().enumerate() {
@@ -71,6 +71,15 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             if !arriving && v.y > 0.0 && v.y < resting {
                 constraints[k] = constraints[k].clone().held();
                 held.push(self.tip_name(i));
+            }
+        }
+        let offset = candidates.tips.len();
+        for (k, &(j, upper, arriving)) in candidates.stops.iter().enumerate() {
+            let c = info.joints[j].coordinate;
+            let inward = if upper { -1.0 } else { 1.0 } * result.qd_plus[c];
+            if !arriving && inward > 0.0 && inward < self.config.stop_resting_speed {
+                constraints[offset + k] = constraints[offset + k].clone().held();
+                held.push(format!("{}_stop", info.joints[j].name));
             }
         }
         if !held.is_empty() {

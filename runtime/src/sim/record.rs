@@ -161,6 +161,8 @@ pub struct Summary {
     /// Simulated time reached, s.
     pub duration: f64,
     pub steps: usize,
+    /// Steps taken again with half the step for the energy tolerance.
+    pub rejected_steps: usize,
     pub flow_evaluations: usize,
     pub events: BTreeMap<String, usize>,
     /// KE + PE + elastic energy, J.

@@ -49,8 +49,14 @@ pub enum SpeedLimit {
 pub struct SimConfig {
     /// Simulated time, s.
     pub duration: f64,
-    /// Runge–Kutta step, s.
+    /// Largest Runge–Kutta step, s (the step the integrator starts with).
     pub step: f64,
+    /// The energy balance's tolerance, relative to the run's energy scale
+    /// E_ref = max(|E₀|, m g · 0.01 m): each step's share of it is
+    /// `energy_tolerance · E_ref · h / duration`; a step that misses its
+    /// share is halved and taken again, and a run whose final residual
+    /// misses the whole tolerance fails (never a silently wrong success).
+    pub energy_tolerance: f64,
     /// Width of the bracket an event is located in, s.
     pub event_tolerance: f64,
     /// Time between output samples, s (events add samples).
@@ -60,6 +66,10 @@ pub struct SimConfig {
     /// Control delay h, s.
     pub control_delay: f64,
     pub joint_stops: bool,
+    /// A joint resting at its stop that a neighbour's impact would move
+    /// off it slower than this stays (rad/s; ends Zeno sequences between
+    /// stops, as the surface's bounce threshold does between contacts).
+    pub stop_resting_speed: f64,
     pub speed_limit: SpeedLimit,
     /// Locate the instants a servo enters or leaves torque saturation.
     pub locate_saturation: bool,
@@ -111,6 +121,15 @@ pub enum SimError {
     Output(String),
     #[error("{0} contact tips; at most {max} are supported", max = MAX_TIPS)]
     TooManyTips(usize),
+    #[error(
+        "at t = {t:.6} s: the energy balance residual {residual:.3e} J exceeds the tolerance {limit:.3e} J (`integrator.energy_tolerance`); {advice}"
+    )]
+    Accuracy {
+        t: f64,
+        residual: f64,
+        limit: f64,
+        advice: &'static str,
+    },
 }
 
 /// Limits below which a state counts as "at" a surface or limit.
@@ -139,7 +158,14 @@ pub(super) struct Sim<'a, M, const N: usize> {
     pub(super) event_count: usize,
     pub(super) next_output: usize,
     pub(super) next_control: usize,
+    /// The step the integrator takes next, s (≤ `config.step`).
+    pub(super) h: f64,
+    /// The energy scale the balance tolerance is relative to, J.
+    pub(super) energy_scale: f64,
 }
+
+/// Steps are not halved below this, s.
+const MIN_STEP: f64 = 1e-9;
 
 /// Simulates `model` from (q0, q̇0) and reports to `observer`. The summary
 /// is returned in every case; `summary.failure` says why a run stopped
@@ -219,7 +245,9 @@ pub fn simulate<M: Model<N>, const N: usize>(
     let mut sim = Sim {
         switches: EventSwitches {
             joint_stops: config.joint_stops,
-            speed_limit_constraint: config.speed_limit == SpeedLimit::Constraint,
+            // Motors off: no motor speed limit.
+            speed_limit_constraint: config.speed_limit == SpeedLimit::Constraint
+                && controller.powered(),
             saturation: config.locate_saturation,
         },
         system,
@@ -238,8 +266,16 @@ pub fn simulate<M: Model<N>, const N: usize>(
         event_count: 0,
         next_output: 0,
         next_control: 0,
+        h: config.step,
+        energy_scale: 0.0,
     };
     sim.summary.energy_start = sim.energy();
+    sim.energy_scale = sim
+        .summary
+        .energy_start
+        .abs()
+        .max(info.mobile_mass * info.gravity * 0.01)
+        .max(f64::MIN_POSITIVE);
     let result = sim.run();
     sim.finish(start, result)
 }
@@ -251,15 +287,15 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         self.time_events()?;
         let end = self.config.duration;
         while self.t < end - 1e-12 {
-            let t_next = self
-                .next_time_event()
-                .min(self.t + self.config.step)
-                .min(end);
+            let t_next = self.next_time_event().min(self.t + self.h).min(end);
             let clock = Instant::now();
             let h = t_next - self.t;
             let (x_end, flow_end) = self.integrate(h)?;
             self.summary.steps += 1;
             self.summary.time_split.integration += clock.elapsed().as_secs_f64();
+            if !self.accurate(h, &x_end, &flow_end)? {
+                continue;
+            }
             let g0 = self.event_values(&self.x, &self.flow);
             let g1 = self.event_values(&x_end, &flow_end);
             let crossed = g0.crossed(&g1);
@@ -290,6 +326,54 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         Ok(())
     }
 
+    /// Work done on the robot minus its energy: constant along an exact
+    /// solution between events.
+    fn balance(&self, x: &Continuous<N>, flow: &Flow<N>) -> f64 {
+        let w = x.work;
+        let energy = self.system.model.kinetic_energy(&x.q, &x.qd)
+            + self.system.model.potential_energy(&x.q)
+            + flow.stored_energy;
+        w.servo + w.damper + w.speed_limit + w.constraint + w.friction - energy
+    }
+
+    /// Whether a step of `h` to `x_end` met its share of the energy
+    /// tolerance; if not, the next step is halved (and `false` returned:
+    /// take it again). A step well inside its share lets the next one grow.
+    fn accurate(
+        &mut self,
+        h: f64,
+        x_end: &Continuous<N>,
+        flow_end: &Flow<N>,
+    ) -> Result<bool, SimError> {
+        let (b0, b1) = (self.balance(&self.x, &self.flow), self.balance(x_end, flow_end));
+        let error = (b1 - b0).abs();
+        // Rounding in the balance (sums of terms of the energy's size) is
+        // not the integrator's error: below it a step is always accepted.
+        let rounding = 1e-12 * (self.energy_scale + b0.abs() + b1.abs());
+        let share = (0.5 * self.config.energy_tolerance * self.energy_scale * h
+            / self.config.duration)
+            .max(rounding);
+        if error > share {
+            if h <= MIN_STEP {
+                return Err(SimError::Accuracy {
+                    t: self.t,
+                    residual: error,
+                    limit: share,
+                    advice: "the steps cannot be refined further: raise the tolerance, or check the model and scenario",
+                });
+            }
+            self.summary.rejected_steps += 1;
+            self.h = (0.5 * h).max(MIN_STEP);
+            return Ok(false);
+        }
+        // RK4's local error grows as h⁵: doubling keeps it within share
+        // when it is below share/32 now.
+        if (error < share / 32.0 || error <= rounding) && h >= 0.999 * self.h {
+            self.h = (2.0 * self.h).min(self.config.step);
+        }
+        Ok(true)
+    }
+
     fn finish(
         mut self,
         start: Instant,
@@ -312,6 +396,19 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         s.dissipated = dissipated;
         s.energy_balance_residual = s.energy_start - s.energy_end - dissipated.total();
         s.wall_time = start.elapsed().as_secs_f64();
+        let limit = self.config.energy_tolerance * self.energy_scale;
+        let result = result.and_then(|()| {
+            if s.energy_balance_residual.abs() > limit {
+                Err(SimError::Accuracy {
+                    t: self.t,
+                    residual: s.energy_balance_residual,
+                    limit,
+                    advice: "reduce `integrator.step`",
+                })
+            } else {
+                Ok(())
+            }
+        });
         let error = result.err();
         if let Some(e) = &error {
             s.failure = Some(e.to_string());
