@@ -6,8 +6,8 @@
 use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
-use catland_runtime::dynamics::constrained::solve_dyn;
 use catland_runtime::dynamics::complementarity::{Friction, Inconsistent};
+use catland_runtime::dynamics::constrained::solve_dyn;
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact_dyn};
 use catland_runtime::dynamics::in_joint::{AxisComponents, in_joint_impulses_dyn};
 use catland_runtime::model::{ModelInfo, PointRole};

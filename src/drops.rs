@@ -280,10 +280,7 @@ pub fn write(results: &[DropResult], dir: &Path) -> Result<(), String> {
         std::fs::write(dir.join(name), text)
             .map_err(|e| format!("{}: {e}", dir.join(name).display()))
     };
-    w(
-        "drops.txt",
-        table(results) + "\n" + &totals(results) + "\n",
-    )?;
+    w("drops.txt", table(results) + "\n" + &totals(results) + "\n")?;
     w(
         "drops.json",
         serde_json::to_string_pretty(results).expect("serializes"),

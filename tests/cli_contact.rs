@@ -203,18 +203,21 @@ fn dynamics_constraint_errors_are_clear() {
 // impact
 // ---------------------------------------------------------------------------
 
-const IMPACT_KEYS: [&str; 11] = [
+const IMPACT_KEYS: [&str; 14] = [
     "coordinates",
+    "complementarity_residual",
     "contact_impulses",
     "joint_impulses",
     "kinetic_energy_after",
     "kinetic_energy_before",
+    "normal_impulses",
     "qd_plus",
     "released",
-    "slipped",
     "root_residual",
     "rotational_residual",
+    "sliding",
     "stop_impulses",
+    "tangential_impulses",
 ];
 
 fn impact(extra: &[&str]) -> Value {
@@ -423,4 +426,131 @@ fn impact_errors_are_clear() {
     // A missing required flag is a usage error (status 2).
     let o = land(&["impact", &q, "--contacts=rear_tip"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+// ---------------------------------------------------------------------------
+// complementarity: --unilateral and --friction
+// ---------------------------------------------------------------------------
+
+/// cat7 standing on both tips, legs slightly bent, at rest.
+const STAND: [f64; 8] = [0.0, 0.2, 0.0, 0.0, 0.3, -0.6, -0.3, 0.6];
+
+fn com_balance(v: &Value, q: &SVector<f64, 8>, qd: &SVector<f64, 8>) -> nalgebra::Vector2<f64> {
+    let m = cat7::Model;
+    let qdd = s8(vector(&v["qdd"]).as_slice());
+    let a = m.com_jacobian(q) * qdd + m.com_jdot_qd(q, qd);
+    let mut f = nalgebra::Vector2::new(0.0, -cat7::INFO.total_mass * 9.81);
+    for tip in ["rear_tip", "front_tip"] {
+        let l = vector(&v["lambda"][tip]);
+        f += nalgebra::Vector2::new(l[0], l[1]);
+    }
+    cat7::INFO.total_mass * a - f
+}
+
+#[test]
+fn unilateral_contacts_stick_slide_or_lift_off_as_the_problem_says() {
+    let q = s8(&STAND);
+    let zero = SVector::<f64, 8>::zeros();
+    let at_rest = json(&[
+        "dynamics",
+        &format!("--q={}", csv(&STAND)),
+        "--contacts",
+        "rear_tip,front_tip",
+        "--unilateral",
+    ]);
+    // Standing at rest with μ = 0.8 (the default): both stick, both push,
+    // inside the cone, and Newton's law holds for the COM.
+    for tip in ["rear_tip", "front_tip"] {
+        assert_eq!(at_rest["contact_status"][tip], "stick");
+        let l = vector(&at_rest["lambda"][tip]);
+        assert!(l[1] > 0.0 && l[0].abs() <= 0.8 * l[1], "{tip}: {l}");
+    }
+    assert!(com_balance(&at_rest, &q, &zero).amax() < 1e-9);
+    assert!(at_rest["complementarity_residual"].as_f64().unwrap() < 1e-12);
+    // Frictionless: the tips slide, with no tangential force.
+    let slip = json(&[
+        "dynamics",
+        &format!("--q={}", csv(&STAND)),
+        "--contacts",
+        "rear_tip,front_tip",
+        "--unilateral",
+        "--friction",
+        "0",
+    ]);
+    for tip in ["rear_tip", "front_tip"] {
+        assert_eq!(slip["contact_status"][tip], "slide");
+        assert_eq!(vector(&slip["lambda"][tip])[0], 0.0);
+    }
+    assert!(com_balance(&slip, &q, &zero).amax() < 1e-9);
+    // Spinning nose-down fast: both tips lift off, q̈ is free flight.
+    let qd = [0.0, 0.0, -20.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let spin = json(&[
+        "dynamics",
+        &format!("--q={}", csv(&STAND)),
+        &format!("--qd={}", csv(&qd)),
+        "--contacts",
+        "rear_tip,front_tip",
+        "--unilateral",
+        "--friction",
+        "0.3",
+    ]);
+    let free = json(&[
+        "dynamics",
+        &format!("--q={}", csv(&STAND)),
+        &format!("--qd={}", csv(&qd)),
+    ]);
+    for tip in ["rear_tip", "front_tip"] {
+        assert_eq!(spin["contact_status"][tip], "lift_off");
+    }
+    assert!((vector(&spin["qdd"]) - vector(&free["qdd"])).amax() < 1e-9);
+    // Bilateral pivots (no --unilateral) report no status.
+    let pinned = json(&[
+        "dynamics",
+        &format!("--q={}", csv(&STAND)),
+        &format!("--qd={}", csv(&qd)),
+        "--contacts",
+        "rear_tip,front_tip",
+    ]);
+    assert!(pinned.get("contact_status").is_none());
+}
+
+#[test]
+fn impact_with_friction_slides_on_the_cone_edge() {
+    // Fast forward, slow down: with μ = 0.1 the rear tip cannot stick.
+    let qd = [2.3, -3.0, 0.2, 0.0, 2.0, -1.0, -2.0, 1.0];
+    let v = json(&[
+        "impact",
+        &format!("--q={}", csv(&Q)),
+        &format!("--qd-minus={}", csv(&qd)),
+        "--contacts",
+        "rear_tip",
+        "--friction",
+        "0.1",
+    ]);
+    assert_eq!(v["sliding"], serde_json::json!(["rear_tip"]));
+    let (pn, pt) = (
+        v["normal_impulses"]["rear_tip"].as_f64().unwrap(),
+        v["tangential_impulses"]["rear_tip"].as_f64().unwrap(),
+    );
+    assert!(pn > 0.0 && (pt.abs() - 0.1 * pn).abs() < 1e-12, "{pn} {pt}");
+    assert_eq!(
+        vector(&v["contact_impulses"]["rear_tip"]),
+        DVector::from_vec(vec![pt, pn])
+    );
+    assert!(v["complementarity_residual"].as_f64().unwrap() < 1e-12);
+    // The default is the paper's pivot: it sticks.
+    let pivot = impact(&["--contacts", "rear_tip"]);
+    assert_eq!(pivot["sliding"], serde_json::json!([]));
+    let err = fails(&[
+        "impact",
+        &format!("--q={}", csv(&Q)),
+        &format!("--qd-minus={}", csv(&qd)),
+        "--contacts",
+        "rear_tip",
+        "--friction=-1",
+    ]);
+    assert!(
+        err.contains("--friction") && err.contains("noslip"),
+        "{err}"
+    );
 }

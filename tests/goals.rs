@@ -230,6 +230,7 @@ fn ground() -> DeformableGround {
         exponent: 1.0,
         damping: 20.0,
         damping_depth: 0.01,
+        friction: catland_runtime::contact::Friction::NoSlip,
     }
 }
 

@@ -82,14 +82,14 @@ fn impact_and_joints<const N: usize>(
         c.push(ImpactConstraint::joint_stop(
             "stop",
             coordinate,
-            N,
             qd[coordinate] > 0.0,
         ));
     }
     let r = solve_impact(&m.mass_matrix(q), qd, &c).unwrap();
     let mut contacts = Vec::new();
     let mut stops = Vec::new();
-    for (name, rho) in &r.impulses {
+    for c in &r.impulses {
+        let (name, rho) = (&c.name, &c.impulse);
         match info.point_index(name) {
             Some(i) => contacts.push((i, Vector2::new(rho[0], rho[1]))),
             None => stops.push((stop.unwrap(), rho[0])),
@@ -235,9 +235,16 @@ fn cat7_reports_every_joint_with_its_links() {
 fn inconsistent_inputs_give_a_residual() {
     let m = cat7::Model;
     let mut rng = Lcg(11);
-    let (q, qd) = random_state(&m, &mut rng);
-    let (delta, contacts, stops, _) = impact_and_joints(&m, &q, &qd, &["rear_tip"], Some(7), 0.0);
-    assert_eq!(stops.len(), 1, "qbs is stopped");
+    // A state whose impact needs the qbs stop (the contact's impulse alone
+    // does not stop the joint moving into it).
+    let (q, delta, contacts, stops) = (0..50)
+        .find_map(|_| {
+            let (q, qd) = random_state(&m, &mut rng);
+            let (delta, contacts, stops, _) =
+                impact_and_joints(&m, &q, &qd, &["rear_tip"], Some(7), 0.0);
+            (stops.len() == 1).then_some((q, delta, contacts, stops))
+        })
+        .expect("a state where qbs is stopped");
     let forgot = in_joint_impulses(&m, &q, &delta, &contacts, &[]).unwrap();
     assert!((forgot.rotational_residual - stops[0].1.abs()).abs() < 1e-10);
     let mut wrong = delta;
@@ -327,7 +334,7 @@ fn size_erased_paths_agree() {
                         0.05,
                     )
                 })
-                .chain([ImpactConstraint::joint_stop("stop", 6, 8, qd[6] > 0.0)])
+                .chain([ImpactConstraint::joint_stop("stop", 6, qd[6] > 0.0)])
                 .collect();
             let mm = dm.mass_matrix(q.as_slice());
             let rd = solve_impact_dyn(&mm, &DVector::from_column_slice(qd.as_slice()), &c).unwrap();

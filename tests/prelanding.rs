@@ -110,10 +110,10 @@ fn hand_case_rigid_fall_plastic_impact() {
     let contact =
         ImpactConstraint::contact("rear_tip", &cat7::Model.point_jacobian(c, &q), 0.0, 0.0);
     let r = solve_impact(&cat7::Model.mass_matrix(&q), &v8(&s.qd_minus), &[contact]).unwrap();
-    assert!(r.released.is_empty() && r.slipped.is_empty());
+    assert!(r.released.is_empty() && r.sliding().is_empty());
     assert!((r.qd_plus - v8(&s.qd_plus)).amax() < 1e-10);
-    assert!((r.impulses[0].1[0] - s.contact_impulse[0]).abs() < 1e-10);
-    assert!((r.impulses[0].1[1] - s.contact_impulse[1]).abs() < 1e-10);
+    assert!((r.impulses[0].impulse[0] - s.contact_impulse[0]).abs() < 1e-10);
+    assert!((r.impulses[0].impulse[1] - s.contact_impulse[1]).abs() < 1e-10);
     // Pushing, and the tip's approach velocity is the fall speed.
     assert!(s.contact_impulse[1] > 0.0);
     assert!((s.tip_velocity_before[1] + v).abs() < 1e-10);

@@ -613,8 +613,10 @@ fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
         control_period: H,
         control_delay: H,
         joint_stops: true,
+        stop_resting_speed: 0.05,
         speed_limit: SpeedLimit::Constraint,
         locate_saturation: false,
+        energy_tolerance: 1e-6,
         stabilization: Stabilization {
             velocity_gain: 0.0,
             position_gain: 0.0,

@@ -10,6 +10,7 @@ fn servo() -> Servo {
         kd: 1.2,
         max_torque: 1.67,
         max_speed: 6.2,
+        envelope: false,
     }
 }
 
@@ -89,4 +90,30 @@ fn a_command_with_its_own_reference_restarts_q_d_there() {
     // Restarted at 0.5 when it took effect, then slope −2.
     assert!((sched.reference(0, 0.02) - 0.5).abs() < 1e-15);
     assert!((sched.reference(0, 0.03) - 0.48).abs() < 1e-15);
+}
+
+/// The torque–speed envelope (SPEC.md §5, `speed_limit: Envelope`): the
+/// torque available in the direction of motion falls linearly from T_lim at
+/// rest to 0 at u_lim and brakes beyond it; against the motion it is T_lim.
+#[test]
+fn envelope_bounds_fall_linearly_with_speed() {
+    let s = Servo {
+        envelope: true,
+        ..servo()
+    };
+    let (t, u) = (1.67, 6.2);
+    let close =
+        |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+    assert!(close(s.torque_bounds(0.0), (-t, t)));
+    assert!(close(s.torque_bounds(0.5 * u), (-t, 0.5 * t)));
+    assert!(close(s.torque_bounds(-0.5 * u), (-0.5 * t, t)));
+    assert!(close(s.torque_bounds(u), (-t, 0.0)));
+    assert!(close(s.torque_bounds(2.0 * u), (-t, -t)));
+    assert!(close(s.torque_bounds(-3.0 * u), (t, t)));
+    // The law saturates against the envelope: a large forward demand at
+    // 3/4 of the speed limit gets a quarter of T_lim.
+    let tau = s.torque(0.0, 10.0, 0.0, 0.0, 0.75 * u);
+    assert!((tau.applied - 0.25 * t).abs() < 1e-12, "{tau:?}");
+    // Without the envelope the limit is ±T_lim at every speed.
+    assert!(close(servo().torque_bounds(2.0 * u), (-t, t)));
 }

@@ -74,7 +74,12 @@ fn passive_drops_balance_energy_and_rigid_contacts_do_not_drift() {
         for sample in rec.samples.iter().step_by(50) {
             let e = sample.kinetic_energy + sample.potential_energy + sample.elastic_energy;
             let w = sample.work;
-            let balance = summary.energy_start + w.servo + w.damper + w.speed_limit + w.constraint
+            let balance = summary.energy_start
+                + w.servo
+                + w.damper
+                + w.speed_limit
+                + w.constraint
+                + w.friction
                 - sample.impact_loss
                 - sample.released_elastic
                 - e;
@@ -254,12 +259,59 @@ fn a_crash_stops_the_run_and_says_which_point() {
     );
     let (summary, error, rec) = run(&mut s);
     match error {
-        Some(SimError::Crash { point, t }) => {
+        Some(SimError::Crash { point, t, speed }) => {
             assert_eq!(point, "nose");
             assert!((summary.duration - t).abs() < 1e-12);
+            // Falling onto the nose: the crash speed is the nose's.
+            assert!(speed > 0.1, "crash speed {speed}");
+            assert_eq!(rec.events.last().unwrap().values["speed"], speed);
         }
         other => panic!("expected a crash, got {other:?}"),
     }
     assert!(summary.crashed);
     assert_eq!(rec.events.last().unwrap().kind, "crash");
+}
+
+/// The two runs that chattered before one complementarity problem decided
+/// every event (`chattering at t = 0.3036 s` and `at 0.259 s`): the
+/// paper's scenario from 2 cm at the arched-cat inclinations, and the
+/// shipped Hold drop from 10 cm. Both run to their end or to a crash; every
+/// event state satisfies the complementarity conditions.
+#[test]
+fn the_runs_that_chattered_run_to_their_end_or_crash() {
+    let paper = std::fs::read_to_string("scenarios/paper_rigid.ron")
+        .unwrap()
+        .replace("height: 5.0", "height: 0.02")
+        .replace(
+            "inclination_range: (Deg(-80.0), Deg(80.0))",
+            "inclination_range: (Deg(-80.0), Deg(-10.0))",
+        );
+    let drop = std::fs::read_to_string("scenarios/drop_rigid.ron")
+        .unwrap()
+        .replace("clearance: 0.02", "clearance: 0.1");
+    assert!(paper.contains("height: 0.02") && drop.contains("clearance: 0.1"));
+    for (name, text) in [("paper 2 cm", paper), ("drop 10 cm", drop)] {
+        let mut s = Scenario::parse(&text, name, name, Path::new("scenarios"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let (summary, error, rec) = run(&mut s);
+        match &error {
+            None => assert!((summary.duration - s.config.duration).abs() < 1e-9),
+            Some(SimError::Crash { .. }) => {}
+            Some(e) => panic!("{name}: {e}"),
+        }
+        assert!(summary.max_complementarity_residual < 1e-9, "{name}");
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start.abs();
+        assert!(relative < 1e-6, "{name}: balance {relative:e}");
+        // No burst of events at one instant.
+        let most_at_one_instant = rec
+            .events
+            .chunk_by(|a, b| a.t == b.t)
+            .map(|c| c.len())
+            .max()
+            .unwrap_or(0);
+        assert!(
+            most_at_one_instant < 20,
+            "{name}: {most_at_one_instant} events at one instant"
+        );
+    }
 }

@@ -2,7 +2,7 @@
 //! surface's force law (paper Eq. 11) and its energy.
 
 use catland_runtime::contact::deformable::cubic_step;
-use catland_runtime::contact::{DeformableGround, RigidGround, Surface, Touchdown};
+use catland_runtime::contact::{DeformableGround, Friction, RigidGround, Surface, Touchdown};
 use nalgebra::Vector2;
 
 const PAPER: DeformableGround = DeformableGround {
@@ -11,6 +11,7 @@ const PAPER: DeformableGround = DeformableGround {
     exponent: 1.0,
     damping: 20.0,
     damping_depth: 0.01,
+    friction: Friction::Coulomb(0.8),
 };
 
 #[test]
@@ -90,6 +91,7 @@ fn rigid_touchdown_is_plastic_below_the_threshold() {
         normal_restitution: 0.05,
         tangential_restitution: 0.02,
         bounce_threshold: 0.1,
+        friction: Friction::NoSlip,
     };
     assert_eq!(
         g.touchdown(0.5),
@@ -106,4 +108,22 @@ fn rigid_touchdown_is_plastic_below_the_threshold() {
         }
     );
     assert_eq!(g.kind(), "rigid");
+    assert_eq!(g.friction(), Friction::NoSlip);
+    assert_eq!(g.resting_speed(), 0.1);
+}
+
+/// The deformable ground's spring-damper parts add up to its force, and
+/// the tangential spring's energy is its share of the stored energy.
+#[test]
+fn deformable_force_splits_into_spring_and_damper() {
+    let f = PAPER.anchored_force(
+        Vector2::new(0.0, 0.0),
+        Vector2::new(0.004, -0.02),
+        Vector2::new(0.3, -0.5),
+    );
+    assert!((f.spring + f.damper - f.force).amax() < 1e-12);
+    assert!((f.spring - Vector2::new(-2e3 * 0.004, 2e3 * 0.02)).amax() < 1e-12);
+    assert!((f.tangential_energy - 0.5 * 2e3 * 0.004 * 0.004).abs() < 1e-15);
+    assert!((f.stored_energy - 0.5 * 2e3 * (0.004f64.powi(2) + 0.02f64.powi(2))).abs() < 1e-15);
+    assert_eq!(PAPER.friction(), Friction::Coulomb(0.8));
 }

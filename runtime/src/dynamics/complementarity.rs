@@ -246,7 +246,11 @@ fn contact_options(c: &ContactRows) -> Vec<ContactStatus> {
 /// Calls `visit` on every assignment (one option index per position),
 /// ordered by the number of positions that differ from `guess`, until it
 /// returns true or [`MAX_TRIES`] were visited. Returns how many were.
-fn by_distance(counts: &[usize], guess: &[usize], mut visit: impl FnMut(&[usize]) -> bool) -> usize {
+fn by_distance(
+    counts: &[usize],
+    guess: &[usize],
+    mut visit: impl FnMut(&[usize]) -> bool,
+) -> usize {
     /// Every assignment that differs from `current` at exactly `d`
     /// positions at or after `from`.
     fn walk(
@@ -338,8 +342,16 @@ impl Problem {
             best: None,
         })?;
         let inv = Inverted {
-            normal: self.contacts.iter().map(|c| chol.solve(&c.normal)).collect(),
-            tangent: self.contacts.iter().map(|c| chol.solve(&c.tangent)).collect(),
+            normal: self
+                .contacts
+                .iter()
+                .map(|c| chol.solve(&c.normal))
+                .collect(),
+            tangent: self
+                .contacts
+                .iter()
+                .map(|c| chol.solve(&c.tangent))
+                .collect(),
             limit: self.limits.iter().map(|l| chol.solve(&l.row)).collect(),
             bilateral: self.bilateral.iter().map(|l| chol.solve(&l.row)).collect(),
         };
@@ -353,7 +365,8 @@ impl Problem {
             .collect();
         start.resize(self.contacts.len(), 0);
         start.extend(
-            (0..self.limits.len()).map(|k| usize::from(guess.limits.get(k).copied().unwrap_or(true))),
+            (0..self.limits.len())
+                .map(|k| usize::from(guess.limits.get(k).copied().unwrap_or(true))),
         );
         let scale_w = self.value_scale();
         // The λ that would change a row value by scale_w: the floor of the
@@ -363,17 +376,19 @@ impl Problem {
             .iter()
             .zip(&self.contacts)
             .map(|(m, c)| c.normal.dot(m))
-            .chain(inv.limit.iter().zip(&self.limits).map(|(m, l)| l.row.dot(m)))
+            .chain(
+                inv.limit
+                    .iter()
+                    .zip(&self.limits)
+                    .map(|(m, l)| l.row.dot(m)),
+            )
             .fold(1e-300, f64::max);
         let scales = (scale_w, scale_w / mobility);
         let mut best: Option<Trial> = None;
         let mut accepted: Option<Solution> = None;
         let tried = by_distance(&counts, &start, |assignment| {
-            let statuses: Vec<ContactStatus> = options
-                .iter()
-                .zip(assignment)
-                .map(|(o, &i)| o[i])
-                .collect();
+            let statuses: Vec<ContactStatus> =
+                options.iter().zip(assignment).map(|(o, &i)| o[i]).collect();
             let active: Vec<bool> = assignment[self.contacts.len()..]
                 .iter()
                 .map(|&i| i == 1)
@@ -484,7 +499,9 @@ impl Problem {
                 return None;
             }
             let g = DMatrix::from_fn(k, k, |r, c| closed[r].row.dot(&closed[c].force));
-            let rhs = DVector::from_fn(k, |r, _| -(closed[r].row.dot(&self.free) + closed[r].offset));
+            let rhs = DVector::from_fn(k, |r, _| {
+                -(closed[r].row.dot(&self.free) + closed[r].offset)
+            });
             let lu = g.clone().full_piv_lu();
             // A pivot far below the matrix's scale is a dependent row.
             let scale = g.amax().max(f64::MIN_POSITIVE);
@@ -557,7 +574,11 @@ impl Problem {
                 _ => {
                     let v = (-l_n).max(0.0) / scale_l;
                     note(v, v, Row::ContactNormal(i));
-                    note(0.0, (l_n * w_n).abs() / (scale_l * scale_w), Row::ContactNormal(i));
+                    note(
+                        0.0,
+                        (l_n * w_n).abs() / (scale_l * scale_w),
+                        Row::ContactNormal(i),
+                    );
                 }
             }
             match status {

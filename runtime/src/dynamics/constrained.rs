@@ -63,7 +63,12 @@ impl<const N: usize> ConstraintRows<N> {
     }
 
     /// Appends one row `j q̈ = rhs` whose multiplier acts along `force`.
-    pub fn push_with_force(&mut self, j: &SMatrix<f64, 1, N>, force: &SMatrix<f64, 1, N>, rhs: f64) {
+    pub fn push_with_force(
+        &mut self,
+        j: &SMatrix<f64, 1, N>,
+        force: &SMatrix<f64, 1, N>,
+        rhs: f64,
+    ) {
         if self.len < N {
             self.jacobian.set_row(self.len, j);
             self.forces.set_row(self.len, force);

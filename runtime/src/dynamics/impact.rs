@@ -170,7 +170,16 @@ fn solve_rows(
     mass_matrix: DMatrix<f64>,
     qd_minus: &DVector<f64>,
     constraints: &[ImpactConstraint],
-) -> Result<(DVector<f64>, Vec<ConstraintImpulse>, Vec<String>, f64, usize), Inconsistent> {
+) -> Result<
+    (
+        DVector<f64>,
+        Vec<ConstraintImpulse>,
+        Vec<String>,
+        f64,
+        usize,
+    ),
+    Inconsistent,
+> {
     let n = qd_minus.len();
     let mut contacts = Vec::new();
     let mut limits = Vec::new();

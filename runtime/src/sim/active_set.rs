@@ -31,9 +31,7 @@ use crate::dynamics::complementarity::{
 use crate::model::Model;
 use crate::sim::events::EventKind;
 use crate::sim::flow::{ContactMode, JointMode, Modes, Stabilization};
-use crate::sim::simulate::{
-    POSITION_TOLERANCE, SimError, TANGENTIAL_REST, VELOCITY_TOLERANCE,
-};
+use crate::sim::simulate::{POSITION_TOLERANCE, SimError, TANGENTIAL_REST, VELOCITY_TOLERANCE};
 
 use super::simulate::Sim;
 
@@ -158,7 +156,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     pub(super) fn settle(&mut self, at_rest: &[usize]) -> Result<(), SimError> {
         let before = self.modes.clone();
         let mut announced = vec![false; self.modes.contacts.len()];
-                let mut failure = None;
+        let mut failure = None;
         for round in 0..MAX_ROUNDS {
             let candidates = self.impact_candidates(round > 0);
             if candidates.arriving() {

@@ -143,16 +143,32 @@ pub fn event_values<M: Model<N>, const N: usize>(
             match *mode {
                 ContactMode::Open => {
                     let height = system.model.point_position(system.tips[i], &x.q).y - level;
-                    push(EventKind::Touchdown(i), height, Crossing::Entering(m.position))
+                    push(
+                        EventKind::Touchdown(i),
+                        height,
+                        Crossing::Entering(m.position),
+                    )
                 }
                 ContactMode::Pivot { .. } => {
-                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling(m.force));
+                    push(
+                        EventKind::Liftoff(i),
+                        tip.normal,
+                        Crossing::Falling(m.force),
+                    );
                     if limited {
-                        push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling(m.force));
+                        push(
+                            EventKind::Slip(i),
+                            tip.friction_margin,
+                            Crossing::Falling(m.force),
+                        );
                     }
                 }
                 ContactMode::Slide { direction, .. } => {
-                    push(EventKind::Liftoff(i), tip.normal, Crossing::Falling(m.force));
+                    push(
+                        EventKind::Liftoff(i),
+                        tip.normal,
+                        Crossing::Falling(m.force),
+                    );
                     push(
                         EventKind::Stick(i),
                         direction * tip.velocity.x,
@@ -166,9 +182,11 @@ pub fn event_values<M: Model<N>, const N: usize>(
                         Crossing::Falling(m.position),
                     );
                     match sliding {
-                        None if limited => {
-                            push(EventKind::Slip(i), tip.friction_margin, Crossing::Falling(m.force))
-                        }
+                        None if limited => push(
+                            EventKind::Slip(i),
+                            tip.friction_margin,
+                            Crossing::Falling(m.force),
+                        ),
                         None => {}
                         Some(s) => push(
                             EventKind::Stick(i),

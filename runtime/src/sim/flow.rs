@@ -10,8 +10,8 @@ use std::ops::{Add, Mul};
 use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::contact::{Friction, Surface};
-use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
 use crate::dynamics::complementarity::NO_SLIP_FALLBACK;
+use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
 use crate::model::{Model, ModelInfo};
 use crate::sim::servo::{CommandSchedule, Servo};
 
@@ -74,10 +74,15 @@ pub struct Continuous<const N: usize> {
 pub enum ContactMode {
     Open,
     /// Rigid ground, sticking: the tip is held at `anchor` (x and y).
-    Pivot { anchor: Vector2<f64> },
+    Pivot {
+        anchor: Vector2<f64>,
+    },
     /// Rigid ground, sliding with tangential velocity of sign `direction`:
     /// the normal row holds y = `height`, friction is −μ λ_n `direction`.
-    Slide { height: f64, direction: f64 },
+    Slide {
+        height: f64,
+        direction: f64,
+    },
     /// Deformable ground: a spring-damper anchored at `anchor`, which never
     /// pulls (its normal force is max(0, F_y), continuous in the state);
     /// `sliding` (the sign of the tangential velocity) while its tangential
@@ -113,9 +118,13 @@ impl ContactMode {
 pub enum JointMode {
     Free,
     /// Held at its upper (or lower) angle limit: q̈_j = 0.
-    AtStop { upper: bool },
+    AtStop {
+        upper: bool,
+    },
     /// Held at its speed limit (positive or negative): q̈_j = 0.
-    AtSpeed { positive: bool },
+    AtSpeed {
+        positive: bool,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq)]

@@ -43,7 +43,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 self.emit("touchdown", name.clone(), values, None)?;
             }
             let jac = model.point_jacobian(self.system.tips[i], &q);
-            constraints.push(ImpactConstraint::contact(&name, &jac, e_n, e_t).with_friction(friction));
+            constraints
+                .push(ImpactConstraint::contact(&name, &jac, e_n, e_t).with_friction(friction));
             restitution.push((name, [e_t, e_n]));
         }
         for &(j, upper, _) in &candidates.stops {
@@ -133,7 +134,13 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 on_stops.push((joint.coordinate, r[0]));
             }
         }
-        self.joint_impulses(&q, &(self.x.qd - qd_minus), &on_points, &on_stops, &mut record)?;
+        self.joint_impulses(
+            &q,
+            &(self.x.qd - qd_minus),
+            &on_points,
+            &on_stops,
+            &mut record,
+        )?;
         let mut values = BTreeMap::new();
         values.insert("energy_loss", ke_before - ke_after);
         self.emit("impact", String::new(), values, Some(record))

@@ -159,9 +159,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let position = f.tips[i].position;
             match *mode {
                 ContactMode::Pivot { anchor } => drift = drift.max((position - anchor).norm()),
-                ContactMode::Slide { height, .. } => {
-                    drift = drift.max((position.y - height).abs())
-                }
+                ContactMode::Slide { height, .. } => drift = drift.max((position.y - height).abs()),
                 _ => {}
             }
             if *mode != ContactMode::Open {

@@ -345,7 +345,10 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         x_end: &Continuous<N>,
         flow_end: &Flow<N>,
     ) -> Result<bool, SimError> {
-        let (b0, b1) = (self.balance(&self.x, &self.flow), self.balance(x_end, flow_end));
+        let (b0, b1) = (
+            self.balance(&self.x, &self.flow),
+            self.balance(x_end, flow_end),
+        );
         let error = (b1 - b0).abs();
         // Rounding in the balance (sums of terms of the energy's size) is
         // not the integrator's error: below it a step is always accepted.
