@@ -45,7 +45,7 @@ pub enum ContactError {
     #[error("{0}")]
     InJoint(#[from] catland_runtime::dynamics::in_joint::InJointError),
     #[error("{0}")]
-    Complementarity(#[from] Inconsistent),
+    Complementarity(#[from] Box<Inconsistent>),
     #[error("`--friction` expects a coefficient μ ≥ 0 or `noslip`; got `{0}`")]
     Friction(String),
 }
@@ -267,7 +267,9 @@ pub fn unilateral_acceleration(
         limits: Vec::new(),
         bilateral,
     };
-    let solution = problem.solve(&Guess::all_engaged(&problem))?;
+    let solution = problem
+        .solve(&Guess::all_engaged(&problem))
+        .map_err(Box::new)?;
     let mut lambda = BTreeMap::new();
     let mut status = BTreeMap::new();
     for (&p, o) in c.contacts.iter().zip(&solution.contacts) {

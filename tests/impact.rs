@@ -154,8 +154,8 @@ fn random_case(rng: &mut Lcg, k: usize) -> Case {
         _ => vec!["rear_tip", "front_tip"],
     };
     let stops = (3..8)
-        .filter(|c| (k + c) % 3 == 0)
-        .map(|c| (c, qd[c] > 0.0 || k % 5 == 0))
+        .filter(|c| (k + c).is_multiple_of(3))
+        .map(|c| (c, qd[c] > 0.0 || k.is_multiple_of(5)))
         .collect();
     let friction = [
         Friction::Coulomb(0.3),

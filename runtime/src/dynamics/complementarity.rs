@@ -202,7 +202,7 @@ pub struct Inconsistent {
     /// Its largest relative violation.
     pub violation: f64,
     /// The least-violating assignment.
-    pub best: Option<Solution>,
+    pub best: Option<Box<Solution>>,
 }
 
 /// The friction coefficient a `NoSlip` contact slides with when μ = ∞ has
@@ -405,9 +405,6 @@ impl Problem {
             }
             false
         });
-        if accepted.is_none() && std::env::var_os("CATLAND_DEBUG_LCP").is_some() {
-            eprintln!("LCP-FAIL {self:?}");
-        }
         match accepted {
             Some(mut s) => {
                 s.tried = tried;
@@ -417,7 +414,7 @@ impl Problem {
                 tried,
                 rows: best.as_ref().map(|b| b.rows.clone()).unwrap_or_default(),
                 violation: best.as_ref().map_or(f64::INFINITY, |b| b.violation),
-                best: best.map(|b| b.solution),
+                best: best.map(|b| Box::new(b.solution)),
             }),
         }
     }

@@ -165,21 +165,21 @@ impl<V> ImpactOutcome<V> {
 pub type ImpactResult<const N: usize> = ImpactOutcome<SVector<f64, N>>;
 pub type DynImpactResult = ImpactOutcome<DVector<f64>>;
 
+/// What [`solve_rows`] finds: Δq̇ and the outcome's parts.
+struct Solved {
+    delta: DVector<f64>,
+    impulses: Vec<ConstraintImpulse>,
+    released: Vec<String>,
+    residual: f64,
+    tried: usize,
+}
+
 /// Builds and solves the complementarity problem with y = Δq̇.
 fn solve_rows(
     mass_matrix: DMatrix<f64>,
     qd_minus: &DVector<f64>,
     constraints: &[ImpactConstraint],
-) -> Result<
-    (
-        DVector<f64>,
-        Vec<ConstraintImpulse>,
-        Vec<String>,
-        f64,
-        usize,
-    ),
-    Inconsistent,
-> {
+) -> Result<Solved, Box<Inconsistent>> {
     let n = qd_minus.len();
     let mut contacts = Vec::new();
     let mut limits = Vec::new();
@@ -230,7 +230,9 @@ fn solve_rows(
         limits,
         bilateral,
     };
-    let solution = problem.solve(&Guess::all_engaged(&problem))?;
+    let solution = problem
+        .solve(&Guess::all_engaged(&problem))
+        .map_err(Box::new)?;
     let (mut ci, mut li, mut bi) = (0, 0, 0);
     let mut impulses = Vec::new();
     let mut released = Vec::new();
@@ -271,13 +273,13 @@ fn solve_rows(
             }
         }
     }
-    Ok((
-        solution.y,
+    Ok(Solved {
+        delta: solution.y,
         impulses,
         released,
-        solution.residual,
-        solution.tried,
-    ))
+        residual: solution.residual,
+        tried: solution.tried,
+    })
 }
 
 /// Solves paper Eq. (3) as a complementarity problem on a fixed-size model.
@@ -285,16 +287,16 @@ pub fn solve_impact<const N: usize>(
     mass_matrix: &SMatrix<f64, N, N>,
     qd_minus: &SVector<f64, N>,
     constraints: &[ImpactConstraint],
-) -> Result<ImpactResult<N>, Inconsistent> {
+) -> Result<ImpactResult<N>, Box<Inconsistent>> {
     let qd = DVector::from_column_slice(qd_minus.as_slice());
     let mass = DMatrix::from_column_slice(N, N, mass_matrix.as_slice());
-    let (delta, impulses, released, residual, tried) = solve_rows(mass, &qd, constraints)?;
+    let s = solve_rows(mass, &qd, constraints)?;
     Ok(ImpactOutcome {
-        qd_plus: qd_minus + SVector::<f64, N>::from_column_slice(delta.as_slice()),
-        impulses,
-        released,
-        residual,
-        tried,
+        qd_plus: qd_minus + SVector::<f64, N>::from_column_slice(s.delta.as_slice()),
+        impulses: s.impulses,
+        released: s.released,
+        residual: s.residual,
+        tried: s.tried,
     })
 }
 
@@ -304,14 +306,13 @@ pub fn solve_impact_dyn(
     mass_matrix: &DMatrix<f64>,
     qd_minus: &DVector<f64>,
     constraints: &[ImpactConstraint],
-) -> Result<DynImpactResult, Inconsistent> {
-    let (delta, impulses, released, residual, tried) =
-        solve_rows(mass_matrix.clone(), qd_minus, constraints)?;
+) -> Result<DynImpactResult, Box<Inconsistent>> {
+    let s = solve_rows(mass_matrix.clone(), qd_minus, constraints)?;
     Ok(ImpactOutcome {
-        qd_plus: qd_minus + delta,
-        impulses,
-        released,
-        residual,
-        tried,
+        qd_plus: qd_minus + s.delta,
+        impulses: s.impulses,
+        released: s.released,
+        residual: s.residual,
+        tried: s.tried,
     })
 }

@@ -174,7 +174,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     self.refresh()?;
                     return self.announce(&before, &announced);
                 }
-                Err((inconsistent, names)) => {
+                Err(failed) => {
+                    let (inconsistent, names) = *failed;
                     let mut values = BTreeMap::new();
                     values.insert("violation", inconsistent.violation);
                     values.insert("round", round as f64);
@@ -247,7 +248,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         &mut self,
         at_rest: &[usize],
         speed_limits: bool,
-    ) -> Result<(), (Inconsistent, String)> {
+    ) -> Result<(), Box<(Inconsistent, String)>> {
         let Stabilization {
             velocity_gain: kv,
             position_gain: kp,
@@ -267,7 +268,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     violation: f64::INFINITY,
                     best: None,
                 };
-                return Err((e, "mass matrix".into()));
+                return Err(Box::new((e, "mass matrix".into())));
             }
         };
         let friction = self
@@ -366,7 +367,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             Ok(s) => s,
             Err(e) => {
                 let names = self.row_names(&e.rows, &tips, &limits);
-                return Err((e, names));
+                return Err(Box::new((e, names)));
             }
         };
         let s = &mut self.summary;
@@ -465,11 +466,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
 
     /// Events for what changed between `before` and the settled modes.
     fn announce(&mut self, before: &Modes, announced: &[bool]) -> Result<(), SimError> {
-        for i in 0..before.contacts.len() {
+        for (i, &announced) in announced.iter().enumerate() {
             let (old, new) = (before.contacts[i], self.modes.contacts[i]);
             let kind = match (old, new) {
                 (ContactMode::Open, ContactMode::Pivot { .. } | ContactMode::Slide { .. }) => {
-                    (!announced[i]).then_some("touchdown")
+                    (!announced).then_some("touchdown")
                 }
                 (ContactMode::Pivot { .. } | ContactMode::Slide { .. }, ContactMode::Open) => {
                     Some("liftoff")
