@@ -26,14 +26,16 @@ fn check(results: &[DropResult]) {
 
 #[test]
 fn drops_from_two_heights_complete_or_crash() {
+    let mut results = Vec::new();
     for (speed_limit, height) in [("Constraint", 0.02), ("Envelope", 1.0)] {
         let cases: Vec<_> = matrix(speed_limit)
             .into_iter()
             .filter(|c| c.height == height)
             .collect();
         assert_eq!(cases.len(), 180);
-        check(&run_all(&cases));
+        results.extend(run_all(&cases));
     }
+    check(&results);
 }
 
 #[test]
@@ -44,4 +46,6 @@ fn the_whole_drop_matrix_completes_or_crashes() {
         assert_eq!(cases.len(), 8 * 2 * 2 * 3 * 5 * 3);
         check(&run_all(&cases));
     }
+    // Shown in the README: 24 of the 1440 Constraint runs complete (the
+    // servos hold the drop_rigid posture from low heights), the rest crash.
 }
