@@ -469,8 +469,8 @@ def check_contacts(name, args, rng):
                     + ["--q", csv(q), "--qd-minus", csv(qd), "--contacts", ",".join(tips), "--restitution", repr(e)],
                 )
             )
-            if out["released"] or out["slipped"]:
-                skipped += 1  # Pinocchio neither releases nor slips pulling contacts
+            if out["released"] or out["sliding"]:
+                skipped += 1  # Pinocchio neither releases nor slides contacts
                 continue
             qp, vp = cmap.to_pinocchio(q, qd)
             J, _ = contact_terms(qp, vp, tips)
@@ -479,14 +479,11 @@ def check_contacts(name, args, rng):
             record(f"{label} impact qd_plus", np.array(out["qd_plus"]), v_after[ix])
             for k, t in enumerate(tips):
                 record(f"{label} impact impulse", np.array(out["contact_impulses"][t]), imp[2 * k : 2 * k + 2])
+            # The rotors' impulses armature·Δq̇ are part of each joint's moment.
             residual = np.array([out["rotational_residual"]])
-            if armature:
-                key = f"{label} impact rotational_residual"
-                unchecked[key] = max(unchecked.get(key, 0.0), rel_err(residual, np.zeros(1)))
-            else:
-                record(f"{label} impact rotational_residual", residual, np.zeros(1))
+            record(f"{label} impact rotational_residual", residual, np.zeros(1))
     if errors:
-        print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released or slipped)")
+        print(f"== {name} contacts: {args.contact_states} states per contact set ({skipped} impacts skipped: released or sliding)")
         for key, err in errors.items():
             flag = "ok" if err <= args.tol else "FAIL"
             print(f"   {key:<40s} {err:10.3e}  {flag}")
