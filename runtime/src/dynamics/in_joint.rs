@@ -19,9 +19,10 @@
 //! leaves to the root, one body at a time.
 //!
 //! Checks that come for free: at a revolute joint the moment impulse must
-//! equal the joint-stop impulse on its coordinate plus its rotor's impulse
-//! `armature · Δq̇_j` (zero without a stop or rotor: an ideal pin transmits
-//! no moment); the difference is the joint's *rotational residual*. On a floating base nothing holds the root, so
+//! equal the joint-stop impulse on its coordinate less its rotor's momentum
+//! change `armature · Δq̇_j` (zero without a stop or rotor: an ideal pin
+//! transmits no moment); the difference is the joint's *rotational
+//! residual*. On a floating base nothing holds the root, so
 //! its own balance (what the world would have to supply) is a residual too;
 //! on a fixed base it is the world's reaction, reported as the joint `root`
 //! between `world` and the root body.
@@ -290,16 +291,16 @@ pub fn in_joint_impulses<M: Model<N>, const N: usize>(
     from_body_jumps(info, &poses, &jumps, contacts, &stops)
 }
 
-/// The stop impulses plus each joint's rotor impulse `armature · Δq̇_j`: a
-/// geared servo's rotor (SPEC.md §5) exchanges that moment impulse between
-/// the two links of its joint, so an ideal joint's moment is the sum.
+/// The stop impulses less each joint's rotor momentum change
+/// `armature · Δq̇_j`: a geared servo's rotor (SPEC.md §5) takes that part
+/// of its coordinate's impulse, so an ideal joint transmits the rest.
 fn with_rotors(info: &ModelInfo, delta_qd: &[f64], stops: &[(usize, f64)]) -> Vec<(usize, f64)> {
     let mut all = stops.to_vec();
     all.extend(
         info.joints
             .iter()
             .filter(|j| j.armature != 0.0)
-            .map(|j| (j.coordinate, j.armature * delta_qd[j.coordinate])),
+            .map(|j| (j.coordinate, -j.armature * delta_qd[j.coordinate])),
     );
     all
 }
