@@ -17,6 +17,7 @@ use catland_runtime::control::semiflat::{PhaseSpec, PlannedGround, Records, Semi
 use catland_runtime::model::PointRole;
 use catland_runtime::plan::prelanding::{PreLandingResult, PreLandingSpec};
 use catland_runtime::sim::flow::Stabilization;
+use catland_runtime::sim::outcome::OutcomeSpec;
 use catland_runtime::sim::record::{Observer, Summary};
 use catland_runtime::sim::simulate::{SimConfig, SimError, SpeedLimit};
 use serde::Deserialize;
@@ -47,6 +48,47 @@ pub struct ScenarioSpec {
     pub output: OutputSpec,
     #[serde(default)]
     pub limits: LimitSpec,
+    #[serde(default)]
+    pub outcome: OutcomeFields,
+}
+
+/// What counts as a landing (SPEC.md §7; ours but the paper's thresholds).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutcomeFields {
+    /// Tips that must all be on the ground; default every contact tip.
+    #[serde(default)]
+    pub feet: Option<Vec<String>>,
+    /// COM speed below which the robot is at rest, m/s (paper 0.05).
+    #[serde(default = "default_settle_speed")]
+    pub settle_speed: f64,
+    /// COM acceleration below which it is at rest, m/s² (paper 0.1).
+    #[serde(default = "default_settle_acceleration")]
+    pub settle_acceleration: f64,
+    /// Largest |root angle| of an upright robot.
+    #[serde(default = "default_upright")]
+    pub upright: Angle,
+}
+
+fn default_settle_speed() -> f64 {
+    0.05
+}
+fn default_settle_acceleration() -> f64 {
+    0.1
+}
+fn default_upright() -> Angle {
+    Angle::Deg(90.0)
+}
+
+impl Default for OutcomeFields {
+    fn default() -> Self {
+        OutcomeFields {
+            feet: None,
+            settle_speed: default_settle_speed(),
+            settle_acceleration: default_settle_acceleration(),
+            upright: default_upright(),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -638,6 +680,38 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
     })
 }
 
+/// The feet (by name, among the contact tips) and thresholds of a landing.
+fn outcome_spec(o: &OutcomeFields, info: &ModelInfo, tips: &[usize]) -> Result<OutcomeSpec, Fail> {
+    let sub = |f: &'static str| vec![Step::Field("outcome"), Step::Field(f)];
+    let feet = match &o.feet {
+        None => (0..tips.len()).collect(),
+        Some(names) => names
+            .iter()
+            .enumerate()
+            .map(|(k, name)| {
+                tips.iter()
+                    .position(|&p| info.points[p].name == name)
+                    .ok_or_else(|| {
+                        let known: Vec<&str> = tips.iter().map(|&p| info.points[p].name).collect();
+                        (
+                            vec![Step::Field("outcome"), Step::Field("feet"), Step::Index(k)],
+                            format!(
+                                "`{name}` is not a contact tip of this scenario; expected one of {}",
+                                known.join(", ")
+                            ),
+                        )
+                    })
+            })
+            .collect::<Result<_, _>>()?,
+    };
+    Ok(OutcomeSpec {
+        feet,
+        speed: positive(sub("settle_speed"), o.settle_speed)?,
+        acceleration: positive(sub("settle_acceleration"), o.settle_acceleration)?,
+        upright_angle: positive(sub("upright"), o.upright.radians())?,
+    })
+}
+
 /// A friction coefficient must be finite and ≥ 0.
 fn friction_of(path: Vec<Step>, friction: Friction) -> Result<Friction, Fail> {
     match friction {
@@ -807,6 +881,7 @@ fn sim_config(
                 spec.stabilization.position_gain,
             )?,
         },
+        outcome: outcome_spec(&spec.outcome, info, &tips)?,
         tips,
         max_events: limits.max_events,
         chatter_events: limits.chatter_events,

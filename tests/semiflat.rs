@@ -622,6 +622,12 @@ fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
             position_gain: 0.0,
         },
         tips: vec![],
+        outcome: catland_runtime::sim::outcome::OutcomeSpec {
+            feet: vec![],
+            speed: 0.05,
+            acceleration: 0.1,
+            upright_angle: std::f64::consts::FRAC_PI_2,
+        },
         max_events: 10_000,
         chatter_events: 100,
         chatter_window: 0.01,

@@ -401,9 +401,10 @@ fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {
     let (summary, failure) =
         run_scenario(&mut scenario, out).map_err(|e| CliError::Io(out.display().to_string(), e))?;
     let text = format!(
-        "{}: {} s simulated in {:.3} s wall time, {} events; energy {:.6} J -> {:.6} J, \
+        "{}: {}; {} s simulated in {:.3} s wall time, {} events; energy {:.6} J -> {:.6} J, \
          dissipated {:.6} J (balance residual {:.2e} J); files in {}\n",
         scenario.name,
+        catland::summary::outcome_text(&summary.outcome),
         summary.duration,
         summary.wall_time,
         summary.events.values().sum::<usize>(),

@@ -6,6 +6,7 @@ mod active_set;
 pub mod events;
 pub mod flow;
 mod impact;
+pub mod outcome;
 pub mod record;
 mod sample;
 pub mod servo;

@@ -184,6 +184,9 @@ pub struct Summary {
     /// every impact and acceleration-level solve of the run.
     pub max_complementarity_residual: f64,
     pub crashed: bool,
+    /// `landed`, `crashed`, `tipped_over`, `not_settled` or `failed`
+    /// ([`crate::sim::outcome`]).
+    pub outcome: crate::sim::outcome::Outcome,
     /// Why the run stopped early, if it did.
     pub failure: Option<String>,
     pub wall_time: f64,

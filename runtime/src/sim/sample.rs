@@ -81,6 +81,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         values: BTreeMap<&'static str, f64>,
         impact: Option<ImpactRecord>,
     ) -> Result<(), SimError> {
+        if kind == "touchdown" {
+            self.tracker.touchdown(self.t);
+        }
         let event = Event {
             t: self.t,
             kind,
@@ -94,9 +97,38 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         self.count_event(kind)
     }
 
+    /// Feeds the current state to the outcome tracker.
+    pub(super) fn observe_outcome(&mut self) {
+        let model = self.system.model;
+        let (q, qd) = (&self.x.q, &self.x.qd);
+        let jac = model.com_jacobian(q);
+        let v = jac * qd;
+        let a = jac * self.flow.qdd + model.com_jdot_qd(q, qd);
+        let touching: Vec<bool> = self
+            .modes
+            .contacts
+            .iter()
+            .map(|m| *m != ContactMode::Open)
+            .collect();
+        let root = if self.system.info.floating_base {
+            q[2]
+        } else {
+            0.0
+        };
+        self.tracker.observe(
+            &self.config.outcome,
+            self.t,
+            [v.x, v.y],
+            [a.x, a.y],
+            &touching,
+            root,
+        );
+    }
+
     /// Passes a sample of the current state to the observer.
     pub(super) fn record(&mut self) -> Result<(), SimError> {
         let clock = Instant::now();
+        self.observe_outcome();
         let sample = self.sample();
         self.observer
             .sample(&sample)

@@ -26,6 +26,7 @@ use crate::sim::flow::{
     ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, Stabilization, System, Work,
     rk4_step,
 };
+use crate::sim::outcome::{Outcome, OutcomeSpec, OutcomeTracker};
 use crate::sim::record::{Dissipation, Observer, Summary};
 use crate::sim::servo::{CommandSchedule, Servo};
 
@@ -76,6 +77,8 @@ pub struct SimConfig {
     pub stabilization: Stabilization,
     /// Point indices of the tips that may touch the ground.
     pub tips: Vec<usize>,
+    /// What counts as landed (feet, settle thresholds).
+    pub outcome: OutcomeSpec,
     /// Stop after this many events.
     pub max_events: usize,
     /// Stop when more than `chatter_events` events fall within `chatter_window` s.
@@ -162,6 +165,7 @@ pub(super) struct Sim<'a, M, const N: usize> {
     pub(super) h: f64,
     /// The energy scale the balance tolerance is relative to, J.
     pub(super) energy_scale: f64,
+    pub(super) tracker: OutcomeTracker,
 }
 
 /// Steps are not halved below this, s.
@@ -268,6 +272,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
         next_control: 0,
         h: config.step,
         energy_scale: 0.0,
+        tracker: OutcomeTracker::default(),
     };
     sim.summary.energy_start = sim.energy();
     sim.energy_scale = sim
@@ -413,6 +418,21 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             }
         });
         let error = result.err();
+        self.summary.outcome = match &error {
+            None => {
+                self.observe_outcome();
+                self.tracker.settled(&self.config.outcome)
+            }
+            Some(SimError::Crash { t, point, speed }) => Outcome::Crashed {
+                point: point.clone(),
+                t: *t,
+                speed: *speed,
+            },
+            Some(e) => Outcome::Failed {
+                reason: e.to_string(),
+            },
+        };
+        let s = &mut self.summary;
         if let Some(e) = &error {
             s.failure = Some(e.to_string());
             s.crashed = matches!(e, SimError::Crash { .. });
