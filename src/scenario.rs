@@ -545,10 +545,11 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let duration = positive(field("duration"), spec.duration)?;
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;
+    let config = sim_config(&spec, info, duration, tips)?;
     let prelanding = match &spec.initial {
         InitialSpec::PreLanding(p) => Some(
             model
-                .prelanding(p)
+                .prelanding(p, surface.as_deref(), &config)
                 .map_err(|e| (field("initial"), e.to_string()))?,
         ),
         _ => None,
@@ -557,7 +558,6 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
         Some(r) => (r.optimum.q.clone(), r.optimum.qd_minus.clone()),
         None => initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?,
     };
-    let config = sim_config(&spec, info, duration, tips)?;
     let (controller, records) = match &spec.controller {
         ControllerSpec::SemiFlat { phases, config } => {
             let ground = match spec.ground {

@@ -7,6 +7,7 @@
 use catland::models::cat7;
 use catland_runtime::Model as _;
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact};
+use catland_runtime::sim::simulate::SimConfig;
 use catland_runtime::plan::prelanding::{
     Angle, Axis, ContactSolution, JointTarget, PreGoal, PreLandingSpec, Restitution,
     contact_configuration, optimise, solve_contact,
@@ -261,7 +262,7 @@ fn no_nan_anywhere_in_the_range() {
 #[test]
 fn optimiser_finds_the_minimum_of_its_cost_curve() {
     let spec = PreLandingSpec::paper_cat7();
-    let r = optimise(&cat7::Model, &spec).unwrap();
+    let r = optimise(&cat7::Model, &spec, None, &SimConfig::default()).unwrap();
     let best = &r.optimum;
     assert!(best.feasible);
     // The optimum is no worse than any point the search evaluated.
@@ -330,7 +331,7 @@ fn spec_from_ron() {
 #[test]
 fn report_cat7_optimum_for_5_m() {
     let spec = PreLandingSpec::paper_cat7();
-    let r = optimise(&cat7::Model, &spec).unwrap();
+    let r = optimise(&cat7::Model, &spec, None, &SimConfig::default()).unwrap();
     let s = &r.optimum;
     println!(
         "optimum inclination {:.2}° (paper 46.9°)",

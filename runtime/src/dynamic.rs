@@ -73,9 +73,16 @@ pub trait DynModel: Send + Sync {
         let _ = (phases, ground, config);
         Err(GoalError::Unsupported(self.name()))
     }
-    /// The pre-landing optimisation (paper Eq. 7) for this model.
-    fn prelanding(&self, spec: &PreLandingSpec) -> Result<PreLandingResult, PreLandingError> {
-        let _ = spec;
+    /// The pre-landing optimisation (paper Eq. 7, or the posture search)
+    /// for this model; the posture search simulates a short horizon on
+    /// `surface` with `config`.
+    fn prelanding(
+        &self,
+        spec: &PreLandingSpec,
+        surface: Option<&dyn Surface>,
+        config: &SimConfig,
+    ) -> Result<PreLandingResult, PreLandingError> {
+        let _ = (spec, surface, config);
         Err(PreLandingError::Unsupported(self.name()))
     }
 }
@@ -190,7 +197,12 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
         let records = c.records();
         Ok((Box::new(c), records))
     }
-    fn prelanding(&self, spec: &PreLandingSpec) -> Result<PreLandingResult, PreLandingError> {
-        optimise(&self.0, spec)
+    fn prelanding(
+        &self,
+        spec: &PreLandingSpec,
+        surface: Option<&dyn Surface>,
+        config: &SimConfig,
+    ) -> Result<PreLandingResult, PreLandingError> {
+        optimise(&self.0, spec, surface, config)
     }
 }

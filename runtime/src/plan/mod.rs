@@ -2,3 +2,4 @@
 //! contact instant (paper Eq. 7).
 
 pub mod prelanding;
+pub mod search;

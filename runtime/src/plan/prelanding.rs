@@ -87,11 +87,14 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, DVector, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
+use crate::contact::{Friction, Surface};
 use crate::dynamics::in_joint::{JointType, in_joint_impulses};
 use crate::model::{Model, ModelInfo, PointRole};
+use crate::plan::search::{self, Fall, PostureSearch, SearchError, TouchdownOrder};
+use crate::sim::simulate::SimConfig;
 
 /// An angle in a scenario file: `Rad(1.2)` or `Deg(30.0)`.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 pub enum Angle {
     Rad(f64),
     Deg(f64),
@@ -316,6 +319,30 @@ pub struct PreLandingSpec {
     /// Golden-section stops when the bracket is this narrow, rad.
     #[serde(default = "default_refine_tolerance")]
     pub refine_tolerance: f64,
+    /// Horizontal COM velocity at contact, m/s (the paper: 0).
+    #[serde(default)]
+    pub horizontal_speed: f64,
+    /// `Posture((..))` (ours, the default: posture, joint speeds and
+    /// touchdown order searched, [`crate::plan::search`]) or `Paper` (the
+    /// one-dimensional inclination search of Eq. 7 with the posture fixed).
+    #[serde(default)]
+    pub search: Search,
+}
+
+/// Which pre-landing search.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+pub enum Search {
+    /// Paper Eq. (7): the inclination, posture fixed, rear tip first.
+    Paper,
+    /// Ours: posture, pre-impact joint speeds (and the inclination for a
+    /// first-foot touchdown) searched.
+    Posture(PostureSearch),
+}
+
+impl Default for Search {
+    fn default() -> Self {
+        Search::Posture(PostureSearch::default())
+    }
 }
 
 impl PreLandingSpec {
@@ -348,6 +375,8 @@ impl PreLandingSpec {
             speed_limit: None,
             infeasible_cost: default_infeasible_cost(),
             refine_tolerance: default_refine_tolerance(),
+            horizontal_speed: 0.0,
+            search: Search::Paper,
         }
     }
 }
@@ -372,6 +401,8 @@ pub enum PreLandingError {
     Parameter(&'static str, String),
     #[error("no feasible inclination in the range ({0})")]
     NoFeasibleInclination(String),
+    #[error("posture search: {0}")]
+    Search(#[from] SearchError),
 }
 
 /// One goal after the solve.
@@ -460,12 +491,31 @@ pub struct CurvePoint {
     pub terms: CostTerms,
 }
 
-/// The optimum and the whole cost curve (sorted by inclination).
+/// The optimum and the whole cost curve (sorted by inclination; empty for
+/// the posture search, whose record is `search`).
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PreLandingResult {
     #[serde(flatten)]
     pub optimum: ContactSolution,
     pub cost_curve: Vec<CurvePoint>,
+    /// The posture search's record, when it ran.
+    pub search: Option<PostureReport>,
+}
+
+/// What the posture search found and how.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct PostureReport {
+    pub touchdown: TouchdownOrder,
+    /// (foot, impulse [x, y] on the robot, N·s) of every touching foot.
+    pub impulses: Vec<(String, [f64; 2])>,
+    pub kinetic_energy_before: f64,
+    pub kinetic_energy_after: f64,
+    /// 1 − KE⁺/KE⁻.
+    pub dissipated_fraction: f64,
+    pub evaluations: usize,
+    pub simulations: usize,
+    /// Cost after each accepted move.
+    pub history: Vec<f64>,
 }
 
 // ---------------------------------------------------------------------------
@@ -1059,8 +1109,13 @@ fn solve_resolved<M: Model<N>, const N: usize>(
 pub fn optimise<M: Model<N>, const N: usize>(
     model: &M,
     spec: &PreLandingSpec,
+    surface: Option<&dyn Surface>,
+    config: &SimConfig,
 ) -> Result<PreLandingResult, PreLandingError> {
     let r = resolve(model.info(), spec)?;
+    if let Search::Posture(search) = &spec.search {
+        return posture(model, spec, search, &r, surface, config);
+    }
     let (lo, hi) = (
         spec.inclination_range.0.radians(),
         spec.inclination_range.1.radians(),
@@ -1128,6 +1183,108 @@ pub fn optimise<M: Model<N>, const N: usize>(
     Ok(PreLandingResult {
         optimum: best,
         cost_curve: curve,
+        search: None,
+    })
+}
+
+/// The posture search ([`crate::plan::search`]) from the spec's posture and
+/// from straight joints, as a [`PreLandingResult`].
+fn posture<M: Model<N>, const N: usize>(
+    model: &M,
+    spec: &PreLandingSpec,
+    search: &PostureSearch,
+    r: &Resolved,
+    surface: Option<&dyn Surface>,
+    config: &SimConfig,
+) -> Result<PreLandingResult, PreLandingError> {
+    let info = model.info();
+    let (lo, hi) = (
+        spec.inclination_range.0.radians(),
+        spec.inclination_range.1.radians(),
+    );
+    let theta = 0.0_f64.clamp(lo, hi);
+    let (q, _, _) = configuration(model, r, theta);
+    let joints = |q: &SVector<f64, N>| info.joints.iter().map(|j| q[j.coordinate]).collect();
+    let starts = vec![(theta, joints(&q)), (theta, vec![0.0; info.joints.len()])];
+    let (e_t, e_n) = (spec.restitution.tangential, spec.restitution.normal);
+    let fall = Fall {
+        com_velocity: [spec.horizontal_speed, -(2.0 * info.gravity * spec.height).sqrt()],
+        inclination: (lo, hi),
+        restitution: (e_t, e_n),
+        friction: surface.map_or(Friction::NoSlip, |s| s.friction()),
+    };
+    let found = search::search(model, search, fall, &starts, surface, config)?;
+    let c = &found.best;
+    let q = SVector::<f64, N>::from_column_slice(&c.q);
+    let (qd_minus, qd_plus) = (
+        SVector::<f64, N>::from_column_slice(&c.qd_minus),
+        SVector::<f64, N>::from_column_slice(&c.qd_plus),
+    );
+    let (tip_name, impulse) = c.impulses[0].clone();
+    let tip = info.point_index(&tip_name).expect("a foot");
+    let on_points: Vec<(usize, Vector2<f64>)> = c
+        .impulses
+        .iter()
+        .map(|(n, p)| (info.point_index(n).expect("a foot"), Vector2::new(p[0], p[1])))
+        .collect();
+    let joint_impulses = in_joint_impulses(model, &q, &(qd_plus - qd_minus), &on_points, &[]).ok();
+    let jac = model.point_jacobian(tip, &q);
+    let (before, com_v) = (jac * qd_minus, model.com_jacobian(&q) * qd_minus);
+    let com = model.com_position(&q);
+    let optimum = ContactSolution {
+        inclination: q[2],
+        coordinates: info.coordinates.iter().map(|c| c.to_string()).collect(),
+        q: c.q.clone(),
+        qd_minus: c.qd_minus.clone(),
+        qd_plus: c.qd_plus.clone(),
+        contact_tip: tip_name,
+        contact_impulse: impulse,
+        tip_velocity_before: [before.x, before.y],
+        tip_velocity_after: c.tip_velocity_after,
+        com_position: [com.x, com.y],
+        com_velocity_before: [com_v.x, com_v.y],
+        angular_momentum_before: (model.angular_momentum_row(&q) * qd_minus)[0],
+        joint_impulses: joint_impulses
+            .as_ref()
+            .map(|j| {
+                j.joints
+                    .iter()
+                    .filter(|j| matches!(j.joint, JointType::Revolute { .. }))
+                    .map(|j| JointImpulseSummary {
+                        name: j.name.clone(),
+                        force: [j.force.x, j.force.y],
+                        parallel: j.child_axis.parallel,
+                        perpendicular: j.child_axis.perpendicular,
+                    })
+                    .collect()
+            })
+            .unwrap_or_default(),
+        rotational_residual: joint_impulses.map_or(0.0, |j| j.rotational_residual),
+        goals: Vec::new(),
+        dropped_goals: Vec::new(),
+        clamped_joints: Vec::new(),
+        feasible: true,
+        infeasible_reasons: Vec::new(),
+        terms: CostTerms {
+            stability_index: c.stability_index,
+            tip_speed: c.tip_speed,
+            harmful_impulse: c.harmful_impulse,
+            cost: c.cost,
+        },
+    };
+    Ok(PreLandingResult {
+        optimum,
+        cost_curve: Vec::new(),
+        search: Some(PostureReport {
+            touchdown: search.touchdown,
+            impulses: c.impulses.clone(),
+            kinetic_energy_before: c.kinetic_energy_before,
+            kinetic_energy_after: c.kinetic_energy_after,
+            dissipated_fraction: 1.0 - c.kinetic_energy_after / c.kinetic_energy_before.max(1e-300),
+            evaluations: found.evaluations,
+            simulations: found.simulations,
+            history: found.history,
+        }),
     })
 }
 

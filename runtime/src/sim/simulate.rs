@@ -86,6 +86,40 @@ pub struct SimConfig {
     pub chatter_window: f64,
 }
 
+impl Default for SimConfig {
+    /// The scenario file's defaults (README, *Scenario format*), one
+    /// simulated second, no contact tips.
+    fn default() -> Self {
+        SimConfig {
+            duration: 1.0,
+            step: 5e-5,
+            energy_tolerance: 1e-6,
+            event_tolerance: 1e-9,
+            output_interval: 1e-3,
+            control_period: 0.01,
+            control_delay: 0.01,
+            joint_stops: true,
+            stop_resting_speed: 0.05,
+            speed_limit: SpeedLimit::Constraint,
+            locate_saturation: true,
+            stabilization: Stabilization {
+                velocity_gain: 20.0,
+                position_gain: 100.0,
+            },
+            tips: Vec::new(),
+            outcome: OutcomeSpec {
+                feet: Vec::new(),
+                speed: 0.05,
+                acceleration: 0.1,
+                upright_angle: std::f64::consts::FRAC_PI_2,
+            },
+            max_events: 100_000,
+            chatter_events: 200,
+            chatter_window: 1e-3,
+        }
+    }
+}
+
 /// Why a run stopped before its end.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SimError {
