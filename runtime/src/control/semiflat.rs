@@ -48,9 +48,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::contact::Surface;
 use crate::contact::deformable::DeformableGround;
+use crate::control::constrained::ConstrainedConfig;
 use crate::control::controller::{Command, ContactState, Controller, Observation};
 use crate::control::goals::{
-    Axis, Goal, GoalContext, GoalError, GoalRow, GoalSpec, LawUsed, TipContact,
+    Axis, Goal, GoalContext, GoalError, GoalRow, GoalSpec, LawUsed, Resolved, TipContact,
 };
 use crate::model::Model;
 
@@ -73,10 +74,12 @@ pub struct SemiFlatConfig {
     /// this × (1 + |rhs| + ‖row‖·‖x‖).
     #[serde(default = "default_consistency_tolerance")]
     pub consistency_tolerance: f64,
-    /// Apply the joint-stop clamp of Eq. (12).
+    /// Apply the joint-stop clamp of Eq. (12) (the constrained solve: the
+    /// position bounds over h and the final stop clamp).
     #[serde(default = "yes")]
     pub joint_stops: bool,
-    /// Apply the speed clamp of Eq. (12).
+    /// Apply the speed clamp of Eq. (12) (the constrained solve: the speed
+    /// bounds over h and the final speed clamp).
     #[serde(default = "yes")]
     pub speed_limits: bool,
     /// Plan from the state predicted for the instant the command takes
@@ -95,6 +98,61 @@ pub struct SemiFlatConfig {
     /// which drifts from q after impacts and clamps (SPEC.md §6).
     #[serde(default = "yes")]
     pub anchor_reference: bool,
+    /// Which solve each update runs **(ours)**: the constrained quadratic
+    /// program (default) or the paper's Eq. 9 with clamp-and-drop.
+    #[serde(default)]
+    pub solver: Solver,
+}
+
+/// The solve of one semi-flat update.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize, Serialize)]
+pub enum Solver {
+    /// One lexicographic quadratic program per update with the robot's and
+    /// the ground's limits as constraints ([`crate::control::constrained`]).
+    Constrained(ConstrainedConfig),
+    /// Paper Eq. (9) with the clamp-and-drop rule of Eq. (12)
+    /// ([`solve_update`]).
+    Paper,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        Solver::Constrained(ConstrainedConfig::default())
+    }
+}
+
+impl SemiFlatConfig {
+    /// Checks the numbers: `Err((field path, expectation))`, the path from
+    /// this config (`["solver", "friction"]`).
+    pub fn check(&self) -> Result<(), (Vec<&'static str>, String)> {
+        if let Some(h) = self.control_delay
+            && !(h.is_finite() && h > 0.0)
+        {
+            return Err((
+                vec!["control_delay"],
+                format!("expected a positive number of seconds, found {h}"),
+            ));
+        }
+        for (name, v) in [
+            ("rank_tolerance", self.rank_tolerance),
+            ("consistency_tolerance", self.consistency_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v < 1.0) {
+                return Err((
+                    vec![name],
+                    format!("expected a number in (0, 1), found {v}"),
+                ));
+            }
+        }
+        if let Solver::Constrained(c) = &self.solver {
+            c.check().map_err(|(field, message)| {
+                let mut path = vec!["solver"];
+                path.push(field);
+                (path, message)
+            })?;
+        }
+        Ok(())
+    }
 }
 
 fn yes() -> bool {
@@ -118,6 +176,7 @@ impl Default for SemiFlatConfig {
             speed_limits: true,
             predict_delay: true,
             anchor_reference: true,
+            solver: Solver::default(),
         }
     }
 }
@@ -133,6 +192,9 @@ pub enum GoalStatus {
     Conflicting,
     /// Dropped because a command was clamped (paper Eq. 12).
     Dropped,
+    /// Not met within the tolerance: met as closely as the constraints and
+    /// the goals above it allow (constrained solve).
+    Unmet,
     /// No row in this contact state.
     NotApplicable,
 }
@@ -141,8 +203,11 @@ pub enum GoalStatus {
 pub struct GoalOutcome {
     pub name: String,
     pub status: GoalStatus,
-    /// Row · x − rhs of the final solve (0 for `NotApplicable`).
+    /// Row · x − rhs of the final solve (0 for `NotApplicable`), in `unit`.
     pub residual: f64,
+    /// The residual's unit: `m/s²`, `rad/s²`, `N` (a rigid contact force)
+    /// or `N/s` (a force rate on the deformable ground).
+    pub unit: &'static str,
     /// The law's formula used (None for `NotApplicable`).
     pub law: Option<LawUsed>,
     /// A force goal turned into "reach the surface".
@@ -162,8 +227,59 @@ pub struct Clamp {
     pub reason: &'static str,
     /// The final solve met the fixed acceleration (q̇_d,clamped − q̇)/h; false
     /// when it conflicts with the rows above it (more clamped joints than
-    /// degrees of freedom). The clamped command is sent either way.
+    /// degrees of freedom). The clamped command is sent either way. Always
+    /// false for the constrained solve, whose final clamp acts after it.
     pub met: bool,
+}
+
+/// A goal's outcome: its law, unit and residual from its row.
+pub(crate) fn goal_outcome<const N: usize>(
+    goal: &Goal,
+    row: Option<&GoalRow<N>>,
+    status: GoalStatus,
+    residual: f64,
+) -> GoalOutcome {
+    let (law, reaching_surface, unit) = match row {
+        Some(GoalRow::Acceleration {
+            law,
+            reaching_surface,
+            ..
+        }) => {
+            let unit = match (law, reaching_surface, goal.quantity) {
+                (LawUsed::ForceRate, _, _) => "N/s",
+                (_, true, _) => "m/s²",
+                (_, _, Resolved::BodyAngle { .. } | Resolved::Joint { .. }) => "rad/s²",
+                _ => "m/s²",
+            };
+            (Some(*law), *reaching_surface, unit)
+        }
+        Some(GoalRow::Force { .. }) => (Some(LawUsed::ForceDirect), false, "N"),
+        _ => (None, false, ""),
+    };
+    GoalOutcome {
+        name: goal.name.clone(),
+        status,
+        residual,
+        unit,
+        law,
+        reaching_surface,
+    }
+}
+
+impl UpdateRecord {
+    /// Appends a goal's outcome and its name to the list of its status.
+    pub(crate) fn push_goal(&mut self, outcome: GoalOutcome) {
+        let name = outcome.name.clone();
+        match outcome.status {
+            GoalStatus::Active => self.active.push(name),
+            GoalStatus::Redundant => self.redundant.push(name),
+            GoalStatus::Conflicting => self.conflicting.push(name),
+            GoalStatus::Dropped => self.dropped.push(name),
+            GoalStatus::NotApplicable => self.not_applicable.push(name),
+            GoalStatus::Unmet => self.unmet.push(name),
+        }
+        self.goals.push(outcome);
+    }
 }
 
 /// Shared handle on a controller's per-update records.
@@ -180,14 +296,26 @@ pub struct UpdateRecord {
     pub conflicting: Vec<String>,
     pub dropped: Vec<String>,
     pub not_applicable: Vec<String>,
+    /// Constrained solve: goals met only as closely as the constraints allow.
+    pub unmet: Vec<String>,
     /// Every goal, in priority order.
     pub goals: Vec<GoalOutcome>,
+    /// Paper solve: the clamps of Eq. (12). Constrained solve: the final
+    /// clamp of the command, which acts only where a softened limit was
+    /// violated.
     pub clamped: Vec<Clamp>,
     /// Joints held (q̈_j = 0) this update.
     pub held: Vec<String>,
-    /// Solves done (1 + clamping rounds).
+    /// `"paper"` or `"constrained"`.
+    pub solver: &'static str,
+    /// Wall time of the solve (goal rows included, prediction excluded), s.
+    pub solve_time: f64,
+    /// Paper: solves done (1 + clamping rounds). Constrained: interior-point
+    /// solves (0 when every level was met on the first exact candidate).
     pub solves: usize,
-    /// max |row · x − rhs| over the dynamics and constraint rows.
+    /// max |row · x − rhs| over the dynamics and constraint rows (the
+    /// constrained solve: the equations of motion; its closed-contact and
+    /// held-joint rows are softened, their slack is in `qp`).
     pub dynamics_residual: f64,
     /// Singular values of the hard rows counted as zero.
     pub hard_rank_deficiency: usize,
@@ -206,6 +334,28 @@ pub struct UpdateRecord {
     /// ([`SemiFlatConfig::predict_delay`]); q̈ and the goal residuals are
     /// those of that state.
     pub predicted: bool,
+    /// The constrained solve's own record.
+    pub qp: Option<QpRecord>,
+}
+
+/// What the constrained solve did at one update.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct QpRecord {
+    /// Inequalities at or beyond a bound (`tau_qw_upper`, `speed_qft_upper`,
+    /// `barrier_nose`, `friction_rear_tip_forward`, `ground_front_tip`, …).
+    pub active: Vec<String>,
+    /// Softened rows that are violated: (name, excess), in g (accelerations
+    /// divided by the model's gravity).
+    pub slack: Vec<(String, f64)>,
+    /// Per joint held at a stop: (joint, stop torque), N·m.
+    pub stop_torque: Vec<(String, f64)>,
+    /// The solution is exact on its active set (polished or met on an exact
+    /// candidate), not an interior-point iterate.
+    pub exact: bool,
+    /// Largest excess of a hard row (normalised units).
+    pub hard_excess: f64,
+    /// Interior-point solves that did not end `Solved`.
+    pub warnings: Vec<String>,
 }
 
 /// Why an update could not be solved.
@@ -221,6 +371,8 @@ pub enum SemiFlatError {
     NoGround(String),
     #[error("the control delay must be finite and > 0, got {0}")]
     Delay(f64),
+    #[error("constrained solve: {0}")]
+    Qp(String),
 }
 
 /// The state and contacts of one update.
@@ -319,10 +471,26 @@ fn prioritized(
     }
 }
 
+/// (point name, [Fx, Fy]) of a closed rigid contact from x.
+pub(crate) fn contact_force<const N: usize>(
+    info: &crate::ModelInfo,
+    problem: &Problem<N>,
+    l: &ContactColumns,
+    x: &DVector<f64>,
+) -> (String, [f64; 2]) {
+    let name = info.points[problem.contacts[l.contact].0].name.to_string();
+    let f = if l.rows == 2 {
+        [x[l.col], x[l.col + 1]]
+    } else {
+        [l.tangent * x[l.col], x[l.col]]
+    };
+    (name, f)
+}
+
 /// Orthonormal basis of the part of span(Z) orthogonal to Z w (Z has
 /// orthonormal columns): Z · H[:, 1..] with H the Householder reflection
 /// mapping w/‖w‖ to ∓e1.
-fn complement(z: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
+pub(crate) fn complement(z: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
     let k = w.len();
     let u = w / w.norm();
     let mut v = u.clone();
@@ -332,31 +500,73 @@ fn complement(z: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
     z * h.columns(1, k - 1)
 }
 
-/// Layout of x = [q̈, λ, τ].
-struct Layout {
-    /// (contact index in the problem, first λ column, rows: 2 pivot / 1 slide)
-    lambda: Vec<(usize, usize, usize)>,
-    tau: usize,
-    width: usize,
+/// The λ columns of one closed rigid contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct ContactColumns {
+    /// Index in the problem's contacts.
+    pub contact: usize,
+    /// First column in x.
+    pub col: usize,
+    /// 2 for a pivot ([Fx, Fy]), 1 for a slide (Fy).
+    pub rows: usize,
+    /// A slide's tangential force per unit normal force (−μ sign v_t in
+    /// the constrained solve; 0, frictionless, in the paper solve).
+    pub tangent: f64,
+}
+
+/// Layout of x = [q̈, λ, λ_stop, τ] (λ_stop empty in the paper solve).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Layout {
+    pub lambda: Vec<ContactColumns>,
+    /// (joint index, column) of each joint held at a stop.
+    pub stops: Vec<(usize, usize)>,
+    pub tau: usize,
+    pub width: usize,
 }
 
 impl Layout {
-    fn of(contacts: &[(usize, TipContact)], n: usize, joints: usize) -> Self {
+    /// The paper solve's x = [q̈, λ, τ]: frictionless slides, no stop
+    /// torques.
+    pub fn of(contacts: &[(usize, TipContact)], n: usize, joints: usize) -> Self {
+        Self::with(contacts, n, &[], joints, |_| 0.0)
+    }
+
+    /// x = [q̈, λ, λ_stop, τ] with one stop torque per joint in `stops` and
+    /// `tangent(contact)` for each slide.
+    pub fn with(
+        contacts: &[(usize, TipContact)],
+        n: usize,
+        stops: &[usize],
+        joints: usize,
+        tangent: impl Fn(usize) -> f64,
+    ) -> Self {
         let mut lambda = Vec::new();
         let mut col = n;
         for (i, (_, c)) in contacts.iter().enumerate() {
-            let rows = match c {
-                TipContact::Pivot => 2,
-                TipContact::Slide => 1,
+            let (rows, tangent) = match c {
+                TipContact::Pivot => (2, 0.0),
+                TipContact::Slide => (1, tangent(i)),
                 _ => continue,
             };
-            lambda.push((i, col, rows));
+            lambda.push(ContactColumns {
+                contact: i,
+                col,
+                rows,
+                tangent,
+            });
             col += rows;
         }
+        let stops: Vec<(usize, usize)> = stops
+            .iter()
+            .enumerate()
+            .map(|(k, &j)| (j, col + k))
+            .collect();
+        col += stops.len();
         Layout {
             tau: col,
             width: col + joints,
             lambda,
+            stops,
         }
     }
 }
@@ -417,9 +627,22 @@ pub fn predict_state<M: Model<N>, const N: usize>(
     Ok((q_next, qd_next))
 }
 
-/// One semi-flat update (paper Eq. 9/11 with the clamp-and-drop rule of
-/// Eq. 12). Never returns non-finite numbers for a finite state.
+/// One semi-flat update with the paper's solve (Eq. 9/11 with the
+/// clamp-and-drop rule of Eq. 12), whatever `config.solver` says (the
+/// controller dispatches on it). Never returns non-finite numbers for a
+/// finite state.
 pub fn solve_update<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    config: &SemiFlatConfig,
+) -> Result<Solution<N>, SemiFlatError> {
+    let start = std::time::Instant::now();
+    let mut solution = paper_update(model, problem, config)?;
+    solution.record.solve_time = start.elapsed().as_secs_f64();
+    Ok(solution)
+}
+
+fn paper_update<M: Model<N>, const N: usize>(
     model: &M,
     problem: &Problem<N>,
     config: &SemiFlatConfig,
@@ -585,6 +808,33 @@ fn hard_rows<M: Model<N>, const N: usize>(
     layout: &Layout,
 ) -> Result<(DMatrix<f64>, DVector<f64>), SemiFlatError> {
     let info = model.info();
+    let (dyn_a, dyn_b) = dynamics_rows(model, problem, layout)?;
+    let (con_a, con_b) = closure_rows(model, problem, layout);
+    let rows = N + con_a.nrows() + problem.held.len();
+    let mut a = DMatrix::zeros(rows, layout.width);
+    let mut b = DVector::zeros(rows);
+    a.rows_mut(0, N).copy_from(&dyn_a);
+    b.rows_mut(0, N).copy_from(&dyn_b);
+    a.rows_mut(N, con_a.nrows()).copy_from(&con_a);
+    b.rows_mut(N, con_a.nrows()).copy_from(&con_b);
+    let mut k = N + con_a.nrows();
+    for &j in problem.held {
+        a[(k, info.joints[j].coordinate)] = 1.0;
+        k += 1;
+    }
+    debug_assert_eq!(k, rows);
+    Ok((a, b))
+}
+
+/// The equations of motion as N rows over x (paper Eq. 9, 11):
+/// `M̄ q̈ − T_cᵀ λ − S λ_stop − B τ = d_EOM + Σ J_iᵀ F_i`, the deformable
+/// ground's forces F_i known from the state.
+pub(crate) fn dynamics_rows<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    layout: &Layout,
+) -> Result<(DMatrix<f64>, DVector<f64>), SemiFlatError> {
+    let info = model.info();
     let (q, qd) = (problem.q, problem.qd);
     let (mass, mut forces) = model.mass_matrix_and_d_eom(q, qd);
     for &(p, contact) in problem.contacts {
@@ -601,41 +851,60 @@ fn hard_rows<M: Model<N>, const N: usize>(
             forces += jac.transpose() * f.force;
         }
     }
-    let constraint_rows: usize = layout.lambda.iter().map(|l| l.2).sum();
-    let rows = N + constraint_rows + problem.held.len();
-    let mut a = DMatrix::zeros(rows, layout.width);
-    let mut b = DVector::zeros(rows);
+    let mut a = DMatrix::zeros(N, layout.width);
     a.view_mut((0, 0), (N, N)).copy_from(&mass);
-    b.rows_mut(0, N).copy_from(&forces);
     for (j, joint) in info.joints.iter().enumerate() {
         a[(joint.coordinate, layout.tau + j)] = -1.0;
     }
-    let mut k = N;
-    for &(i, col, count) in &layout.lambda {
-        let p = problem.contacts[i].0;
+    for &(j, col) in &layout.stops {
+        a[(info.joints[j].coordinate, col)] = -1.0;
+    }
+    for l in &layout.lambda {
+        let jac: SMatrix<f64, 2, N> = model.point_jacobian(problem.contacts[l.contact].0, q);
+        if l.rows == 2 {
+            for c in 0..N {
+                a[(c, l.col)] = -jac[(0, c)];
+                a[(c, l.col + 1)] = -jac[(1, c)];
+            }
+        } else {
+            // A slide: the normal force, and the friction force along x.
+            for c in 0..N {
+                a[(c, l.col)] = -(jac[(1, c)] + l.tangent * jac[(0, c)]);
+            }
+        }
+    }
+    Ok((a, DVector::from_column_slice(forces.as_slice())))
+}
+
+/// Closed rigid contacts, one row per λ: `J_axis q̈ = −(J̇ q̇)_axis` (a
+/// slide keeps the normal row only).
+pub(crate) fn closure_rows<M: Model<N>, const N: usize>(
+    model: &M,
+    problem: &Problem<N>,
+    layout: &Layout,
+) -> (DMatrix<f64>, DVector<f64>) {
+    let (q, qd) = (problem.q, problem.qd);
+    let rows: usize = layout.lambda.iter().map(|l| l.rows).sum();
+    let mut a = DMatrix::zeros(rows, layout.width);
+    let mut b = DVector::zeros(rows);
+    let mut k = 0;
+    for l in &layout.lambda {
+        let p = problem.contacts[l.contact].0;
         let jac: SMatrix<f64, 2, N> = model.point_jacobian(p, q);
         let jdot = model.point_jdot_qd(p, q, qd);
-        let first = 2 - count; // a slide keeps the normal row only
-        for r in 0..count {
-            let axis = first + r;
+        for axis in (2 - l.rows)..2 {
             for c in 0..N {
-                a[(c, col + r)] = -jac[(axis, c)];
                 a[(k, c)] = jac[(axis, c)];
             }
             b[k] = -jdot[axis];
             k += 1;
         }
     }
-    for &j in problem.held {
-        a[(k, info.joints[j].coordinate)] = 1.0;
-        k += 1;
-    }
-    debug_assert_eq!(k, rows);
-    Ok((a, b))
+    (a, b)
 }
 
 /// A goal row as a row over x; `None` when not applicable.
-fn as_x_row<const N: usize>(
+pub(crate) fn as_x_row<const N: usize>(
     row: &GoalRow<N>,
     problem: &Problem<N>,
     layout: &Layout,
@@ -649,10 +918,11 @@ fn as_x_row<const N: usize>(
             Some((r, rhs))
         }
         GoalRow::Force { point, axis, rhs } => {
-            let (_, col, count) = layout
+            let l = layout
                 .lambda
                 .iter()
-                .find(|(i, _, _)| problem.contacts[*i].0 == point)?;
+                .find(|l| problem.contacts[l.contact].0 == point)?;
+            let (col, count) = (l.col, l.rows);
             let offset = match (count, axis) {
                 (2, Axis::X) => 0,
                 (2, Axis::Y) => 1,
@@ -700,6 +970,7 @@ fn finish<M: Model<N>, const N: usize>(
         conflicting: Vec::new(),
         dropped: Vec::new(),
         not_applicable: Vec::new(),
+        unmet: Vec::new(),
         goals: Vec::new(),
         clamped: clamps
             .into_iter()
@@ -714,6 +985,8 @@ fn finish<M: Model<N>, const N: usize>(
             .iter()
             .map(|&j| info.joints[j].name.to_string())
             .collect(),
+        solver: "paper",
+        solve_time: 0.0,
         solves,
         dynamics_residual,
         hard_rank_deficiency: solved.hard_deficiency,
@@ -721,15 +994,7 @@ fn finish<M: Model<N>, const N: usize>(
         lambda: layout
             .lambda
             .iter()
-            .map(|&(i, col, count)| {
-                let name = info.points[problem.contacts[i].0].name.to_string();
-                let f = if count == 2 {
-                    [x[col], x[col + 1]]
-                } else {
-                    [0.0, x[col]]
-                };
-                (name, f)
-            })
+            .map(|l| contact_force(info, problem, l, x))
             .collect(),
         tau: x
             .rows(layout.tau, info.joints.len())
@@ -740,33 +1005,12 @@ fn finish<M: Model<N>, const N: usize>(
         feedforward: Vec::new(),
         stopped: false,
         predicted: false,
+        qp: None,
     };
     for (g, goal) in problem.goals.iter().enumerate() {
-        let (law, reaching_surface) = match goal.row(model, problem.q, problem.qd, &ctx) {
-            Ok(GoalRow::Acceleration {
-                law,
-                reaching_surface,
-                ..
-            }) => (Some(law), reaching_surface),
-            Ok(GoalRow::Force { .. }) => (Some(LawUsed::ForceDirect), false),
-            _ => (None, false),
-        };
+        let row = goal.row(model, problem.q, problem.qd, &ctx);
         let residual = goal_rows[g].as_ref().map_or(0.0, |(r, rhs)| r.dot(x) - rhs);
-        let name = goal.name.clone();
-        match status[g] {
-            GoalStatus::Active => record.active.push(name.clone()),
-            GoalStatus::Redundant => record.redundant.push(name.clone()),
-            GoalStatus::Conflicting => record.conflicting.push(name.clone()),
-            GoalStatus::Dropped => record.dropped.push(name.clone()),
-            GoalStatus::NotApplicable => record.not_applicable.push(name.clone()),
-        }
-        record.goals.push(GoalOutcome {
-            name,
-            status: status[g],
-            residual,
-            law,
-            reaching_surface,
-        });
+        record.push_goal(goal_outcome(goal, row.ok().as_ref(), status[g], residual));
     }
     let qd = problem.qd;
     let mut velocity = Vec::with_capacity(info.joints.len());
@@ -1076,7 +1320,16 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             problem.q = q_next;
             problem.qd = qd_next;
         }
-        let mut solution = solve_update(&self.model, &problem, &self.config)?;
+        let mut solution = match &self.config.solver {
+            Solver::Paper => solve_update(&self.model, &problem, &self.config)?,
+            Solver::Constrained(options) => crate::control::constrained::solve_update(
+                &self.model,
+                &problem,
+                observation.joints,
+                &self.config,
+                options,
+            )?,
+        };
         solution.record.predicted = predicted.is_some();
         solution.record.phase = phase.name.clone();
         if let Some(limit) = phase.stop_below_com_speed
