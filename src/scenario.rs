@@ -487,6 +487,11 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let config = sim_config(&spec, info, duration, tips)?;
     let (controller, records) = match &spec.controller {
         ControllerSpec::SemiFlat { phases, config } => {
+            config.check().map_err(|(fields, message)| {
+                let mut path = vec![Step::Field("controller"), Step::Field("config")];
+                path.extend(fields.into_iter().map(Step::Field));
+                (path, message)
+            })?;
             let ground = match spec.ground {
                 GroundSpec::Deformable {
                     level,

@@ -248,6 +248,16 @@ impl Parser {
                     if name == "Some" && inner.fields.is_empty() && inner.items.len() == 1 {
                         return inner.items.into_iter().next();
                     }
+                    // So is a newtype variant holding a struct,
+                    // `Constrained((friction: 0.8))`: `solver.friction`.
+                    if inner.fields.is_empty()
+                        && inner.items.len() == 1
+                        && !inner.items[0].fields.is_empty()
+                    {
+                        let mut item = inner.items.into_iter().next()?;
+                        item.at = at;
+                        return Some(item);
+                    }
                     node = Node { at, ..inner };
                 }
             }
@@ -308,6 +318,21 @@ mod tests {
         let tree = SpanTree::scan(src);
         let p = tree.locate(&[Step::Field("mass")]).unwrap();
         assert_eq!((p.line, p.column), (3, 3));
+    }
+
+    #[test]
+    fn a_newtype_variant_of_a_struct_is_transparent() {
+        let src = "(\n  solver: Constrained((\n    friction: -1.0,\n  )),\n)";
+        let tree = SpanTree::scan(src);
+        let p = tree
+            .locate(&[Step::Field("solver"), Step::Field("friction")])
+            .unwrap();
+        assert_eq!((p.line, p.column), (3, 5));
+        let inside = Position {
+            line: 3,
+            column: 16,
+        };
+        assert_eq!(tree.path_at(inside), "solver");
     }
 
     #[test]

@@ -27,21 +27,28 @@
 //! convex constraint and is not imposed: the regularisation keeps λ_stop
 //! small where nothing needs it.
 //!
-//! **Level 0, softened** (a torque limit can make them infeasible; their
-//! excess, in g, is minimised above every goal):
+//! **Softened rows, three levels above every goal** (a torque limit can
+//! make them infeasible; each level minimises the Euclidean norm of its
+//! rows' excess, in g):
 //!
 //! ```text
-//! J q̈ = −J̇ q̇                                  closure_<tip>_<x|y>   (closed rigid contacts)
-//! q̈_j = 0                                      hold_<joint>          (phase `hold`)
-//! −u_lim ≤ q̇ + q̈ h ≤ u_lim                     speed_<joint>  (beyond it: q̈ not away from it)
-//! q_min ≤ q + q̇ h + ½ q̈ h² ≤ q_max             position_<joint>
-//! ÿ ≥ −k_p (y − level) − k_d ẏ                 barrier_<point>       (every Protected point)
+//! 1  J q̈ = −J̇ q̇                              closure_<tip>_<x|y>  (closed rigid contacts)
+//!    q̈_j = 0                                  hold_<joint>         (phase `hold`)
+//! 2  ÿ ≥ −k_p (y − level − c) − k_d ẏ         barrier_<point>      (every Protected point)
+//! 3  −u_lim ≤ q̇ + q̈ h ≤ u_lim                 speed_<joint>  (beyond it: q̈ not away from it)
+//!    q_min ≤ q + q̇ h + ½ q̈ h² ≤ q_max         position_<joint>
 //! ```
 //!
-//! **Levels 1…**: one per applicable goal, in priority order: `T_d q̈ = a_d −
+//! In that order **(ours)**: a closed contact stays closed unless nothing
+//! else is possible (the ground decides that, not the plan); a protected
+//! point reaching the ground ends the run, a joint planned past its speed or
+//! stop only meets the servo's saturation or the stop.
+//!
+//! **Then one level per applicable goal**, in priority order: `T_d q̈ = a_d −
 //! J̇_d q̇` (divided by g), `λ_i = F_d` (by BW), a deformable force-rate row
-//! (by BW/h). Then the regularisation `min Σ (w τ/T_lim)² + (w λ/BW)² +
-//! (w λ_stop/T_lim)²`.
+//! (by BW/h). Then the regularisation `min Σ (w q̈/g)² + (w τ/T_lim)² +
+//! (w λ/BW)² + (w λ_stop/T_lim)²`: what the goals leave free is held
+//! still.
 //!
 //! **Why a strict hierarchy, not weights (ours).** The paper's goals are
 //! lexicographic (a goal yields only to the goals above it), and that is
@@ -99,14 +106,25 @@ pub struct ConstrainedConfig {
     /// k_d of the barrier, 1/s. Default 66.7 (see `barrier_kp`).
     #[serde(default = "default_barrier_kd")]
     pub barrier_kd: f64,
-    /// Regularisation weight of τ/T_lim. Default 1.
+    /// The height above the ground the barrier steers toward, m: `y − level`
+    /// in the barrier is measured from `level + barrier_clearance`. Default
+    /// 0.01 (a point approaching exactly the ground level would touch it
+    /// with the first tracking error).
+    #[serde(default = "default_barrier_clearance")]
+    pub barrier_clearance: f64,
+    /// Regularisation weight of q̈/g (every coordinate). Default 1: what the
+    /// goals leave free is held still rather than let go (a tie-break on
+    /// torque alone lets the free directions fall under gravity).
     #[serde(default = "one")]
+    pub acceleration_weight: f64,
+    /// Regularisation weight of τ/T_lim. Default 0.1.
+    #[serde(default = "default_torque_weight")]
     pub torque_weight: f64,
-    /// Regularisation weight of λ/BW. Default 0.1 (torque is what costs;
-    /// the contact forces are kept from growing internal squeezes).
+    /// Regularisation weight of λ/BW. Default 0.01 (keeps internal
+    /// squeezes between two closed tips small).
     #[serde(default = "default_force_weight")]
     pub force_weight: f64,
-    /// Regularisation weight of λ_stop/T_lim. Default 0.1.
+    /// Regularisation weight of λ_stop/T_lim. Default 0.01.
     #[serde(default = "default_force_weight")]
     pub stop_weight: f64,
     /// A goal counts as met (`Active`) when its residual is below this, in
@@ -128,11 +146,12 @@ pub struct ConstrainedConfig {
     /// set when that is admissible. Default true.
     #[serde(default = "yes")]
     pub polish: bool,
-    /// How much worse than the interior-point optimum (normalised units) a
-    /// level of the polished solution may be; the interior-point optimum
-    /// uses the `band` of the levels above, so it can be slightly better
-    /// than the exact one. Default 1e-6.
-    #[serde(default = "default_active_tolerance")]
+    /// How much worse than the interior-point optimum a level of the
+    /// polished solution may be, as a fraction of it (plus `band`): the
+    /// interior-point optimum uses the `band` of the levels above, and
+    /// where torque limits make the problem stiff that buys it slightly
+    /// more than the exact optimum gets. Default 1e-4.
+    #[serde(default = "default_polish_tolerance")]
     pub polish_tolerance: f64,
     /// Interior-point iterations per solve. Default 100.
     #[serde(default = "default_max_iterations")]
@@ -154,8 +173,14 @@ fn default_barrier_kp() -> f64 {
 fn default_barrier_kd() -> f64 {
     2.0 / 0.03
 }
-fn default_force_weight() -> f64 {
+fn default_barrier_clearance() -> f64 {
+    0.01
+}
+fn default_torque_weight() -> f64 {
     0.1
+}
+fn default_force_weight() -> f64 {
+    0.01
 }
 fn default_goal_tolerance() -> f64 {
     1e-6
@@ -169,6 +194,9 @@ fn default_band() -> f64 {
 fn default_active_tolerance() -> f64 {
     1e-6
 }
+fn default_polish_tolerance() -> f64 {
+    1e-4
+}
 fn default_max_iterations() -> u32 {
     100
 }
@@ -181,7 +209,9 @@ impl Default for ConstrainedConfig {
             barrier: true,
             barrier_kp: default_barrier_kp(),
             barrier_kd: default_barrier_kd(),
-            torque_weight: 1.0,
+            barrier_clearance: default_barrier_clearance(),
+            acceleration_weight: 1.0,
+            torque_weight: default_torque_weight(),
             force_weight: default_force_weight(),
             stop_weight: default_force_weight(),
             goal_tolerance: default_goal_tolerance(),
@@ -189,7 +219,7 @@ impl Default for ConstrainedConfig {
             band: default_band(),
             active_tolerance: default_active_tolerance(),
             polish: true,
-            polish_tolerance: default_active_tolerance(),
+            polish_tolerance: default_polish_tolerance(),
             max_iterations: default_max_iterations(),
         }
     }
@@ -206,12 +236,14 @@ impl ConstrainedConfig {
         for (name, v) in [
             ("barrier_kp", self.barrier_kp),
             ("barrier_kd", self.barrier_kd),
+            ("barrier_clearance", self.barrier_clearance),
         ] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err((name, format!("expected a gain ≥ 0, found {v}")));
+                return Err((name, format!("expected a number ≥ 0, found {v}")));
             }
         }
         for (name, v) in [
+            ("acceleration_weight", self.acceleration_weight),
             ("torque_weight", self.torque_weight),
             ("force_weight", self.force_weight),
             ("stop_weight", self.stop_weight),
@@ -245,6 +277,48 @@ fn unit_row(width: usize, col: usize, value: f64) -> DVector<f64> {
     let mut a = DVector::zeros(width);
     a[col] = value;
     a
+}
+
+/// An interior-point solution meets the hard rows only to its tolerance:
+/// clip τ, λ and λ_stop into their bounds (torque, cone, stop sign) and
+/// take q̈ from the equations of motion, so that the plan sent obeys them
+/// to rounding; the softened rows move by as little.
+#[allow(clippy::too_many_arguments)]
+fn project(
+    x: &mut DVector<f64>,
+    n: usize,
+    program: &Program,
+    d: &DVector<f64>,
+    layout: &Layout,
+    dyn_a: &nalgebra::DMatrix<f64>,
+    dyn_b: &DVector<f64>,
+    friction: Option<f64>,
+) {
+    // Single-variable hard bounds (τ, λ_n, λ_stop, stop q̈ excluded: q̈
+    // follows from the dynamics).
+    for r in &program.hard {
+        let nonzero: Vec<usize> = (0..r.a.len()).filter(|&i| r.a[i] != 0.0).collect();
+        if let [i] = nonzero[..]
+            && i >= n
+        {
+            let v = x[i] / d[i] * r.a[i];
+            let clipped = v.clamp(r.lower, r.upper);
+            x[i] = clipped / r.a[i] * d[i];
+        }
+    }
+    if let Some(mu) = friction {
+        for l in layout.lambda.iter().filter(|l| l.rows == 2) {
+            let normal = x[l.col + 1].max(0.0);
+            x[l.col + 1] = normal;
+            x[l.col] = x[l.col].clamp(-mu * normal, mu * normal);
+        }
+    }
+    // M̄ q̈ = b − (the force columns) x.
+    let forces = dyn_a.columns(n, dyn_a.ncols() - n) * x.rows(n, x.len() - n);
+    let mass = dyn_a.columns(0, n).into_owned();
+    if let Some(qdd) = mass.lu().solve(&(dyn_b - forces)) {
+        x.rows_mut(0, n).copy_from(&qdd);
+    }
 }
 
 /// One constrained update (module doc). `joints` is the stop state of each
@@ -398,12 +472,13 @@ pub fn solve_update<M: Model<N>, const N: usize>(
     }
 
     // Level 0: the softened limits.
-    let mut soft = Vec::new();
+    // (contacts and holds, barriers, Eq. 12 over h)
+    let (mut physics, mut barriers, mut limits) = (Vec::new(), Vec::new(), Vec::new());
     let (con_a, con_b) = closure_rows(model, problem, &layout);
     let mut k = 0;
     for l in &layout.lambda {
         for axis in (2 - l.rows)..2 {
-            soft.push(Row::equal(
+            physics.push(Row::equal(
                 format!("closure_{}_{}", tip(l), ["x", "y"][axis]),
                 scaled(&con_a.row(k).transpose(), g),
                 con_b[k] / g,
@@ -413,7 +488,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
     }
     for &j in problem.held {
         let joint = &info.joints[j];
-        soft.push(Row::equal(
+        physics.push(Row::equal(
             format!("hold_{}", joint.name),
             unit_row(width, joint.coordinate, 1.0),
             0.0,
@@ -426,7 +501,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
             let u = joint.max_speed;
             let upper = ((u - qd[c]) / h).max(0.0);
             let lower = ((-u - qd[c]) / h).min(0.0);
-            soft.push(Row::between(
+            limits.push(Row::between(
                 format!("speed_{}", joint.name),
                 a.clone(),
                 lower / g,
@@ -435,7 +510,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         }
         if config.joint_stops {
             let reach = q[c] + qd[c] * h;
-            soft.push(Row::between(
+            limits.push(Row::between(
                 format!("position_{}", joint.name),
                 a,
                 2.0 * (joint.lower - reach) / (h * h * g),
@@ -449,7 +524,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
                 continue;
             }
             let jac = model.point_jacobian(p, q);
-            let y = model.point_position(p, q).y - problem.level;
+            let y = model.point_position(p, q).y - problem.level - options.barrier_clearance;
             let vy = (jac * qd).y;
             let mut a = DVector::zeros(width);
             for c in 0..N {
@@ -457,7 +532,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
             }
             let bound =
                 -options.barrier_kp * y - options.barrier_kd * vy - model.point_jdot_qd(p, q, qd).y;
-            soft.push(Row::between(
+            barriers.push(Row::between(
                 format!("barrier_{}", point.name),
                 scaled(&a, g),
                 bound / g,
@@ -473,7 +548,11 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         ground: problem.ground,
         contacts: problem.contacts,
     };
-    let mut levels = vec![soft];
+    let mut levels: Vec<Vec<Row>> = [physics, barriers, limits]
+        .into_iter()
+        .filter(|l| !l.is_empty())
+        .collect();
+    let softened = levels.len();
     let mut rows = Vec::with_capacity(problem.goals.len());
     let mut level_of = Vec::with_capacity(problem.goals.len());
     for goal in problem.goals {
@@ -498,6 +577,9 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         rows.push((row, x_row));
     }
     let mut weights = DVector::zeros(width);
+    for c in 0..N {
+        weights[c] = options.acceleration_weight;
+    }
     for l in &layout.lambda {
         for r in 0..l.rows {
             weights[l.col + r] = options.force_weight;
@@ -527,7 +609,19 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         level_regularization: 1e-8,
     };
     let solved = qp::solve(&program, &settings).map_err(|e| SemiFlatError::Qp(e.to_string()))?;
-    let x = solved.x.component_mul(&d);
+    let mut x = solved.x.component_mul(&d);
+    if !solved.exact {
+        project(
+            &mut x,
+            N,
+            &program,
+            &d,
+            &layout,
+            &dyn_a,
+            &dyn_b,
+            options.friction,
+        );
+    }
     let qdd = SVector::<f64, N>::from_iterator(x.rows(0, N).iter().copied());
 
     let name_of = |level: Option<usize>, row: usize, side: Side| {
@@ -549,12 +643,13 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         active: solved
             .active
             .iter()
-            .filter(|a| a.level.is_none_or(|k| k == 0))
+            .filter(|a| a.level.is_none_or(|k| k < softened))
             .map(|a| name_of(a.level, a.row, a.side))
             .collect(),
-        slack: program.levels[0]
+        slack: program.levels[..softened]
             .iter()
-            .zip(&solved.excess[0])
+            .flatten()
+            .zip(solved.excess[..softened].iter().flatten())
             .filter(|(_, e)| e.abs() > options.band)
             .map(|(r, e)| (r.name.clone(), *e))
             .collect(),

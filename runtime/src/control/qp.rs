@@ -134,7 +134,7 @@ pub struct Settings {
     /// level violation below which a level counts as met exactly.
     pub feasibility: f64,
     /// How much worse than the interior-point optimum a level of the
-    /// polished solution may be.
+    /// polished solution may be, as a fraction of it ([`polished`]).
     pub verify: f64,
     pub polish: bool,
     pub max_iterations: u32,
@@ -168,7 +168,8 @@ pub struct Outcome {
     /// x is the exact (least-squares) solution on an active set, not an
     /// interior-point iterate.
     pub exact: bool,
-    /// Interior-point solves that did not end `Solved`, with what was done.
+    /// Interior-point solves that failed or needed a wider band, with what
+    /// was done.
     pub warnings: Vec<String>,
 }
 
@@ -246,7 +247,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
             continue;
         }
         solves += 1;
-        let x = match interior_point(p, &fixed, Some(k), s) {
+        let x = match interior_point(p, &fixed, Some(k), s, &mut warnings) {
             Ok((x, held)) => {
                 active.merge(&held);
                 x
@@ -261,7 +262,21 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
             },
         };
         fixed.push(excesses(&p.levels[k], &x));
-        current = Some(x);
+        // Re-centre the levels solved so far on the exact solution of this
+        // active set when it is as good: the bands of the next solves then
+        // hold around a point that meets the hard rows to rounding, so they
+        // always contain one.
+        let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
+        if s.polish
+            && let Some((exact, _)) = repaired(p, &fixed, &active, k + 1, s, accept)
+        {
+            for (j, e) in fixed.iter_mut().enumerate() {
+                *e = excesses(&p.levels[j], &exact);
+            }
+            current = Some(exact);
+        } else {
+            current = Some(x);
+        }
     }
     // The regularisation: exact on the active set if that is admissible,
     // else one more interior-point solve and its polished form.
@@ -271,7 +286,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         return Ok(outcome(p, x, solves, true, warnings, s));
     }
     solves += 1;
-    let x = match interior_point(p, &fixed, None, s) {
+    let x = match interior_point(p, &fixed, None, s, &mut warnings) {
         Ok((x, held)) => {
             active.merge(&held);
             x
@@ -285,9 +300,13 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         },
     };
     if s.polish {
+        // The sides the multipliers held over the levels, then those the
+        // last iterate sits on.
         let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
-        if let Some((x, _)) = repaired(p, &fixed, &active, all, s, accept) {
-            return Ok(outcome(p, x, solves, true, warnings, s));
+        for held in [active.clone(), active_set(p, &fixed, &x, s)] {
+            if let Some((x, _)) = repaired(p, &fixed, &held, all, s, accept) {
+                return Ok(outcome(p, x, solves, true, warnings, s));
+            }
         }
     }
     Ok(outcome(p, x, solves, false, warnings, s))
@@ -295,7 +314,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
 
 /// How many times an exact candidate that breaks an inequality is rebuilt
 /// with that inequality held at its bound.
-const REPAIRS: usize = 3;
+const REPAIRS: usize = 4;
 
 /// The exact solution of levels `0..upto` on `active`, accepted by
 /// `accept`; an inequality it breaks is added to the active set at the
@@ -322,9 +341,9 @@ fn repaired(
     None
 }
 
-/// Adds to `active` every inequality x breaks (hard rows, rows of the
-/// solved levels met at their optimum, rows of the level being solved);
-/// false if there is none.
+/// Adds to `active` the inequality x breaks most (hard rows, rows of the
+/// solved levels met at their optimum, rows of the level being solved),
+/// held at the bound it passed; false if x breaks none.
 fn hold_broken(
     p: &Program,
     fixed: &[Vec<f64>],
@@ -334,26 +353,38 @@ fn hold_broken(
     active: &mut ActiveSet,
 ) -> bool {
     let side = |e: f64| if e > 0.0 { Side::Upper } else { Side::Lower };
-    let mut added = false;
-    for (r, held) in p.hard.iter().zip(active.hard.iter_mut()) {
+    // (excess, level, row)
+    let mut worst: Option<(f64, Option<usize>, usize)> = None;
+    let mut consider = |e: f64, level: Option<usize>, row: usize| {
+        if worst.is_none_or(|w| e.abs() > w.0.abs()) {
+            worst = Some((e, level, row));
+        }
+    };
+    for (i, (r, held)) in p.hard.iter().zip(&active.hard).enumerate() {
         let e = r.excess(x);
         if !r.is_equality() && held.is_none() && e.abs() > s.feasibility {
-            *held = Some(side(e));
-            added = true;
+            consider(e, None, i);
         }
     }
     for k in 0..upto {
         for (i, r) in p.levels[k].iter().enumerate() {
             let optimum = fixed.get(k).map_or(0.0, |e| e[i]);
             let e = r.excess(x);
-            let held = &mut active.levels[k][i];
-            if !r.is_equality() && held.is_none() && optimum.abs() <= s.band && e.abs() > s.band {
-                *held = Some(side(e));
-                added = true;
+            if !r.is_equality()
+                && active.levels[k][i].is_none()
+                && optimum.abs() <= s.band
+                && e.abs() > s.band
+            {
+                consider(e, Some(k), i);
             }
         }
     }
-    added
+    match worst {
+        Some((e, None, i)) => active.hard[i] = Some(side(e)),
+        Some((e, Some(k), i)) => active.levels[k][i] = Some(side(e)),
+        None => return false,
+    }
+    true
 }
 
 fn check(p: &Program) -> Result<(), QpError> {
@@ -429,16 +460,18 @@ fn admissible(p: &Program, fixed: &[Vec<f64>], x: &DVector<f64>, s: &Settings) -
 }
 
 /// Satisfies the hard rows, and no level is worse than its interior-point
-/// optimum by more than `verify` (relative and absolute: the
-/// interior-point optimum is itself only within about `band` of the exact
-/// one).
+/// optimum by more than the fraction `verify` of it plus `band`: the
+/// interior-point optimum of a level uses the bands of the levels above,
+/// and where the limits make the problem stiff that buys it slightly more
+/// than the exact optimum gets; a level the interior-point solve met stays
+/// met to `band`.
 fn polished(p: &Program, fixed: &[Vec<f64>], x: &DVector<f64>, s: &Settings) -> bool {
     x.iter().all(|v| v.is_finite())
         && p.hard.iter().all(|r| r.excess(x).abs() <= s.feasibility)
         && fixed
             .iter()
             .zip(&p.levels)
-            .all(|(e, rows)| norm(&excesses(rows, x)) <= norm(e) * (1.0 + s.verify) + s.verify)
+            .all(|(e, rows)| norm(&excesses(rows, x)) <= norm(e) * (1.0 + s.verify) + s.band)
 }
 
 /// The sides held at x: hard inequalities and rows of solved levels within
@@ -750,6 +783,40 @@ fn interior_point(
     fixed: &[Vec<f64>],
     level: Option<usize>,
     s: &Settings,
+    warnings: &mut Vec<String>,
+) -> Result<(DVector<f64>, ActiveSet), String> {
+    // The levels above are held within `band` of interior-point optima
+    // (and of exact ones, which differ by about that much): where that
+    // leaves no point, widen the band.
+    let mut band = s.band;
+    let mut last = String::new();
+    for _ in 0..3 {
+        match interior_point_with(p, fixed, level, s, band) {
+            Ok(solved) => {
+                if band > s.band {
+                    warnings.push(format!(
+                        "{}: band widened to {band:e}",
+                        match level {
+                            Some(k) => format!("level {k}"),
+                            None => "regularisation".into(),
+                        }
+                    ));
+                }
+                return Ok(solved);
+            }
+            Err(e) => last = e,
+        }
+        band *= 100.0;
+    }
+    Err(last)
+}
+
+fn interior_point_with(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    level: Option<usize>,
+    s: &Settings,
+    band: f64,
 ) -> Result<(DVector<f64>, ActiveSet), String> {
     let n = p.n;
     let mut zero = Rows::default();
@@ -764,7 +831,7 @@ fn interior_point(
     }
     for (k, (rows, e)) in p.levels.iter().zip(fixed).enumerate() {
         for (i, (r, &e)) in rows.iter().zip(e).enumerate() {
-            let (lo, hi) = held_bounds(r, e, s.band);
+            let (lo, hi) = held_bounds(r, e, band);
             let tag = |side| (!r.is_equality()).then_some((Some(k), i, side));
             nonneg.between(&r.a, lo, hi, &[], tag);
         }
