@@ -131,7 +131,8 @@ pub struct ConstrainedConfig {
     /// g for accelerations, BW for forces, BW/h for force rates. Default 1e-6.
     #[serde(default = "default_goal_tolerance")]
     pub goal_tolerance: f64,
-    /// The interior-point gap and feasibility tolerances. Default 1e-9.
+    /// The interior-point gap and feasibility tolerances. Default 1e-8
+    /// (1e-9 doubles the iterations; polishing gives the exact solution).
     #[serde(default = "default_qp_tolerance")]
     pub qp_tolerance: f64,
     /// How far a level may move a row of a level above from its optimum,
@@ -186,7 +187,7 @@ fn default_goal_tolerance() -> f64 {
     1e-6
 }
 fn default_qp_tolerance() -> f64 {
-    1e-9
+    1e-8
 }
 fn default_band() -> f64 {
     1e-8

@@ -13,32 +13,47 @@
 //! - a final **regularisation** `min Σ (w_i x_i)²` that picks one solution
 //!   among those left.
 //!
-//! **Levels, one interior-point solve each (clarabel).** Level k is the
-//! second-order cone program `min t` subject to the hard rows, the levels
-//! above held at their optimal excess e*_j (each row within `band` of it:
-//! a small band keeps an interior for the interior-point method, and the
-//! polishing below removes it), and `‖v‖ ≤ t` with `v_i = a_i·x − b_i` for an
-//! equality row and `v_i ≥ 0`, `lower − v_i ≤ a_i·x ≤ upper + v_i` for an
-//! inequality row. The optimal excess vector of a level is unique (the
-//! minimum-norm point of a convex set), so holding each row at e*_j is
-//! exactly "keeping the optimum of the levels above".
+//! **Why this form.** Strict priorities are what the paper's goal lists
+//! mean (a goal yields only to those above it); weights several orders
+//! apart would need more orders than a double, or an interior-point
+//! tolerance, resolves once the softened limits and five goals are stacked.
 //!
-//! **Exact candidates and polishing.** Once the active inequalities are
-//! known, the lexicographic problem is a sequence of equality-constrained
-//! least-squares solves in a shrinking affine set `x_p + span(Z)`
-//! (rank-revealing SVD, as in the paper solver's null-space projection):
-//! the hard equalities and active hard inequalities first, then per level
-//! its active rows at their bound and its violated and equality rows in the
-//! least-squares sense, then the regularisation. Before each level's
-//! interior-point solve such a candidate is built with the active set known
-//! so far; if it satisfies every row and meets the level exactly, it is that
-//! level's optimum and the interior-point solve is skipped (a feasible goal
-//! set costs no interior-point solve at all). After the last level the
-//! candidate built on the interior-point active set is the *polished*
-//! solution: it replaces the interior-point one when it satisfies every row
-//! and matches every level's optimum within `band`, so that rows met at the
-//! optimum are met to rounding error rather than to the interior-point
-//! tolerance.
+//! **Exact candidates first.** Once the active inequalities are known, the
+//! lexicographic problem is a sequence of equality-constrained
+//! least-squares solves in a shrinking affine set `x_p + span(Z)` (SVD of
+//! the tall orientation, rank-revealing as the paper solver's null-space
+//! projection): the hard equalities, the hard inequalities held at a bound,
+//! then per level its rows held at a bound (one at a time: they are
+//! consistent) and its violated and equality rows in the least-squares
+//! sense, then the regularisation. Before a level's interior-point solve
+//! such a candidate is built on the active set known so far, going on from
+//! the levels met before it; if it satisfies every row and meets the level
+//! exactly it is that level's optimum and the solve is skipped — a
+//! feasible goal set takes no interior-point solve at all. A candidate that
+//! breaks an inequality is rebuilt with the one it breaks most held, a few
+//! times ([`REPAIRS`]).
+//!
+//! **Interior-point solves (clarabel) where a level cannot be met.** Level
+//! k is the second-order cone program `min t` subject to the hard rows, the
+//! levels above held at their optimal excess e*_j (each row within `band`
+//! of it: a small band keeps an interior for the interior-point method;
+//! where it leaves none, the band is widened), and `‖v‖ ≤ t` with `v_i =
+//! a_i·x − b_i` for an equality row and `v_i ≥ 0`, `lower − v_i ≤ a_i·x ≤
+//! upper + v_i` for an inequality row. The optimal excess vector of a level
+//! is unique (the minimum-norm point of a convex set), so holding each row
+//! at e*_j is exactly "keeping the optimum of the levels above". The
+//! inequalities whose multiplier exceeds their slack join the active set
+//! (the union over the levels: what a level's solution in the relative
+//! interior of its optimal face holds stays held below), and the levels
+//! solved so far are re-centred on the exact candidate of that active set
+//! when it is as good.
+//!
+//! **Polishing.** After the last level the exact candidate on the active
+//! set replaces the interior-point solution when it satisfies every hard
+//! row and no level is worse than its interior-point optimum by more than
+//! the fraction `verify` (plus `band`): rows met at the optimum are then met
+//! to rounding error rather than to the interior-point tolerance.
+//! [`Outcome::exact`] says which one was returned.
 
 use std::fmt;
 
@@ -235,13 +250,30 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
     let mut current: Option<DVector<f64>> = None;
     let mut solves = 0;
     let mut warnings = Vec::new();
+    // The affine set of the levels met so far on `active`, while no
+    // interior-point solve or repair has changed either: the next
+    // candidate goes on from it.
+    // The hard equalities' affine set, computed once.
+    let eq = equalities(p, s);
+    let eq = &eq;
+    let mut base: Option<Affine> = Some(hard_set(p, &active, s, eq));
     for k in 0..p.levels.len() {
         let met = |x: &DVector<f64>, fixed: &[Vec<f64>]| {
             admissible(p, fixed, x, s) && norm(&excesses(&p.levels[k], x)) <= s.feasibility
         };
+        if let Some(mut set) = base.take() {
+            apply_level(p, &fixed, &active, k, &mut set, s);
+            let x = regularised(p, set.clone(), s);
+            if met(&x, &fixed) {
+                fixed.push(excesses(&p.levels[k], &x));
+                current = Some(x);
+                base = Some(set);
+                continue;
+            }
+        }
         // The repairs stay local: a constraint the tie-break of one
         // candidate broke need not bind the levels below.
-        if let Some((x, _)) = repaired(p, &fixed, &active, k + 1, s, met) {
+        if let Some((x, _)) = repaired(p, &fixed, &active, k + 1, s, eq, met) {
             fixed.push(excesses(&p.levels[k], &x));
             current = Some(x);
             continue;
@@ -268,7 +300,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         // always contain one.
         let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
         if s.polish
-            && let Some((exact, _)) = repaired(p, &fixed, &active, k + 1, s, accept)
+            && let Some((exact, _)) = repaired(p, &fixed, &active, k + 1, s, eq, accept)
         {
             for (j, e) in fixed.iter_mut().enumerate() {
                 *e = excesses(&p.levels[j], &exact);
@@ -278,11 +310,16 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
             current = Some(x);
         }
     }
+    // Every level met on one active set: the last candidate is the exact
+    // solution, regularisation included.
+    if let (Some(_), Some(x)) = (&base, &current) {
+        return Ok(outcome(p, x.clone(), solves, true, warnings, s));
+    }
     // The regularisation: exact on the active set if that is admissible,
     // else one more interior-point solve and its polished form.
     let all = p.levels.len();
     let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| admissible(p, fixed, x, s);
-    if let Some((x, _)) = repaired(p, &fixed, &active, all, s, accept) {
+    if let Some((x, _)) = repaired(p, &fixed, &active, all, s, eq, accept) {
         return Ok(outcome(p, x, solves, true, warnings, s));
     }
     solves += 1;
@@ -304,7 +341,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         // last iterate sits on.
         let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
         for held in [active.clone(), active_set(p, &fixed, &x, s)] {
-            if let Some((x, _)) = repaired(p, &fixed, &held, all, s, accept) {
+            if let Some((x, _)) = repaired(p, &fixed, &held, all, s, eq, accept) {
                 return Ok(outcome(p, x, solves, true, warnings, s));
             }
         }
@@ -326,11 +363,12 @@ fn repaired(
     active: &ActiveSet,
     upto: usize,
     s: &Settings,
+    eq: &Affine,
     accept: impl Fn(&DVector<f64>, &[Vec<f64>]) -> bool,
 ) -> Option<(DVector<f64>, ActiveSet)> {
     let mut active = active.clone();
     for _ in 0..=REPAIRS {
-        let x = exact(p, fixed, &active, upto, s);
+        let x = exact(p, fixed, &active, upto, s, eq);
         if accept(&x, fixed) {
             return Some((x, active));
         }
@@ -513,6 +551,7 @@ fn active_set(p: &Program, fixed: &[Vec<f64>], x: &DVector<f64>, s: &Settings) -
 }
 
 /// The affine set `x + span(Z)`, Z with orthonormal columns.
+#[derive(Clone)]
 struct Affine {
     x: DVector<f64>,
     z: DMatrix<f64>,
@@ -598,34 +637,72 @@ fn exact(
     active: &ActiveSet,
     upto: usize,
     s: &Settings,
+    eq: &Affine,
 ) -> DVector<f64> {
-    let mut set = Affine::new(p.n);
-    let mut hard: Vec<(&DVector<f64>, f64)> = Vec::new();
-    for (r, side) in p.hard.iter().zip(&active.hard) {
-        if r.is_equality() {
-            hard.push((&r.a, r.lower));
-        } else if let Some(side) = side {
-            hard.push((&r.a, r.bound(*side)));
-        }
-    }
-    set.least_squares(&hard, s.rank);
+    let mut set = hard_set(p, active, s, eq);
     for k in 0..upto {
-        let mut held = Vec::new();
-        let mut squares = Vec::new();
-        for (i, r) in p.levels[k].iter().enumerate() {
-            let e = fixed.get(k).map_or(0.0, |e| e[i]);
-            if r.is_equality() {
-                squares.push((&r.a, r.lower));
-            } else if e.abs() > s.band {
-                let side = if e > 0.0 { Side::Upper } else { Side::Lower };
-                squares.push((&r.a, r.bound(side)));
-            } else if let Some(side) = active.levels[k][i] {
-                held.push((&r.a, r.bound(side)));
-            }
-        }
-        set.least_squares(&held, s.rank);
-        set.least_squares(&squares, s.rank);
+        apply_level(p, fixed, active, k, &mut set, s);
     }
+    regularised(p, set, s)
+}
+
+/// The affine set of the hard equalities (least squares, should they be
+/// inconsistent).
+fn equalities(p: &Program, s: &Settings) -> Affine {
+    let mut set = Affine::new(p.n);
+    let rows: Vec<(&DVector<f64>, f64)> = p
+        .hard
+        .iter()
+        .filter(|r| r.is_equality())
+        .map(|r| (&r.a, r.lower))
+        .collect();
+    set.least_squares(&rows, s.rank);
+    set
+}
+
+/// `eq` restricted by the hard inequalities held at their bound.
+fn hard_set(p: &Program, active: &ActiveSet, s: &Settings, eq: &Affine) -> Affine {
+    let mut set = eq.clone();
+    for (r, side) in p.hard.iter().zip(&active.hard) {
+        if let (false, Some(side)) = (r.is_equality(), side) {
+            set.least_squares(&[(&r.a, r.bound(*side))], s.rank);
+        }
+    }
+    set
+}
+
+/// Level k in the least-squares sense within `set` (see [`exact`]).
+fn apply_level(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    active: &ActiveSet,
+    k: usize,
+    set: &mut Affine,
+    s: &Settings,
+) {
+    let mut held = Vec::new();
+    let mut squares = Vec::new();
+    for (i, r) in p.levels[k].iter().enumerate() {
+        let e = fixed.get(k).map_or(0.0, |e| e[i]);
+        if r.is_equality() {
+            squares.push((&r.a, r.lower));
+        } else if e.abs() > s.band {
+            let side = if e > 0.0 { Side::Upper } else { Side::Lower };
+            squares.push((&r.a, r.bound(side)));
+        } else if let Some(side) = active.levels[k][i] {
+            held.push((&r.a, r.bound(side)));
+        }
+    }
+    // Rows held at a bound hold together (one at a time, a dependent one
+    // skipped); the others in the least-squares sense.
+    for row in held {
+        set.least_squares(&[row], s.rank);
+    }
+    set.least_squares(&squares, s.rank);
+}
+
+/// The regularisation's minimiser in `set`.
+fn regularised(p: &Program, mut set: Affine, s: &Settings) -> DVector<f64> {
     let unit: Vec<DVector<f64>> = (0..p.n)
         .filter(|&i| p.weights[i] != 0.0)
         .map(|i| {
@@ -702,9 +779,11 @@ fn outcome(
 /// side of a program row it stands for.
 #[derive(Default)]
 struct Rows {
-    /// (column, value) entries, b, tag.
-    rows: Vec<(Vec<(usize, f64)>, f64, Option<Tag>)>,
+    rows: Vec<SparseRow>,
 }
+
+/// (column, value) entries, b, tag.
+type SparseRow = (Vec<(usize, f64)>, f64, Option<Tag>);
 
 /// (level or None for a hard row, row, side).
 type Tag = (Option<usize>, usize, Side);
