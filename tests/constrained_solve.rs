@@ -816,8 +816,9 @@ fn the_barrier_stops_a_protected_point_in_closed_loop() {
                 .y
         })
         .fold(f64::INFINITY, f64::min);
+    // It settles at the barrier's clearance, 1 cm above the ground.
     assert!(
-        lowest > -0.2 && lowest < -0.15,
+        lowest > -0.191 && lowest < -0.185,
         "the elbow's lowest: {lowest}"
     );
 }
