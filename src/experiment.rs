@@ -432,8 +432,10 @@ pub fn limits_text(l: &Landing) -> String {
         let records = records.lock().unwrap_or_else(|e| e.into_inner());
         let dropping = records.iter().filter(|r| !r.dropped.is_empty()).count();
         let clamping = records.iter().filter(|r| !r.clamped.is_empty()).count();
+        let unmet = records.iter().filter(|r| !r.unmet.is_empty()).count();
+        let solver = records.last().map_or("", |r| r.solver);
         s += &format!(
-            "; controller: {} updates, commands clamped in {clamping}, goals dropped in {dropping}",
+            "; controller ({solver} solve): {} updates, commands clamped in {clamping}, goals dropped in {dropping}, goals unmet in {unmet}",
             records.len()
         );
     }

@@ -184,18 +184,22 @@ pub fn summary_json(scenario: &Scenario, summary: &Summary) -> serde_json::Value
     v
 }
 
-/// The semi-flat controller's updates in brief: how often each goal was
-/// dropped or met, each joint clamped, the phases and the largest residual
-/// of a goal it kept.
+/// The semi-flat controller's updates in brief: the solver, how often each
+/// goal was dropped, unmet or met, each joint clamped, the phases and the
+/// largest residual of a goal it kept.
 pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
     let mut dropped: BTreeMap<&str, usize> = BTreeMap::new();
     let mut active: BTreeMap<&str, usize> = BTreeMap::new();
     let mut clamped: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut unmet: BTreeMap<&str, usize> = BTreeMap::new();
     let mut phases: Vec<(f64, &str)> = Vec::new();
     let mut max_residual: f64 = 0.0;
     for r in records {
         for g in &r.dropped {
             *dropped.entry(g).or_default() += 1;
+        }
+        for g in &r.unmet {
+            *unmet.entry(g).or_default() += 1;
         }
         for g in &r.active {
             *active.entry(g).or_default() += 1;
@@ -217,6 +221,8 @@ pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
         "phases": phases.iter().map(|(t, p)| serde_json::json!({"t": t, "phase": p})).collect::<Vec<_>>(),
         "goal_updates_active": active,
         "goal_updates_dropped": dropped,
+        "goal_updates_unmet": unmet,
+        "solver": records.last().map(|r| r.solver),
         "joint_updates_clamped": clamped,
         "max_active_goal_residual": max_residual,
     })

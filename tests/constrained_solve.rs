@@ -423,6 +423,49 @@ fn a_torque_limited_goal_is_met_as_closely_as_the_torque_allows() {
     }
 }
 
+/// The motor's torque–speed envelope (option): at 90 % of its speed limit
+/// pendulum2's shoulder has 10 % of its torque left forward and all of it
+/// backward; without the option, all of it both ways.
+#[test]
+fn the_torque_speed_envelope_bounds_the_torque() {
+    let model = pendulum2::Model;
+    let info = model.info();
+    let envelope = SemiFlatConfig {
+        solver: Solver::Constrained(ConstrainedConfig {
+            torque_speed_envelope: true,
+            ..options(&config())
+        }),
+        ..config()
+    };
+    let q = SVector::from([0.0, 0.5]);
+    let qd = SVector::from([9.0, 0.0]);
+    let forward = resolve_all(
+        &[goal("q1 faster", joint("q1"), 100.0, Law::rate(None))],
+        info,
+    )
+    .unwrap();
+    let s = solve(&model, &q, &qd, &[], &forward, &[], -1.0, &envelope);
+    check_hard(&model, &q, &qd, &s, None);
+    assert!((s.record.tau[0] - 1.0).abs() < 1e-6, "{:?}", s.record.tau);
+    assert!(
+        s.record
+            .qp
+            .as_ref()
+            .unwrap()
+            .active
+            .contains(&"tau_q1_upper".to_string())
+    );
+    let s = solve(&model, &q, &qd, &[], &forward, &[], -1.0, &config());
+    assert!(s.record.tau[0] > 9.0, "{:?}", s.record.tau);
+    let backward = resolve_all(
+        &[goal("q1 slower", joint("q1"), -100.0, Law::rate(None))],
+        info,
+    )
+    .unwrap();
+    let s = solve(&model, &q, &qd, &[], &backward, &[], -1.0, &envelope);
+    assert!((s.record.tau[0] + 10.0).abs() < 1e-6, "{:?}", s.record.tau);
+}
+
 fn joint_state(
     info: &catland_runtime::ModelInfo,
     picks: &[(f64, f64, u8)],

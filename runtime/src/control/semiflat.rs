@@ -1,5 +1,12 @@
 //! Semi-flat input generation (paper §2.3–3.2, Eqs. 5, 9, 11, 12; SPEC.md §7).
 //!
+//! The controller ([`SemiFlatController`]: phases, held joints, the stop
+//! signal, delay prediction) runs one solve per update, chosen by
+//! [`SemiFlatConfig::solver`]: the constrained program of
+//! [`crate::control::constrained`] (the default, ours) or the paper's
+//! literal solve below (`solver: Paper`, [`solve_update`]). Both share the
+//! rows built here (the equations of motion, closed contacts, goal rows).
+//!
 //! At one control update, one linear system in `x = [q̈ (N), λ, τ]` — λ two
 //! per closed rigid contact (one for a sliding tip), τ one per revolute
 //! joint — is solved (paper Eq. 9; Eq. 11 on the deformable ground):
@@ -1121,7 +1128,8 @@ impl PlannedGround {
 }
 
 /// The semi-flat controller (paper §3.2): at each update, solve Eq. 9/11
-/// with the current phase's goals and send q̇_d (Eq. 12) and τ_ff.
+/// with the current phase's goals (with the configured [`Solver`]) and send
+/// q̇_d (Eq. 12) and τ_ff.
 pub struct SemiFlatController<M, const N: usize> {
     model: M,
     phases: Vec<Phase>,
@@ -1158,6 +1166,12 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         config: SemiFlatConfig,
     ) -> Result<Self, GoalError> {
         let info = model.info();
+        config
+            .check()
+            .map_err(|(path, what)| GoalError::BadNumber {
+                goal: "config".into(),
+                what: format!("`{}`: {what}", path.join(".")),
+            })?;
         let mut resolved = Vec::with_capacity(phases.len());
         for spec in phases {
             let context = format!("phase {}", spec.name);
