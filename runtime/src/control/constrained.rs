@@ -55,7 +55,7 @@
 //! what the clamp-and-drop rule approximates. With five goals plus the
 //! softened limits, weights several orders apart would need some 15 orders
 //! of magnitude between the top and the bottom: more than a double holds,
-//! and far more than an interior-point method resolves at its 1e-9
+//! and far more than an interior-point method resolves at its 1e-8
 //! tolerance. One solve per level costs more, but a level is solved only
 //! when its exact candidate fails ([`crate::control::qp`]): a feasible goal
 //! set takes no interior-point solve, and polishing meets it to rounding
@@ -66,6 +66,9 @@
 //! command then passes a final clamp, `q + ½ (q̇ + q̇_d) h` inside the stops
 //! (the position bound above, read for the command) and `|q̇_d| ≤ u_lim`,
 //! which acts only where a softened row was violated; the record says so.
+//! Where polishing fails, the interior-point solution's τ, λ, λ_stop are
+//! clipped into their hard bounds and q̈ taken from the dynamics before
+//! the command is formed.
 
 use std::time::Instant;
 
@@ -472,7 +475,7 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         ));
     }
 
-    // Level 0: the softened limits.
+    // The softened rows.
     // (contacts and holds, barriers, Eq. 12 over h)
     let (mut physics, mut barriers, mut limits) = (Vec::new(), Vec::new(), Vec::new());
     let (con_a, con_b) = closure_rows(model, problem, &layout);
