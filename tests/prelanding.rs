@@ -312,9 +312,13 @@ fn spec_from_ron() {
         inclination_range: (Deg(-80.0), Deg(80.0)),
         weights: (stability: 500.0, tip_velocity: 1000.0, harmful_impulse: 500.0),
         grid_points: 41,
+        search: Paper,
     )"#;
     let spec: PreLandingSpec = ron::from_str(text).unwrap();
     assert_eq!(spec, PreLandingSpec::paper_cat7());
+    // Without `search`, the posture search (ours) is the default.
+    let ours: PreLandingSpec = ron::from_str(&text.replace("search: Paper,", "")).unwrap();
+    assert!(matches!(ours.search, catland_runtime::plan::prelanding::Search::Posture(_)));
     let bad = text.replace("\"qbs\"", "\"qbx\"");
     let spec: PreLandingSpec = ron::from_str(&bad).unwrap();
     let e = solve_contact(&cat7::Model, &spec, 0.0).unwrap_err();

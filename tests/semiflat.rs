@@ -739,11 +739,15 @@ fn reach_two_angles(config: SemiFlatConfig, ts: f64) -> (f64, f64) {
 /// The figures are in the README (delay compensation).
 #[test]
 fn delay_compensation_settles_a_timed_goal_the_literal_rule_overshoots() {
-    let predicted = config();
+    // The paper's solve, where the literal rule was measured.
+    let predicted = SemiFlatConfig {
+        solver: catland_runtime::control::semiflat::Solver::Paper,
+        ..config()
+    };
     let literal = SemiFlatConfig {
         predict_delay: false,
         anchor_reference: false,
-        ..config()
+        ..predicted
     };
     let (last, late) = reach_two_angles(predicted, 3.0 * H);
     assert!(last < 0.02 && late < 0.03, "predicted: {last} {late}");
@@ -815,8 +819,9 @@ fn the_paper_double_contact_split_tips_a_standing_cat_over() {
     let last = rec.samples.last().unwrap();
     let speed = last.com_velocity[0].hypot(last.com_velocity[1]);
     assert!(speed < 0.05, "COM speed {speed}");
+    // Both feet (the tail is a contact tip too, in the air).
     assert!(
-        last.contact_mode.iter().all(|m| *m == "pivot"),
+        last.contact_mode[..2].iter().all(|m| *m == "pivot"),
         "{:?}",
         last.contact_mode
     );
@@ -941,8 +946,9 @@ fn a_feasible_stance_is_held_with_every_goal_met() {
         }
     }
     let last = rec.samples.last().unwrap();
+    // Both feet (the tail is a contact tip too, in the air).
     assert!(
-        last.contact_mode.iter().all(|m| *m == "pivot"),
+        last.contact_mode[..2].iter().all(|m| *m == "pivot"),
         "{:?}",
         last.contact_mode
     );

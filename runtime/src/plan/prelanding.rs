@@ -1263,8 +1263,8 @@ fn posture<M: Model<N>, const N: usize>(
         goals: Vec::new(),
         dropped_goals: Vec::new(),
         clamped_joints: Vec::new(),
-        feasible: true,
-        infeasible_reasons: Vec::new(),
+        feasible: c.infeasible.is_empty(),
+        infeasible_reasons: c.infeasible.clone(),
         terms: CostTerms {
             stability_index: c.stability_index,
             tip_speed: c.tip_speed,

@@ -244,6 +244,8 @@ struct Searcher<'a, M, const N: usize> {
     config: &'a SimConfig,
     evaluations: usize,
     simulations: usize,
+    /// Whether moves must pass the horizon simulation.
+    check_horizon: bool,
 }
 
 /// Searches from each start posture (joint angles, rad, per joint; the
@@ -279,6 +281,7 @@ pub fn search<M: Model<N>, const N: usize>(
         config,
         evaluations: 0,
         simulations: 0,
+        check_horizon: true,
     };
     let mut best: Option<(Point, Candidate, Vec<f64>)> = None;
     let mut reasons = Vec::new();
@@ -301,6 +304,31 @@ pub fn search<M: Model<N>, const N: usize>(
         let (p, c) = s.descend(start, c, &mut history);
         if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
             best = Some((p, c, history));
+        }
+    }
+    if best.is_none() {
+        // Nothing survives the horizon (a fall no posture lands, e.g. on
+        // soft ground from high up): the best posture by cost alone, its
+        // failure recorded, so that the run shows what happens.
+        s.check_horizon = false;
+        for (inclination, joints) in starts {
+            let start = Point {
+                inclination: *inclination,
+                joints: s.clamp_joints(joints),
+                speeds: vec![0.0; info.joints.len()],
+            };
+            let Some(c) = s.evaluate(&start) else { continue };
+            if c.cost.is_finite() {
+                let mut history = vec![c.cost];
+                let (p, c) = s.descend(start, c, &mut history);
+                if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
+                    best = Some((p, c, history));
+                }
+            }
+        }
+        s.check_horizon = true;
+        if let Some((p, c, h)) = best.take() {
+            best = Some((p.clone(), s.feasible(&p, c), h));
         }
     }
     let (_, best, history) = best.ok_or_else(|| SearchError::NoStart(reasons.join(" | ")))?;
@@ -559,7 +587,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// The candidate with the horizon simulated: infeasible if a protected
     /// point reaches the ground (or the run fails) within the horizon.
     fn feasible(&mut self, _x: &Point, mut c: Candidate) -> Candidate {
-        if !c.infeasible.is_empty() {
+        if !c.infeasible.is_empty() || !self.check_horizon {
             return c;
         }
         self.simulations += 1;
@@ -575,8 +603,8 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         };
         let (_, error) = simulate(self.model, &q, &qd, &config, self.surface, &mut hold, &mut Discard);
         if let Some(e) = error {
-            c.infeasible.push(format!("within {} s: {e}", self.spec.horizon));
-            c.cost = f64::INFINITY;
+            c.infeasible
+                .push(format!("within {} s of the impact: {e}", self.spec.horizon));
         }
         c
     }
