@@ -114,6 +114,7 @@ fn spec(quantity: Quantity) -> GoalSpec {
         quantity,
         target: 0.0,
         law: Law::smooth(),
+        when: Default::default(),
     }
 }
 
@@ -192,6 +193,7 @@ fn a_goal_row_is_t_d_qdd_equals_a_d_minus_convective() {
         },
         target: -0.4,
         law: Law::timed(Some(0.1)),
+        when: Default::default(),
     }
     .resolve(info)
     .unwrap();
@@ -297,6 +299,7 @@ fn force_goals_by_contact_state() {
             },
             target: 2.0,
             law: Law::timed(None),
+            when: Default::default(),
         }
         .resolve(info)
         .unwrap()

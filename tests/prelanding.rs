@@ -7,11 +7,11 @@
 use catland::models::cat7;
 use catland_runtime::Model as _;
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact};
-use catland_runtime::sim::simulate::SimConfig;
 use catland_runtime::plan::prelanding::{
     Angle, Axis, ContactSolution, JointTarget, PreGoal, PreLandingSpec, Restitution,
     contact_configuration, optimise, solve_contact,
 };
+use catland_runtime::sim::simulate::SimConfig;
 use nalgebra::{SVector, Vector2};
 
 type V8 = SVector<f64, 8>;
@@ -318,7 +318,10 @@ fn spec_from_ron() {
     assert_eq!(spec, PreLandingSpec::paper_cat7());
     // Without `search`, the posture search (ours) is the default.
     let ours: PreLandingSpec = ron::from_str(&text.replace("search: Paper,", "")).unwrap();
-    assert!(matches!(ours.search, catland_runtime::plan::prelanding::Search::Posture(_)));
+    assert!(matches!(
+        ours.search,
+        catland_runtime::plan::prelanding::Search::Posture(_)
+    ));
     let bad = text.replace("\"qbs\"", "\"qbx\"");
     let spec: PreLandingSpec = ron::from_str(&bad).unwrap();
     let e = solve_contact(&cat7::Model, &spec, 0.0).unwrap_err();

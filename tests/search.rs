@@ -48,22 +48,39 @@ fn spec(touchdown: TouchdownOrder) -> PreLandingSpec {
 #[test]
 fn both_at_once_lands_level_within_limits_and_takes_the_fall_energy() {
     let m = cat7::Model;
-    let r = optimise(&m, &spec(TouchdownOrder::BothAtOnce), Some(&GROUND), &config()).unwrap();
+    let r = optimise(
+        &m,
+        &spec(TouchdownOrder::BothAtOnce),
+        Some(&GROUND),
+        &config(),
+    )
+    .unwrap();
     let q = V8::from_column_slice(&r.optimum.q);
     let y = |p: &str| m.point_position(cat7::INFO.point_index(p).unwrap(), &q).y;
-    assert!(y("rear_tip").abs() < 1e-9 && y("front_tip").abs() < 1e-9, "both feet on the ground");
+    assert!(
+        y("rear_tip").abs() < 1e-9 && y("front_tip").abs() < 1e-9,
+        "both feet on the ground"
+    );
     for p in ["nose", "front_knee", "rear_knee", "rump", "tail_tip"] {
         assert!(y(p) > 0.0, "{p} above the ground at contact");
     }
     for j in cat7::INFO.joints {
         let a = q[j.coordinate];
-        assert!(a >= j.lower - 1e-12 && a <= j.upper + 1e-12, "{} within its limits", j.name);
+        assert!(
+            a >= j.lower - 1e-12 && a <= j.upper + 1e-12,
+            "{} within its limits",
+            j.name
+        );
     }
     let report = r.search.as_ref().expect("the posture search ran");
     assert_eq!(report.impulses.len(), 2);
     // A 5 m fall brings ~140 J; the impact must leave little of it.
     assert!(report.kinetic_energy_before > 135.0);
-    assert!(report.dissipated_fraction > 0.95, "{}", report.dissipated_fraction);
+    assert!(
+        report.dissipated_fraction > 0.95,
+        "{}",
+        report.dissipated_fraction
+    );
     // The fall: COM velocity [0, −√(2 g H)], zero angular momentum.
     let qd = V8::from_column_slice(&r.optimum.qd_minus);
     let v = m.com_jacobian(&q) * qd;
@@ -79,7 +96,15 @@ fn both_at_once_lands_level_within_limits_and_takes_the_fall_energy() {
         duration: 0.05,
         ..config()
     };
-    let (summary, error) = simulate(&m, &q, &qd, &horizon, Some(&GROUND), &mut hold, &mut Discard);
+    let (summary, error) = simulate(
+        &m,
+        &q,
+        &qd,
+        &horizon,
+        Some(&GROUND),
+        &mut hold,
+        &mut Discard,
+    );
     assert!(error.is_none(), "{error:?}");
     assert!((summary.duration - 0.05).abs() < 1e-9);
     // The paper's posture and 1-D search leave much more to the servos.
@@ -88,7 +113,9 @@ fn both_at_once_lands_level_within_limits_and_takes_the_fall_energy() {
         ..spec(TouchdownOrder::FirstFoot)
     };
     let p = optimise(&m, &paper, Some(&GROUND), &config()).unwrap();
-    let ke = |qd: &[f64], q: &[f64]| m.kinetic_energy(&V8::from_column_slice(q), &V8::from_column_slice(qd));
+    let ke = |qd: &[f64], q: &[f64]| {
+        m.kinetic_energy(&V8::from_column_slice(q), &V8::from_column_slice(qd))
+    };
     let paper_left = ke(&p.optimum.qd_plus, &p.optimum.q) / ke(&p.optimum.qd_minus, &p.optimum.q);
     assert!(
         1.0 - paper_left < report.dissipated_fraction - 0.2,
@@ -101,16 +128,32 @@ fn both_at_once_lands_level_within_limits_and_takes_the_fall_energy() {
 #[test]
 fn first_foot_touches_only_the_rear_foot() {
     let m = cat7::Model;
-    let r = optimise(&m, &spec(TouchdownOrder::FirstFoot), Some(&GROUND), &config()).unwrap();
+    let r = optimise(
+        &m,
+        &spec(TouchdownOrder::FirstFoot),
+        Some(&GROUND),
+        &config(),
+    )
+    .unwrap();
     let q = V8::from_column_slice(&r.optimum.q);
     let y = |p: &str| m.point_position(cat7::INFO.point_index(p).unwrap(), &q).y;
     assert!(y("rear_tip").abs() < 1e-12);
-    for p in ["front_tip", "tail_tip", "nose", "front_knee", "rear_knee", "rump"] {
+    for p in [
+        "front_tip",
+        "tail_tip",
+        "nose",
+        "front_knee",
+        "rear_knee",
+        "rump",
+    ] {
         assert!(y(p) > 0.0, "{p} above the ground");
     }
     let report = r.search.unwrap();
     assert_eq!(report.impulses.len(), 1);
     assert_eq!(report.impulses[0].0, "rear_tip");
     assert!(report.evaluations > 10 && report.simulations > 0);
-    assert!(report.history.windows(2).all(|w| w[1] < w[0]), "accepted moves lower the cost");
+    assert!(
+        report.history.windows(2).all(|w| w[1] < w[0]),
+        "accepted moves lower the cost"
+    );
 }

@@ -26,6 +26,7 @@ fn goal(name: &str, quantity: Quantity, target: f64, law: Law) -> GoalSpec {
         quantity,
         target,
         law,
+        when: Default::default(),
     }
 }
 

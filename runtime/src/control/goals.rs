@@ -239,6 +239,33 @@ pub struct GoalSpec {
     /// g_d (a rate for [`Law::Rate`]; N or body weights for forces).
     pub target: f64,
     pub law: Law,
+    /// When the goal applies (default: always).
+    #[serde(default)]
+    pub when: When,
+}
+
+/// When a goal applies (ours): in the air a robot cannot move its COM and
+/// should hold the posture it lands in; on the ground it can.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+pub enum When {
+    #[default]
+    Always,
+    /// While some contact tip touches the ground.
+    OnGround,
+    /// While no contact tip touches it.
+    InAir,
+}
+
+impl When {
+    /// Whether the goal applies with these contacts.
+    pub fn holds(self, contacts: &[(usize, TipContact)]) -> bool {
+        let touching = contacts.iter().any(|(_, c)| *c != TipContact::Open);
+        match self {
+            When::Always => true,
+            When::OnGround => touching,
+            When::InAir => !touching,
+        }
+    }
 }
 
 /// Why a goal spec does not fit a model.
@@ -309,6 +336,7 @@ pub struct Goal {
     /// g_d; forces in N.
     pub target: f64,
     pub law: Law,
+    pub when: When,
 }
 
 fn names(list: impl Iterator<Item = &'static str>) -> String {
@@ -418,6 +446,7 @@ impl GoalSpec {
             quantity,
             target,
             law: self.law,
+            when: self.when,
         })
     }
 }
@@ -575,6 +604,14 @@ impl Goal {
         qd: &SVector<f64, N>,
         ctx: &GoalContext,
     ) -> Result<GoalRow<N>, GoalError> {
+        if !self.when.holds(ctx.contacts) {
+            return Ok(GoalRow::NotApplicable {
+                reason: match self.when {
+                    When::InAir => "applies in the air",
+                    _ => "applies on the ground",
+                },
+            });
+        }
         if let Some(k) = kinematics(model, &self.quantity, q, qd) {
             let (a, law) = self.law.acceleration(k.value, k.rate, self.target, ctx.h);
             return Ok(GoalRow::Acceleration {

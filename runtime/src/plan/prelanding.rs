@@ -1208,7 +1208,10 @@ fn posture<M: Model<N>, const N: usize>(
     let starts = vec![(theta, joints(&q)), (theta, vec![0.0; info.joints.len()])];
     let (e_t, e_n) = (spec.restitution.tangential, spec.restitution.normal);
     let fall = Fall {
-        com_velocity: [spec.horizontal_speed, -(2.0 * info.gravity * spec.height).sqrt()],
+        com_velocity: [
+            spec.horizontal_speed,
+            -(2.0 * info.gravity * spec.height).sqrt(),
+        ],
         inclination: (lo, hi),
         restitution: (e_t, e_n),
         friction: surface.map_or(Friction::NoSlip, |s| s.friction()),
@@ -1225,7 +1228,12 @@ fn posture<M: Model<N>, const N: usize>(
     let on_points: Vec<(usize, Vector2<f64>)> = c
         .impulses
         .iter()
-        .map(|(n, p)| (info.point_index(n).expect("a foot"), Vector2::new(p[0], p[1])))
+        .map(|(n, p)| {
+            (
+                info.point_index(n).expect("a foot"),
+                Vector2::new(p[0], p[1]),
+            )
+        })
         .collect();
     let joint_impulses = in_joint_impulses(model, &q, &(qd_plus - qd_minus), &on_points, &[]).ok();
     let jac = model.point_jacobian(tip, &q);

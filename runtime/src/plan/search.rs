@@ -64,6 +64,14 @@ pub struct SearchWeights {
     /// × KE⁺/KE⁻ (ours).
     #[serde(default = "w_energy")]
     pub remaining_energy: f64,
+    /// × |COM velocity after the impact|, s/m (ours): what the feet must
+    /// stop after the impact.
+    #[serde(default = "w_com")]
+    pub com_velocity: f64,
+    /// × Σ (joint angle − the spec's posture)² + θ², rad² (ours): the
+    /// posture the robot lands in is the one its controller then stands in.
+    #[serde(default = "w_posture")]
+    pub posture: f64,
 }
 
 fn w_stability() -> f64 {
@@ -78,6 +86,12 @@ fn w_harmful() -> f64 {
 fn w_energy() -> f64 {
     10_000.0
 }
+fn w_posture() -> f64 {
+    1000.0
+}
+fn w_com() -> f64 {
+    1000.0
+}
 
 impl Default for SearchWeights {
     fn default() -> Self {
@@ -86,6 +100,8 @@ impl Default for SearchWeights {
             tip_velocity: w_tip(),
             harmful_impulse: w_harmful(),
             remaining_energy: w_energy(),
+            posture: w_posture(),
+            com_velocity: w_com(),
         }
     }
 }
@@ -246,6 +262,8 @@ struct Searcher<'a, M, const N: usize> {
     simulations: usize,
     /// Whether moves must pass the horizon simulation.
     check_horizon: bool,
+    /// The spec's posture (joint angles) the posture term measures from.
+    reference: Vec<f64>,
 }
 
 /// Searches from each start posture (joint angles, rad, per joint; the
@@ -282,6 +300,7 @@ pub fn search<M: Model<N>, const N: usize>(
         evaluations: 0,
         simulations: 0,
         check_horizon: true,
+        reference: starts.first().map(|s| s.1.clone()).unwrap_or_default(),
     };
     let mut best: Option<(Point, Candidate, Vec<f64>)> = None;
     let mut reasons = Vec::new();
@@ -317,7 +336,9 @@ pub fn search<M: Model<N>, const N: usize>(
                 joints: s.clamp_joints(joints),
                 speeds: vec![0.0; info.joints.len()],
             };
-            let Some(c) = s.evaluate(&start) else { continue };
+            let Some(c) = s.evaluate(&start) else {
+                continue;
+            };
             if c.cost.is_finite() {
                 let mut history = vec![c.cost];
                 let (p, c) = s.descend(start, c, &mut history);
@@ -491,7 +512,11 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             m * self.fall.com_velocity[1],
             0.0,
         ) - rows * qd;
-        let base = rows.fixed_columns::<3>(0).into_owned().lu().solve(&target)?;
+        let base = rows
+            .fixed_columns::<3>(0)
+            .into_owned()
+            .lu()
+            .solve(&target)?;
         for k in 0..3 {
             qd[k] = base[k];
         }
@@ -514,7 +539,10 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         }
         for j in info.joints {
             let c = j.coordinate;
-            for (at, upper) in [(q[c] >= j.upper - 1e-9, true), (q[c] <= j.lower + 1e-9, false)] {
+            for (at, upper) in [
+                (q[c] >= j.upper - 1e-9, true),
+                (q[c] <= j.lower + 1e-9, false),
+            ] {
                 if at {
                     constraints.push(ImpactConstraint::joint_stop(j.name, c, upper));
                 }
@@ -530,7 +558,9 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         let feet: Vec<usize> = if both { vec![a, b] } else { vec![a] };
         for &f in &feet {
             let name = info.points[f].name;
-            let p = r.impulse(name).map_or(Vector2::zeros(), |p| Vector2::new(p[0], p[1]));
+            let p = r
+                .impulse(name)
+                .map_or(Vector2::zeros(), |p| Vector2::new(p[0], p[1]));
             impulses.push((name.to_string(), [p.x, p.y]));
             on_points.push((f, p));
             let v = model.point_jacobian(f, &q) * r.qd_plus;
@@ -564,7 +594,17 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             (com - xa).abs() / (0.5 * (xb - xa).abs()).max(0.01)
         };
         let w = &self.spec.weights;
-        let cost = w.stability * stability
+        let deviation: f64 = x
+            .joints
+            .iter()
+            .zip(&self.reference)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            + q[2].powi(2);
+        let com_after = (model.com_jacobian(&q) * r.qd_plus).norm();
+        let cost = w.posture * deviation
+            + w.com_velocity * com_after
+            + w.stability * stability
             + w.tip_velocity * tip_speed
             + w.harmful_impulse * harmful
             + w.remaining_energy * ke1 / ke0.max(1e-12);
@@ -579,7 +619,11 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             harmful_impulse: harmful,
             kinetic_energy_before: ke0,
             kinetic_energy_after: ke1,
-            cost: if infeasible.is_empty() { cost } else { f64::INFINITY },
+            cost: if infeasible.is_empty() {
+                cost
+            } else {
+                f64::INFINITY
+            },
             infeasible,
         })
     }
@@ -601,7 +645,15 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         let mut hold = HoldPosture {
             joints: self.model.info().joints.len(),
         };
-        let (_, error) = simulate(self.model, &q, &qd, &config, self.surface, &mut hold, &mut Discard);
+        let (_, error) = simulate(
+            self.model,
+            &q,
+            &qd,
+            &config,
+            self.surface,
+            &mut hold,
+            &mut Discard,
+        );
         if let Some(e) = error {
             c.infeasible
                 .push(format!("within {} s of the impact: {e}", self.spec.horizon));
