@@ -13,9 +13,16 @@ use crate::output::RunFiles;
 use crate::report_html::{Row, write_report};
 use crate::scenario::Scenario;
 
-/// The paper's scenarios, built in so that `land` runs from anywhere.
-pub const PAPER_SCENARIOS: [(&str, &str); 2] = [
+/// The paper's scenarios, built in so that `land` runs from anywhere: the
+/// landing on rigid ground (ours: both pairs at once), the same fall in the
+/// paper's order (rear pair first, its pre-landing search and goal sets)
+/// beside it, and the deformable ground.
+pub const PAPER_SCENARIOS: [(&str, &str); 3] = [
     ("paper_rigid", include_str!("../scenarios/paper_rigid.ron")),
+    (
+        "paper_rigid_rear_first",
+        include_str!("../scenarios/paper_rigid_rear_first.ron"),
+    ),
     (
         "paper_deformable",
         include_str!("../scenarios/paper_deformable.ron"),
@@ -183,19 +190,20 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
     let mut rows = Vec::new();
     for (landing, m) in landings {
         let surface = landing.surface();
+        let run = format!("{} ({surface})", landing.scenario.name);
         let (paper_single, paper_settle) = if surface == "rigid" {
             (0.1216, 0.8)
         } else {
             (0.1280, 1.05)
         };
         rows.push(Row {
-            quantity: format!("single-contact duration, {surface}"),
+            quantity: format!("single-contact duration, {run}"),
             paper: format!("{paper_single} s"),
             ours: fmt_opt(m.single_contact, "s"),
             ratio: ratio(m.single_contact, paper_single),
         });
         rows.push(Row {
-            quantity: format!("settling time, {surface}"),
+            quantity: format!("settling time, {run}"),
             paper: format!("{paper_settle} s"),
             ours: fmt_opt(m.settling, "s"),
             ratio: ratio(m.settling, paper_settle),
@@ -203,11 +211,12 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
         for (tip, peak) in &m.peak_normal {
             let paper = match (surface, tip.as_str()) {
                 ("rigid", "rear_tip") => Some(10.0),
-                ("rigid", _) => Some(2.0),
-                (_, _) => Some(1.01),
+                ("rigid", "front_tip") => Some(2.0),
+                ("deformable", "rear_tip" | "front_tip") => Some(1.01),
+                _ => None,
             };
             rows.push(Row {
-                quantity: format!("peak normal force, {tip}, {surface}"),
+                quantity: format!("peak normal force, {tip}, {run}"),
                 paper: paper.map_or("—".into(), |p| format!("{p} BW")),
                 ours: format!("{peak:.3} BW"),
                 ratio: paper.map_or("—".into(), |p| format!("{:.2}", peak / p)),
@@ -216,7 +225,7 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
         if let (Some(p), "rigid") = (&landing.scenario.prelanding, surface) {
             let o = &p.optimum;
             rows.push(Row {
-                quantity: "optimal front-body inclination, 5 m".into(),
+                quantity: format!("front-body inclination at contact, {run}"),
                 paper: "46.9°".into(),
                 ours: format!("{:.2}°", o.inclination.to_degrees()),
                 ratio: format!("{:.2}", o.inclination.to_degrees() / 46.9),
@@ -228,13 +237,13 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
                 .map(|j| format!("{:.2}", o.qd_minus[j.coordinate]))
                 .collect();
             rows.push(Row {
-                quantity: "pre-impact joint speeds".into(),
+                quantity: format!("pre-impact joint speeds, {run}"),
                 paper: "[6.2, 6.2, 6.2, −6.2, 6.2] rad/s".into(),
                 ours: format!("[{}] rad/s", speeds.join(", ")),
                 ratio: "—".into(),
             });
             rows.push(Row {
-                quantity: "dropped pre-landing goals".into(),
+                quantity: format!("dropped pre-landing goals, {run}"),
                 paper: "—".into(),
                 ours: if o.dropped_goals.is_empty() {
                     "none".into()
@@ -247,7 +256,7 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
         if surface == "rigid" {
             if let Some(v) = m.touchdown_velocity {
                 rows.push(Row {
-                    quantity: "tip velocity at contact".into(),
+                    quantity: format!("tip velocity at contact, {run}"),
                     paper: "[0.63, −9.84] m/s".into(),
                     ours: format!("[{:.3}, {:.3}] m/s", v[0], v[1]),
                     ratio: format!("{:.2}", v[1] / -9.84),
@@ -255,7 +264,7 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
             }
             if let Some(r) = m.first_impulse {
                 rows.push(Row {
-                    quantity: "contact impulse".into(),
+                    quantity: format!("contact impulse, {run}"),
                     paper: "[2.47e-2, 3.39e-1] N·s".into(),
                     ours: format!("[{:.3e}, {:.3e}] N·s", r[0], r[1]),
                     ratio: format!("{:.2}", r[1] / 0.339),
@@ -267,7 +276,7 @@ pub fn comparison(landings: &[(&Landing, Measured)]) -> Vec<Row> {
                 .map(|(j, p)| format!("{j} {p:.3}"))
                 .collect();
             rows.push(Row {
-                quantity: "largest in-joint impulses".into(),
+                quantity: format!("largest in-joint impulses, {run}"),
                 paper: "hip–rear thigh 0.353, chest–hip 0.342 N·s".into(),
                 ours: format!("{} N·s", largest.join(", ")),
                 ratio: m
@@ -302,6 +311,21 @@ pub fn table_text(rows: &[Row]) -> String {
     s
 }
 
+/// How a landing is drawn: rigid red, deformable blue, the rigid run in the
+/// paper's touchdown order (its pre-landing touches with one foot) orange.
+pub fn line_kind(l: &Landing) -> LineKind {
+    let rear_first = l
+        .scenario
+        .prelanding
+        .as_ref()
+        .is_some_and(|p| p.search.as_ref().is_none_or(|s| s.impulses.len() == 1));
+    match (l.surface() == "rigid", rear_first) {
+        (true, true) => LineKind::RigidRearFirst,
+        (true, false) => LineKind::Rigid,
+        _ => LineKind::Deformable,
+    }
+}
+
 /// Figures, animation and report of the landings, into `out`.
 pub fn write_products(
     out: &Path,
@@ -312,13 +336,7 @@ pub fn write_products(
     let first = landings.first().ok_or("no landing to report")?;
     let info = first.scenario.model.info();
     let tips = first.scenario.tip_names();
-    let kind = |l: &Landing| {
-        if l.surface() == "rigid" {
-            LineKind::Rigid
-        } else {
-            LineKind::Deformable
-        }
-    };
+    let kind = |l: &Landing| line_kind(l);
     let runs: Vec<Run> = landings
         .iter()
         .map(|l| Run {
@@ -374,13 +392,13 @@ pub fn write_products(
     let clips: Vec<Clip> = landings
         .iter()
         .map(|l| Clip {
-            title: l.surface().to_string(),
+            title: format!("{} ({})", l.scenario.name, l.surface()),
             samples: &l.samples,
             level: l.scenario.surface.as_ref().map_or(0.0, |s| s.level()),
-            color: if l.surface() == "rigid" {
-                plotters::style::RED
-            } else {
-                plotters::style::BLUE
+            color: match line_kind(l) {
+                LineKind::Rigid => plotters::style::RED,
+                LineKind::Deformable => plotters::style::BLUE,
+                LineKind::RigidRearFirst => plotters::style::RGBColor(230, 120, 0),
             },
         })
         .collect();
@@ -442,6 +460,50 @@ pub fn limits_text(l: &Landing) -> String {
     s
 }
 
+/// On deformable ground, the sinking a fall needs against what the landing
+/// posture allows, from the model's numbers (ours): with the springs alone
+/// (no damper, no servo work) the feet of a robot of weight m g falling
+/// from H sink `d = (m g + √((m g)² + 2 k m g H)) / k` (k the feet's
+/// stiffness together), and a protected point that starts c above the
+/// feet reaches the surface once d > c; the highest fall the posture allows
+/// is `H_max = k c² / (2 m g) − c`.
+pub fn deformable_bound(l: &Landing) -> Option<String> {
+    let crate::scenario::GroundSpec::Deformable {
+        stiffness,
+        exponent,
+        ..
+    } = l.scenario.spec.ground
+    else {
+        return None;
+    };
+    let height = match &l.scenario.spec.initial {
+        crate::scenario::InitialSpec::PreLanding(p) => p.height,
+        _ => return None,
+    };
+    if exponent != 1.0 {
+        return None;
+    }
+    let info = l.scenario.model.info();
+    let feet = l.scenario.config.outcome.feet.len().max(1) as f64;
+    let k = stiffness * feet;
+    let mg = info.weight();
+    let d = (mg + (mg * mg + 2.0 * k * mg * height).sqrt()) / k;
+    let q = &l.scenario.q0;
+    let level = l.scenario.surface.as_ref().map_or(0.0, |s| s.level());
+    let (point, c) = info
+        .points
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.role == catland_runtime::model::PointRole::Protected)
+        .map(|(i, p)| (p.name, l.scenario.model.point_position(i, q).y - level))
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let h_max = k * c * c / (2.0 * mg) - c;
+    Some(format!(
+        "a fall from {height} m on this ground needs {d:.3} m of sinking with the springs alone ({feet} feet of {stiffness} N/m); `{point}` sits {c:.3} m above the ground at contact, so the posture allows falls up to {:.2} m",
+        h_max.max(0.0)
+    ))
+}
+
 /// What [`run`] did.
 pub struct Experiment {
     pub landings: Vec<Landing>,
@@ -472,10 +534,7 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
     let mut notes = Vec::new();
     let mut text = String::new();
     for l in &landings {
-        let status = match &l.failure {
-            Some(f) => format!("stopped: {f}"),
-            None => format!("completed {:.3} s", l.summary.duration),
-        };
+        let status = crate::summary::outcome_text(&l.summary.outcome);
         text += &format!(
             "{} ({}): {status}; files in {}\n",
             l.scenario.name,
@@ -484,9 +543,16 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
         );
         let limits = limits_text(l);
         text += &format!("  {limits}\n");
+        let bound = deformable_bound(l);
+        if let Some(b) = &bound {
+            text += &format!("  bound: {b}\n");
+        }
         notes.push((
             format!("{} ({})", l.scenario.name, l.surface()),
-            format!("{status}. {limits}."),
+            format!(
+                "{status}. {limits}.{}",
+                bound.map_or(String::new(), |b| format!(" Bound: {b}."))
+            ),
         ));
     }
     text += "\n";

@@ -31,6 +31,9 @@ pub enum LineKind {
     Rigid,
     /// Blue, dotted.
     Deformable,
+    /// Orange, dash-dotted: the rigid-ground landing in the paper's
+    /// touchdown order (rear pair first), beside ours.
+    RigidRearFirst,
 }
 
 #[derive(Clone, Debug)]
@@ -133,6 +136,16 @@ where
                     .legend(|(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2))
                     }),
+                LineKind::RigidRearFirst => {
+                    let orange = RGBColor(230, 120, 0);
+                    chart
+                        .draw_series(DashedLineSeries::new(points, 6, 2, orange.stroke_width(1)))
+                        .map_err(|e| e.to_string())?
+                        .label(&line.label)
+                        .legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], orange.stroke_width(2))
+                        })
+                }
             };
         }
         chart
@@ -169,6 +182,7 @@ fn label(kind: LineKind) -> &'static str {
     match kind {
         LineKind::Rigid => "rigid",
         LineKind::Deformable => "deformable",
+        LineKind::RigidRearFirst => "rigid, rear first (paper)",
     }
 }
 

@@ -31,6 +31,7 @@ fn goal(name: &str, quantity: Quantity, target: f64, law: Law) -> GoalSpec {
         target,
         law,
         when: Default::default(),
+        relative: false,
     }
 }
 

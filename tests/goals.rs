@@ -115,6 +115,7 @@ fn spec(quantity: Quantity) -> GoalSpec {
         target: 0.0,
         law: Law::smooth(),
         when: Default::default(),
+        relative: false,
     }
 }
 
@@ -194,6 +195,7 @@ fn a_goal_row_is_t_d_qdd_equals_a_d_minus_convective() {
         target: -0.4,
         law: Law::timed(Some(0.1)),
         when: Default::default(),
+        relative: false,
     }
     .resolve(info)
     .unwrap();
@@ -300,6 +302,7 @@ fn force_goals_by_contact_state() {
             target: 2.0,
             law: Law::timed(None),
             when: Default::default(),
+            relative: false,
         }
         .resolve(info)
         .unwrap()

@@ -40,6 +40,21 @@ pub fn cubic_step(x: f64, width: f64) -> f64 {
 }
 
 impl DeformableGround {
+    /// The force the ground applies with its rules: the normal force never
+    /// pulls (max(0, F_y)) and the tangential force is capped at μ F_n —
+    /// what a planner should expect of the anchored spring-damper.
+    pub fn applied_force(
+        &self,
+        anchor: Vector2<f64>,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> Vector2<f64> {
+        let f = self.anchored_force(anchor, position, velocity).force;
+        let normal = f.y.max(0.0);
+        let cap = self.friction.coefficient() * normal;
+        Vector2::new(f.x.clamp(-cap, cap), normal)
+    }
+
     /// Spring force −Ks sign(d)|d|^ei on one axis.
     fn spring(&self, d: f64) -> f64 {
         -self.stiffness * d.signum() * d.abs().powf(self.exponent)

@@ -242,6 +242,11 @@ pub struct GoalSpec {
     /// When the goal applies (default: always).
     #[serde(default)]
     pub when: When,
+    /// The target is relative to the quantity's value when the phase
+    /// starts (ours): `target: 0.0, relative: true` holds a joint, a body
+    /// angle or the COM where the phase finds it (kinematic quantities only).
+    #[serde(default)]
+    pub relative: bool,
 }
 
 /// When a goal applies (ours): in the air a robot cannot move its COM and
@@ -337,6 +342,9 @@ pub struct Goal {
     pub target: f64,
     pub law: Law,
     pub when: When,
+    /// The target is relative to the value when the phase starts; the
+    /// controller adds that value once ([`Goal::anchor`]).
+    pub relative: bool,
 }
 
 fn names(list: impl Iterator<Item = &'static str>) -> String {
@@ -441,12 +449,19 @@ impl GoalSpec {
             }
         };
         self.law.check(&goal)?;
+        if self.relative && matches!(quantity, Resolved::ContactForce { .. }) {
+            return Err(GoalError::BadNumber {
+                goal,
+                what: "`relative` targets apply to kinematic quantities, not to forces".into(),
+            });
+        }
         Ok(Goal {
             name: goal,
             quantity,
             target,
             law: self.law,
             when: self.when,
+            relative: self.relative,
         })
     }
 }
@@ -596,6 +611,22 @@ pub fn kinematics<M: Model<N>, const N: usize>(
 }
 
 impl Goal {
+    /// Makes a relative target absolute with the quantity's value at this
+    /// state (done once, when the goal's phase starts).
+    pub fn anchor<M: Model<N>, const N: usize>(
+        &mut self,
+        model: &M,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) {
+        if self.relative
+            && let Some(k) = kinematics(model, &self.quantity, q, qd)
+        {
+            self.target += k.value;
+            self.relative = false;
+        }
+    }
+
     /// The goal's row at state (q, q̇) (paper Eq. 6, 9, 11).
     pub fn row<M: Model<N>, const N: usize>(
         &self,

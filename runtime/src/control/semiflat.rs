@@ -53,7 +53,6 @@ use std::sync::{Arc, Mutex};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::contact::Surface;
 use crate::contact::deformable::DeformableGround;
 use crate::control::constrained::ConstrainedConfig;
 use crate::control::controller::{Command, ContactState, Controller, Observation};
@@ -854,8 +853,8 @@ pub(crate) fn dynamics_rows<M: Model<N>, const N: usize>(
                 .ground
                 .ok_or_else(|| SemiFlatError::NoGround(info.points[p].name.to_string()))?;
             let jac = model.point_jacobian(p, q);
-            let f = ground.anchored_force(anchor, model.point_position(p, q), jac * qd);
-            forces += jac.transpose() * f.force;
+            let f = ground.applied_force(anchor, model.point_position(p, q), jac * qd);
+            forces += jac.transpose() * f;
         }
     }
     let mut a = DMatrix::zeros(N, layout.width);
@@ -1284,6 +1283,11 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             }
         }
         self.advance(observation.t);
+        if let Some(phase) = self.phases.get_mut(self.current) {
+            for goal in &mut phase.goals {
+                goal.anchor(&self.model, &q, &qd);
+            }
+        }
         let info = self.model.info();
         let empty = Phase {
             name: "none".into(),
