@@ -353,7 +353,11 @@ pub fn write_products(
         pngs.push((f.title.clone(), png.clone()));
         written.extend([png, svg]);
     }
-    if let Some(p) = landings.iter().find_map(|l| l.scenario.prelanding.as_ref()) {
+    if let Some(p) = landings
+        .iter()
+        .filter_map(|l| l.scenario.prelanding.as_ref())
+        .find(|p| !p.cost_curve.is_empty())
+    {
         let feasible: Vec<_> = p.cost_curve.iter().filter(|c| c.feasible).collect();
         let line = |f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Line {
             label: "pre-landing".into(),

@@ -18,6 +18,10 @@ use crate::scenario::{InitialSpec, Scenario, ScenarioSpec};
 pub struct SweepPoint {
     pub scenario: String,
     pub surface: String,
+    /// The semi-flat solve: `constrained` or `paper` (`—` for other controllers).
+    pub solver: String,
+    /// `landed`, `crashed`, `tipped_over`, `not_settled` or `failed`.
+    pub outcome: String,
     /// Fall height H, m (contact speed √(2 g H)).
     pub height: f64,
     pub completed: bool,
@@ -30,6 +34,39 @@ pub struct SweepPoint {
     pub peak_joint_impulse: f64,
     /// Its joint.
     pub peak_joint: String,
+    /// Largest harmful (perpendicular to the child link) in-joint impulse
+    /// over all impacts, N·s.
+    pub peak_harmful_impulse: f64,
+    /// Kinetic energy the impacts took, J.
+    pub impact_dissipated: f64,
+}
+
+/// Which semi-flat solve a spec uses, for the table.
+fn solver_name(spec: &ScenarioSpec) -> String {
+    use catland_runtime::control::semiflat::Solver;
+    match &spec.controller {
+        crate::scenario::ControllerSpec::SemiFlat { config, .. } => match config.solver {
+            Solver::Constrained(_) => "constrained".into(),
+            Solver::Paper => "paper".into(),
+        },
+        _ => "—".into(),
+    }
+}
+
+/// The spec with the paper's semi-flat solve instead of the constrained one
+/// (`None` when it has no semi-flat controller or already uses the paper's).
+pub fn with_paper_solver(spec: &ScenarioSpec) -> Option<ScenarioSpec> {
+    use catland_runtime::control::semiflat::Solver;
+    let mut spec = spec.clone();
+    match &mut spec.controller {
+        crate::scenario::ControllerSpec::SemiFlat { config, .. }
+            if config.solver != Solver::Paper =>
+        {
+            config.solver = Solver::Paper;
+            Some(spec)
+        }
+        _ => None,
+    }
 }
 
 /// The spec with the fall height changed: the contact speed of a `Drop`,
@@ -44,7 +81,7 @@ pub fn at_height(spec: &ScenarioSpec, height: f64, gravity: f64) -> ScenarioSpec
     spec
 }
 
-fn simulate(mut scenario: Scenario, height: f64) -> SweepPoint {
+fn simulate(mut scenario: Scenario, height: f64, solver: String) -> SweepPoint {
     let mut rec = Recorder::default();
     let (summary, error) = scenario.run(&mut rec);
     let info = scenario.model.info();
@@ -67,9 +104,22 @@ fn simulate(mut scenario: Scenario, height: f64) -> SweepPoint {
         .flat_map(|i| i.joint_impulses.iter())
         .map(|j| (j.joint.clone(), j.x.hypot(j.y)))
         .fold((String::new(), 0.0), |a, b| if b.1 > a.1 { b } else { a });
+    let impacts = landing.events.iter().filter_map(|e| e.impact.as_ref());
+    let peak_harmful_impulse = impacts
+        .clone()
+        .flat_map(|i| i.joint_impulses.iter())
+        .map(|j| j.perpendicular.abs())
+        .fold(0.0, f64::max);
+    let impact_dissipated = impacts
+        .map(|i| i.kinetic_energy_before - i.kinetic_energy_after)
+        .sum();
     SweepPoint {
         scenario: name,
         surface: landing.surface().to_string(),
+        solver,
+        outcome: landing.summary.outcome.name().to_string(),
+        peak_harmful_impulse,
+        impact_dissipated,
         height,
         completed: landing.failure.is_none(),
         settle_time: if landing.failure.is_none() {
@@ -93,11 +143,15 @@ pub fn sweep(
 ) -> Result<Vec<SweepPoint>, String> {
     let mut jobs = Vec::new();
     for (name, spec) in specs {
-        for &h in heights {
-            let probe = Scenario::from_spec(spec.clone(), name, base)
-                .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
-            let gravity = probe.model.info().gravity;
-            jobs.push((name.clone(), at_height(spec, h, gravity), h));
+        let probe = Scenario::from_spec(spec.clone(), name, base)
+            .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
+        let gravity = probe.model.info().gravity;
+        // Both semi-flat solves side by side.
+        let variants = std::iter::once(spec.clone()).chain(with_paper_solver(spec));
+        for spec in variants {
+            for &h in heights {
+                jobs.push((name.clone(), at_height(&spec, h, gravity), h));
+            }
         }
     }
     let bar = if progress {
@@ -112,9 +166,10 @@ pub fn sweep(
     let points: Result<Vec<SweepPoint>, String> = jobs
         .into_par_iter()
         .map(|(name, spec, h)| {
+            let solver = solver_name(&spec);
             let scenario = Scenario::from_spec(spec, &name, base)
                 .map_err(|(field, message)| format!("{name} at H = {h} m: `{field}`: {message}"))?;
-            let point = simulate(scenario, h);
+            let point = simulate(scenario, h, solver);
             bar.inc(1);
             Ok(point)
         })
@@ -122,8 +177,8 @@ pub fn sweep(
     bar.finish_and_clear();
     let mut points = points?;
     points.sort_by(|a, b| {
-        (&a.scenario, a.height)
-            .partial_cmp(&(&b.scenario, b.height))
+        (&a.scenario, &a.solver, a.height)
+            .partial_cmp(&(&b.scenario, &b.solver, b.height))
             .expect("finite")
     });
     Ok(points)
@@ -132,19 +187,23 @@ pub fn sweep(
 /// The table as CSV.
 pub fn csv(points: &[SweepPoint]) -> String {
     let mut s = String::from(
-        "scenario,surface,height_m,completed,settle_time_s,peak_normal_force_bw,peak_joint_impulse_ns,peak_joint,failure\n",
+        "scenario,surface,solver,height_m,outcome,completed,settle_time_s,peak_normal_force_bw,peak_joint_impulse_ns,peak_joint,peak_harmful_impulse_ns,impact_dissipated_j,failure\n",
     );
     for p in points {
         s += &format!(
-            "{},{},{},{},{},{},{},{},\"{}\"\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"\n",
             p.scenario,
             p.surface,
+            p.solver,
             p.height,
+            p.outcome,
             p.completed,
             p.settle_time.map_or(String::new(), |t| t.to_string()),
             p.peak_normal_force_bw,
             p.peak_joint_impulse,
             p.peak_joint,
+            p.peak_harmful_impulse,
+            p.impact_dissipated,
             p.failure.clone().unwrap_or_default().replace('"', "'")
         );
     }
@@ -154,41 +213,51 @@ pub fn csv(points: &[SweepPoint]) -> String {
 /// The figure: settle time, peak normal force and peak in-joint impulse
 /// versus height, one line per surface (x axis: height in m).
 pub fn figure(points: &[SweepPoint]) -> Figure {
-    let line = |surface: &str, f: &dyn Fn(&SweepPoint) -> f64| Line {
-        label: surface.to_string(),
-        kind: if surface == "rigid" {
-            LineKind::Rigid
-        } else {
-            LineKind::Deformable
+    // One line per (scenario, solve): the constrained solve red (rigid) or
+    // blue (deformable), the paper's orange.
+    let mut series: Vec<(String, String, String)> = Vec::new();
+    for p in points {
+        let key = (p.scenario.clone(), p.solver.clone(), p.surface.clone());
+        if !series.contains(&key) {
+            series.push(key);
+        }
+    }
+    let line = |(scenario, solver, surface): &(String, String, String),
+                f: &dyn Fn(&SweepPoint) -> f64| Line {
+        label: format!("{scenario}, {solver}"),
+        kind: match (surface.as_str(), solver.as_str()) {
+            (_, "paper") => LineKind::RigidRearFirst,
+            ("rigid", _) => LineKind::Rigid,
+            _ => LineKind::Deformable,
         },
         points: points
             .iter()
-            .filter(|p| p.surface == surface)
+            .filter(|p| &p.scenario == scenario && &p.solver == solver)
             .map(|p| (p.height, f(p)))
             .collect(),
-    };
-    let surfaces: Vec<String> = {
-        let mut s: Vec<String> = points.iter().map(|p| p.surface.clone()).collect();
-        s.dedup();
-        s
     };
     let panel = |title: &str, unit: &str, f: &dyn Fn(&SweepPoint) -> f64| Panel {
         title: title.to_string(),
         y_label: unit.to_string(),
-        lines: surfaces.iter().map(|s| line(s, f)).collect(),
+        lines: series.iter().map(|s| line(s, f)).collect(),
     };
     Figure {
         name: "sweep".into(),
         title: "Landing versus fall height".into(),
         x_label: "fall height H (m)".into(),
         panels: vec![
+            panel("landed (1) or not (0)", "", &|p| {
+                if p.outcome == "landed" { 1.0 } else { 0.0 }
+            }),
             panel("settle time (NaN: did not settle)", "s", &|p| {
                 p.settle_time.unwrap_or(f64::NAN)
             }),
             panel("peak normal force", "BW", &|p| p.peak_normal_force_bw),
-            panel("peak in-joint impulse", "N·s", &|p| p.peak_joint_impulse),
-            panel("completed (1) or stopped (0)", "", &|p| {
-                if p.completed { 1.0 } else { 0.0 }
+            panel("peak harmful in-joint impulse", "N·s", &|p| {
+                p.peak_harmful_impulse
+            }),
+            panel("kinetic energy the impacts took", "J", &|p| {
+                p.impact_dissipated
             }),
         ],
     }

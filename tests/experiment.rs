@@ -19,10 +19,13 @@ fn land_runs_the_experiment_and_writes_every_file() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stdout}\n{stderr}");
     for needle in [
-        "single-contact duration, rigid",
+        "single-contact duration, paper_rigid (rigid)",
         "peak normal force",
         "report.html",
-        "paper_rigid (rigid)",
+        // The main job's landing lands (issue: landings that land).
+        "paper_rigid (rigid): landed",
+        "paper_rigid_rear_first (rigid)",
+        "bound: a fall from 5 m on this ground needs",
     ] {
         assert!(
             stdout.contains(needle),
@@ -30,7 +33,7 @@ fn land_runs_the_experiment_and_writes_every_file() {
         );
     }
     let results = dir.join("results");
-    for run in ["paper_rigid", "paper_deformable"] {
+    for run in ["paper_rigid", "paper_rigid_rear_first", "paper_deformable"] {
         for file in [
             "timeseries.csv",
             "events.jsonl",
@@ -81,7 +84,17 @@ fn land_runs_the_experiment_and_writes_every_file() {
             );
         }
         assert!(!csv.contains("NaN"));
+        assert!(
+            summary["outcome"]["kind"].is_string(),
+            "{}",
+            summary["outcome"]
+        );
     }
+    let rigid: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(results.join("paper_rigid").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(rigid["outcome"]["kind"], "landed", "{}", rigid["outcome"]);
     for name in [
         "joint_speeds",
         "joint_angles",
@@ -124,6 +137,8 @@ fn land_runs_the_experiment_and_writes_every_file() {
             other => panic!("unexpected {other}"),
         }
     }
-    assert!(html.contains("single-contact duration, rigid") && html.contains("<table>"));
+    assert!(
+        html.contains("single-contact duration, paper_rigid (rigid)") && html.contains("<table>")
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -497,3 +497,58 @@ fn goal_specs_deserialize_from_ron() {
     let bad = r#"(quantity: Com(axis: Y, offset: 1.0), target: 0.0, law: Smooth())"#;
     assert!(ron::from_str::<GoalSpec>(bad).is_err());
 }
+
+/// `when` (ours): a goal for the air has no row while a tip touches, one
+/// for the ground none while nothing does; `relative` targets add the value
+/// the quantity has when the phase starts.
+#[test]
+fn goals_apply_on_the_ground_or_in_the_air_and_anchor_relative_targets() {
+    use catland_runtime::control::goals::{TipContact, When};
+    let model = pendulum2::Model;
+    let info = model.info();
+    let tip = info.point_index("tip").unwrap();
+    let spec = |when, relative| GoalSpec {
+        name: None,
+        quantity: Quantity::Joint { joint: "q1".into() },
+        target: 0.1,
+        law: Law::timed(Some(0.1)),
+        when,
+        relative,
+    };
+    let (q, qd) = (SVector::from([0.3, 0.5]), SVector::from([1.0, -0.4]));
+    let touching = [(tip, TipContact::Pivot)];
+    let ctx = |contacts| GoalContext {
+        h: H,
+        level: 0.0,
+        ground: None,
+        contacts,
+    };
+    let applies = |when, contacts| {
+        !matches!(
+            spec(when, false)
+                .resolve(info)
+                .unwrap()
+                .row(&model, &q, &qd, &ctx(contacts))
+                .unwrap(),
+            GoalRow::NotApplicable { .. }
+        )
+    };
+    assert!(applies(When::Always, &[]) && applies(When::Always, &touching));
+    assert!(applies(When::InAir, &[]) && !applies(When::InAir, &touching));
+    assert!(!applies(When::OnGround, &[]) && applies(When::OnGround, &touching));
+    let mut goal = spec(When::Always, true).resolve(info).unwrap();
+    goal.anchor(&model, &q, &qd);
+    assert!((goal.target - (0.3 + 0.1)).abs() < 1e-15, "{}", goal.target);
+    goal.anchor(&model, &q, &qd);
+    assert!((goal.target - 0.4).abs() < 1e-15, "anchored once");
+    // Forces cannot be relative.
+    let force = GoalSpec {
+        quantity: Quantity::ContactForce {
+            point: "tip".into(),
+            axis: Axis::Y,
+            body_weights: false,
+        },
+        ..spec(When::Always, true)
+    };
+    assert!(force.resolve(info).is_err());
+}

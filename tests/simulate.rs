@@ -315,3 +315,39 @@ fn the_runs_that_chattered_run_to_their_end_or_crash() {
         );
     }
 }
+
+/// The outcome of a run (SPEC.md §7): settled means COM slower than
+/// 0.05 m/s and accelerating less than 0.1 m/s² to the end; landed needs
+/// every foot down and the root upright.
+#[test]
+fn outcomes_are_classified_by_the_papers_settle_criterion() {
+    use catland_runtime::sim::outcome::{Outcome, OutcomeSpec, OutcomeTracker};
+    let spec = OutcomeSpec {
+        feet: vec![0, 1],
+        speed: 0.05,
+        acceleration: 0.1,
+        upright_angle: std::f64::consts::FRAC_PI_2,
+    };
+    let mut t = OutcomeTracker::default();
+    t.touchdown(0.1);
+    t.observe(&spec, 0.2, [0.3, 0.0], [0.0, 0.0], &[true, true], 0.0);
+    assert_eq!(t.settled(&spec), Outcome::NotSettled);
+    t.observe(&spec, 0.5, [0.01, 0.0], [0.0, 0.05], &[true, true], 0.0);
+    t.observe(&spec, 0.9, [0.0, 0.0], [0.0, 0.0], &[true, true], 0.1);
+    assert_eq!(
+        t.settled(&spec),
+        Outcome::Landed {
+            settled_at: 0.5,
+            settle_time: 0.4
+        }
+    );
+    // A foot in the air at the end: tipped over.
+    t.observe(&spec, 1.0, [0.0, 0.0], [0.0, 0.0], &[true, false], 0.1);
+    assert!(matches!(t.settled(&spec), Outcome::TippedOver { .. }));
+    // Upside down.
+    t.observe(&spec, 1.1, [0.0, 0.0], [0.0, 0.0], &[true, true], 2.0);
+    assert!(matches!(t.settled(&spec), Outcome::TippedOver { .. }));
+    // Moving again at the end (the bounce's top: at rest but accelerating).
+    t.observe(&spec, 1.2, [0.0, 0.0], [0.0, -9.81], &[false, false], 0.0);
+    assert_eq!(t.settled(&spec), Outcome::NotSettled);
+}

@@ -372,19 +372,30 @@ fn sweep(heights: &[f64], paths: &[PathBuf], out: &Path) -> Result<(), CliError>
         .map_err(CliError::Products)?;
     catland::sweep::write(&points, out).map_err(CliError::Products)?;
     let mut text = format!(
-        "{:<18} {:<11} {:>7} {:>10} {:>10} {:>12}  outcome\n",
-        "scenario", "surface", "H (m)", "settle (s)", "peak (BW)", "impulse N·s"
+        "{:<24} {:<11} {:<12} {:>6} {:<12} {:>10} {:>9} {:>10} {:>10}  detail\n",
+        "scenario",
+        "surface",
+        "solve",
+        "H (m)",
+        "outcome",
+        "settle (s)",
+        "peak (BW)",
+        "harm. N·s",
+        "impacts J"
     );
     for p in &points {
         text += &format!(
-            "{:<18} {:<11} {:>7.2} {:>10} {:>10.2} {:>12.3}  {}\n",
+            "{:<24} {:<11} {:<12} {:>6.2} {:<12} {:>10} {:>9.2} {:>10.3} {:>10.1}  {}\n",
             p.scenario,
             p.surface,
+            p.solver,
             p.height,
+            p.outcome,
             p.settle_time.map_or("—".into(), |t| format!("{t:.3}")),
             p.peak_normal_force_bw,
-            p.peak_joint_impulse,
-            p.failure.as_deref().unwrap_or("completed")
+            p.peak_harmful_impulse,
+            p.impact_dissipated,
+            p.failure.as_deref().unwrap_or("")
         );
     }
     text += &format!(
