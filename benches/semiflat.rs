@@ -46,6 +46,8 @@ fn updates(c: &mut Criterion) {
             },
             target: 0.0,
             law: Law::rate(None),
+            when: Default::default(),
+            relative: false,
         })
         .collect();
     let resolve = |specs: &[GoalSpec]| -> Vec<Goal> { resolve_all(specs, info).unwrap() };

@@ -115,7 +115,7 @@ pub enum InitialSpec {
     /// The paper's pre-landing phase (paper Eq. 7): the front-body
     /// inclination and pre-impact joint speeds optimised for a fall from
     /// `height`; the run starts at the contact instant with q̇⁻.
-    PreLanding(PreLandingSpec),
+    PreLanding(Box<PreLandingSpec>),
 }
 
 fn zero_angle() -> Angle {
