@@ -46,6 +46,4 @@ fn the_whole_drop_matrix_completes_or_crashes() {
         assert_eq!(cases.len(), 8 * 2 * 2 * 3 * 5 * 3);
         check(&run_all(&cases));
     }
-    // Shown in the README: 24 of the 1440 Constraint runs complete (the
-    // servos hold the drop_rigid posture from low heights), the rest crash.
 }

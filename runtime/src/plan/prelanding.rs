@@ -1019,19 +1019,7 @@ fn solve_resolved<M: Model<N>, const N: usize>(
     let delta = qd_plus - qd_minus;
     let (joint_impulses, rotational_residual) =
         match in_joint_impulses(model, &q, &delta, &[(c, rho)], &[]) {
-            Ok(ij) => (
-                ij.joints
-                    .iter()
-                    .filter(|j| matches!(j.joint, JointType::Revolute { .. }))
-                    .map(|j| JointImpulseSummary {
-                        name: j.name.clone(),
-                        force: [j.force.x, j.force.y],
-                        parallel: j.child_axis.parallel,
-                        perpendicular: j.child_axis.perpendicular,
-                    })
-                    .collect::<Vec<_>>(),
-                ij.rotational_residual,
-            ),
+            Ok(ij) => (revolute_summaries(&ij), ij.rotational_residual),
             // Only on index errors, which `resolve` rules out.
             Err(_) => (Vec::new(), f64::INFINITY),
         };
@@ -1187,6 +1175,20 @@ pub fn optimise<M: Model<N>, const N: usize>(
     })
 }
 
+/// The revolute joints' impulses along their child links (paper Eq. 8).
+fn revolute_summaries(ij: &crate::dynamics::in_joint::InJointImpulses) -> Vec<JointImpulseSummary> {
+    ij.joints
+        .iter()
+        .filter(|j| matches!(j.joint, JointType::Revolute { .. }))
+        .map(|j| JointImpulseSummary {
+            name: j.name.clone(),
+            force: [j.force.x, j.force.y],
+            parallel: j.child_axis.parallel,
+            perpendicular: j.child_axis.perpendicular,
+        })
+        .collect()
+}
+
 /// The posture search ([`crate::plan::search`]) from the spec's posture and
 /// from straight joints, as a [`PreLandingResult`].
 fn posture<M: Model<N>, const N: usize>(
@@ -1254,18 +1256,7 @@ fn posture<M: Model<N>, const N: usize>(
         angular_momentum_before: (model.angular_momentum_row(&q) * qd_minus)[0],
         joint_impulses: joint_impulses
             .as_ref()
-            .map(|j| {
-                j.joints
-                    .iter()
-                    .filter(|j| matches!(j.joint, JointType::Revolute { .. }))
-                    .map(|j| JointImpulseSummary {
-                        name: j.name.clone(),
-                        force: [j.force.x, j.force.y],
-                        parallel: j.child_axis.parallel,
-                        perpendicular: j.child_axis.perpendicular,
-                    })
-                    .collect()
-            })
+            .map(revolute_summaries)
             .unwrap_or_default(),
         rotational_residual: joint_impulses.map_or(0.0, |j| j.rotational_residual),
         goals: Vec::new(),

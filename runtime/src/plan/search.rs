@@ -314,7 +314,7 @@ pub fn search<M: Model<N>, const N: usize>(
             reasons.push("a start posture cannot touch with its feet".to_string());
             continue;
         };
-        let c = s.feasible(&start, c);
+        let c = s.feasible(c);
         if !c.infeasible.is_empty() {
             reasons.push(c.infeasible.join("; "));
             continue;
@@ -349,7 +349,7 @@ pub fn search<M: Model<N>, const N: usize>(
         }
         s.check_horizon = true;
         if let Some((p, c, h)) = best.take() {
-            best = Some((p.clone(), s.feasible(&p, c), h));
+            best = Some((p, s.feasible(c), h));
         }
     }
     let (_, best, history) = best.ok_or_else(|| SearchError::NoStart(reasons.join(" | ")))?;
@@ -418,7 +418,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
                     }
                     let Some(c) = self.evaluate(&y) else { continue };
                     if c.cost < best.cost - 1e-12 * best.cost.abs() {
-                        let c = self.feasible(&y, c);
+                        let c = self.feasible(c);
                         if c.infeasible.is_empty() {
                             x = y;
                             best = c;
@@ -630,7 +630,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
 
     /// The candidate with the horizon simulated: infeasible if a protected
     /// point reaches the ground (or the run fails) within the horizon.
-    fn feasible(&mut self, _x: &Point, mut c: Candidate) -> Candidate {
+    fn feasible(&mut self, mut c: Candidate) -> Candidate {
         if !c.infeasible.is_empty() || !self.check_horizon {
             return c;
         }
