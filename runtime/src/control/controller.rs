@@ -38,7 +38,9 @@ pub enum JointLimit {
 pub struct ContactState {
     /// Point index in the model.
     pub point: usize,
-    /// `"open"`, `"pivot"`, `"slide"`, `"anchored"` or `"unloaded"`.
+    /// `"open"`, `"pivot"`, `"slide"` or `"anchored"` (a sliding anchor is
+    /// reported as anchored; `"unloaded"` is accepted for controllers
+    /// driven by hand).
     pub mode: &'static str,
     /// Ground force on the robot at the tip [Fx, Fy], N.
     pub force: [f64; 2],

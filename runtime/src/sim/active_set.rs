@@ -16,7 +16,7 @@
 //! limits' switching constraints yield (the motor model gives way before
 //! the contacts do); a set that still fails is an error naming the rows,
 //! never a loop. Each failed round is a `painleve` event. The deformable ground's
-//! switches (anchor, leave, unload, slip, stick) are explicit mode changes
+//! switches (anchor, leave, slip, stick) are explicit mode changes
 //! done in [`Sim::handle`] before settling.
 
 use std::collections::BTreeMap;

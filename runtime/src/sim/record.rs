@@ -24,7 +24,7 @@ pub struct Sample {
     pub reference: Vec<f64>,
     /// Per tip: ground force on the robot [Fx, Fy], N.
     pub contact_force: Vec<[f64; 2]>,
-    /// Per tip: `open`, `pivot`, `slide`, `anchored`, `anchored_sliding` or `unloaded`.
+    /// Per tip: `open`, `pivot`, `slide`, `anchored` or `anchored_sliding`.
     pub contact_mode: Vec<&'static str>,
     pub tip_position: Vec<[f64; 2]>,
     pub tip_velocity: Vec<[f64; 2]>,
@@ -40,7 +40,7 @@ pub struct Sample {
     pub work: Work,
     /// Kinetic energy lost in impacts so far, J.
     pub impact_loss: f64,
-    /// Spring energy lost when anchored tips unloaded or left, J.
+    /// Spring energy lost when anchored tips left the surface or started to slide, J.
     pub released_elastic: f64,
     /// Largest distance of a pivot from its anchor now, m.
     pub drift: f64,
