@@ -27,11 +27,27 @@ fn sweep_runs_each_height_and_writes_its_table() {
     assert!(points[1].peak_joint_impulse > points[0].peak_joint_impulse);
     let table = csv(&points);
     assert_eq!(table.lines().count(), 3);
-    assert!(table.starts_with("scenario,surface,height_m,completed"));
+    assert!(table.starts_with("scenario,surface,solver,height_m,outcome,completed"));
+    // A Hold drop has no semi-flat solve to compare; the impacts took energy.
+    assert!(points.iter().all(|p| p.solver == "—"));
+    assert!(points[1].impact_dissipated > points[0].impact_dissipated);
+    assert!(points.iter().all(|p| !p.outcome.is_empty()));
     let dir = std::env::temp_dir().join(format!("catland-sweep-{}", std::process::id()));
     write(&points, &dir).unwrap();
     for f in ["sweep.csv", "sweep.json", "sweep.png", "sweep.svg"] {
         assert!(dir.join(f).exists(), "{f}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A semi-flat scenario runs with both solves, side by side.
+#[test]
+fn a_semiflat_scenario_runs_with_both_solves() {
+    let s = Scenario::load(Path::new("scenarios/stand_rigid_semiflat.ron")).unwrap();
+    let mut short = s.spec.clone();
+    short.duration = 0.1;
+    let specs = vec![("stand".to_string(), short)];
+    let points = sweep(&specs, &[0.0], Path::new("scenarios"), false).unwrap();
+    let solvers: Vec<&str> = points.iter().map(|p| p.solver.as_str()).collect();
+    assert_eq!(solvers, ["constrained", "paper"]);
 }
