@@ -480,9 +480,13 @@ pub fn deformable_bound(l: &Landing) -> Option<String> {
     else {
         return None;
     };
+    let gravity = l.scenario.model.info().gravity;
     let height = match &l.scenario.spec.initial {
         crate::scenario::InitialSpec::PreLanding(p) => p.height,
-        _ => return None,
+        crate::scenario::InitialSpec::Drop { velocity, .. } => {
+            velocity.1 * velocity.1 / (2.0 * gravity)
+        }
+        crate::scenario::InitialSpec::State { .. } => return None,
     };
     if exponent != 1.0 {
         return None;
@@ -508,6 +512,31 @@ pub fn deformable_bound(l: &Landing) -> Option<String> {
     ))
 }
 
+/// The scenario again from each of its `highest_landing` heights, highest
+/// first, until one lands: that landing (in `out/<name>_<H>m/`) and what
+/// the higher ones did. `None` when none lands (or none is listed).
+fn highest_landing(scenario: &Scenario, out: &Path) -> Result<Option<(Landing, String)>, String> {
+    let gravity = scenario.model.info().gravity;
+    let mut attempts = Vec::new();
+    for &h in &scenario.spec.highest_landing {
+        let name = format!("{}_{h}m", scenario.name);
+        let spec = crate::sweep::at_height(&scenario.spec, h, gravity);
+        let attempt = Scenario::from_spec(spec, &name, &scenario.base)
+            .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
+        let dir = out.join(&name);
+        let landing = land(attempt, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        if landing.summary.outcome.is_landed() {
+            return Ok(Some((landing, attempts.join(", "))));
+        }
+        attempts.push(format!(
+            "{h} m {}",
+            crate::summary::outcome_text(&landing.summary.outcome)
+        ));
+        std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    }
+    Ok(None)
+}
+
 /// What [`run`] did.
 pub struct Experiment {
     pub landings: Vec<Landing>,
@@ -522,9 +551,20 @@ pub struct Experiment {
 /// figures, the animation and the report into `out`.
 pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
     let mut landings = Vec::new();
+    let mut tried = Vec::new();
     for scenario in scenarios {
         let dir = out.join(&scenario.name);
-        landings.push(land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?);
+        let landing = land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let lower = if landing.summary.outcome.is_landed() {
+            None
+        } else {
+            highest_landing(&landing.scenario, out)?
+        };
+        landings.push(landing);
+        if let Some((found, attempts)) = lower {
+            tried.push((found.scenario.name.clone(), attempts));
+            landings.push(found);
+        }
     }
     let first = landings.first().ok_or("no scenario to run")?;
     let info = first.scenario.model.info();
@@ -558,6 +598,9 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
                 bound.map_or(String::new(), |b| format!(" Bound: {b}."))
             ),
         ));
+    }
+    for (name, attempts) in &tried {
+        text += &format!("{name}: the highest fall that lands; higher: {attempts}\n");
     }
     text += "\n";
     text += &table_text(&rows);

@@ -50,6 +50,13 @@ pub struct ScenarioSpec {
     pub limits: LimitSpec,
     #[serde(default)]
     pub outcome: OutcomeFields,
+    /// Ours: fall heights, m, highest first. When the run does not land
+    /// from its own height, `land` runs it again from each of these in
+    /// turn and shows the highest that lands beside it (a fall no posture
+    /// of this robot survives on this ground, e.g. 5 m on the paper's
+    /// springs).
+    #[serde(default)]
+    pub highest_landing: Vec<f64>,
 }
 
 /// What counts as a landing (SPEC.md §7; ours but the paper's thresholds).
@@ -396,6 +403,8 @@ pub struct Scenario {
     pub records: Option<Records>,
     /// The pre-landing optimisation, when the initial state comes from it.
     pub prelanding: Option<PreLandingResult>,
+    /// The directory relative file names (command tables) are read from.
+    pub base: PathBuf,
 }
 
 type Fail = (Vec<Step>, String);
@@ -543,6 +552,9 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     })?;
     let info = model.info();
     let duration = positive(field("duration"), spec.duration)?;
+    for (i, &h) in spec.highest_landing.iter().enumerate() {
+        positive(at(&field("highest_landing"), &[Step::Index(i)]), h)?;
+    }
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;
     let config = sim_config(&spec, info, duration, tips)?;
@@ -602,6 +614,7 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
         records,
         prelanding,
         spec,
+        base: base.to_path_buf(),
     })
 }
 

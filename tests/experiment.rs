@@ -26,6 +26,9 @@ fn land_runs_the_experiment_and_writes_every_file() {
         "paper_rigid (rigid): landed",
         "paper_rigid_rear_first (rigid)",
         "bound: a fall from 5 m on this ground needs",
+        // The deformable run shown is the highest fall that lands.
+        "paper_deformable_0.5m (deformable): landed",
+        "the highest fall that lands",
     ] {
         assert!(
             stdout.contains(needle),
@@ -33,16 +36,20 @@ fn land_runs_the_experiment_and_writes_every_file() {
         );
     }
     let results = dir.join("results");
-    for run in ["paper_rigid", "paper_rigid_rear_first", "paper_deformable"] {
-        for file in [
-            "timeseries.csv",
-            "events.jsonl",
-            "summary.json",
-            "prelanding.json",
-        ] {
+    for run in [
+        "paper_rigid",
+        "paper_rigid_rear_first",
+        "paper_deformable",
+        "paper_deformable_0.5m",
+    ] {
+        for file in ["timeseries.csv", "events.jsonl", "summary.json"] {
             let path = results.join(run).join(file);
             assert!(path.exists(), "{}", path.display());
         }
+        // The deformable scenario starts at contact by a `Drop`, not a
+        // pre-landing search.
+        let searched = run.starts_with("paper_rigid");
+        assert_eq!(results.join(run).join("prelanding.json").exists(), searched);
         let csv = std::fs::read_to_string(results.join(run).join("timeseries.csv")).unwrap();
         let header = csv.lines().next().unwrap();
         for column in [
@@ -77,7 +84,14 @@ fn land_runs_the_experiment_and_writes_every_file() {
         );
         for line in updates.lines() {
             let r: serde_json::Value = serde_json::from_str(line).unwrap();
-            assert!(r["goals"].as_array().is_some_and(|g| !g.is_empty()), "{r}");
+            // The deformable bounce holds the posture with the servos alone.
+            let holding = r["phase"] == "bounce";
+            assert!(
+                r["goals"]
+                    .as_array()
+                    .is_some_and(|g| holding || !g.is_empty()),
+                "{r}"
+            );
             assert!(
                 r["predicted"].is_boolean() && r["command"].is_array(),
                 "{r}"
@@ -95,6 +109,12 @@ fn land_runs_the_experiment_and_writes_every_file() {
     )
     .unwrap();
     assert_eq!(rigid["outcome"]["kind"], "landed", "{}", rigid["outcome"]);
+    let soft: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(results.join("paper_deformable_0.5m").join("summary.json"))
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(soft["outcome"]["kind"], "landed", "{}", soft["outcome"]);
     for name in [
         "joint_speeds",
         "joint_angles",

@@ -2,18 +2,27 @@
 //! after the posture search, the constrained semi-flat solve with rest
 //! goals) lands on rigid ground from every height up to 5 m, and still
 //! with less friction and with a horizontal velocity at contact; the
-//! paper's rear-first order crashes (README, "How the cat lands").
+//! paper's rear-first order crashes (README, "How the cat lands"). On the
+//! deformable ground (`scenarios/paper_deformable.ron`) it lands up to the
+//! bound the springs and the knees set, and above it the front knee
+//! reaches the surface in the first compression.
 
 use std::path::Path;
 
-use catland::scenario::Scenario;
+use catland::scenario::{InitialSpec, Scenario};
 use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::Recorder;
 
-fn run(edit: impl Fn(String) -> String, name: &str) -> Outcome {
+fn scenario(edit: impl Fn(String) -> String, name: &str) -> Scenario {
     let text = edit(std::fs::read_to_string(format!("scenarios/{name}.ron")).unwrap());
-    let mut s = Scenario::parse(&text, name, name, Path::new("scenarios"))
-        .unwrap_or_else(|e| panic!("{e}"));
+    Scenario::parse(&text, name, name, Path::new("scenarios")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn run(edit: impl Fn(String) -> String, name: &str) -> Outcome {
+    outcome(scenario(edit, name))
+}
+
+fn outcome(mut s: Scenario) -> Outcome {
     let mut rec = Recorder::default();
     let (summary, error) = s.run(&mut rec);
     if let Some(e) = &error {
@@ -60,4 +69,123 @@ fn it_still_lands_with_less_friction_and_a_horizontal_velocity() {
 fn the_paper_order_from_5_m_crashes() {
     let outcome = run(|t| t, "paper_rigid_rear_first");
     assert!(matches!(outcome, Outcome::Crashed { .. }), "{outcome:?}");
+}
+
+/// The searched contact state turned by `degrees` about the COM (the chest
+/// inclination off the optimum, same velocities), moved down until its
+/// lowest point touches the ground.
+fn turned(s: &Scenario, degrees: f64) -> Scenario {
+    let model = &s.model;
+    let mut q = s.q0.clone();
+    let com = model.com_position(&q);
+    let a = degrees.to_radians();
+    let (x, y) = (q[0] - com.x, q[1] - com.y);
+    q[0] = com.x + a.cos() * x - a.sin() * y;
+    q[1] = com.y + a.sin() * x + a.cos() * y;
+    q[2] += a;
+    let lowest = (0..model.info().points.len())
+        .map(|i| model.point_position(i, &q).y)
+        .fold(f64::INFINITY, f64::min);
+    q[1] -= lowest;
+    let mut spec = s.spec.clone();
+    spec.initial = InitialSpec::State {
+        q,
+        qd: s.qd0.clone(),
+    };
+    Scenario::from_spec(spec, "turned", Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
+}
+
+/// Issue 10's robustness requirement, not met yet: turned 10° about the
+/// COM, one pair touches first and the "still" goals cannot stop the
+/// pitch; most runs crash on the nose or rump within 0.45 s, and the
+/// 0.1 m, −10° run stops with an energy-balance failure in a diverging
+/// slide (README, "How the cat lands", robustness). Run it with
+/// `cargo test --release --test landing -- --ignored`.
+#[test]
+#[ignore = "issue 10 open: the chest 10° off the optimum does not land yet"]
+fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
+    for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
+        let s = scenario(height(h), "paper_rigid");
+        for degrees in [-10.0, 10.0] {
+            let outcome = outcome(turned(&s, degrees));
+            assert!(
+                matches!(outcome, Outcome::Landed { .. }),
+                "H = {h} m, {degrees}°: {outcome:?}"
+            );
+        }
+    }
+}
+
+fn fall(h: f64) -> impl Fn(String) -> String {
+    move |t| {
+        let v = (2.0 * 9.81 * h).sqrt();
+        t.replace(
+            "velocity: (0.0, -9.904544411531507),",
+            &format!("velocity: (0.0, -{v}),"),
+        )
+    }
+}
+
+#[test]
+fn on_the_springs_it_lands_below_the_bound_and_the_knee_hits_above() {
+    for h in [0.1, 0.5] {
+        let outcome = run(fall(h), "paper_deformable");
+        assert!(
+            matches!(outcome, Outcome::Landed { .. }),
+            "H = {h} m: {outcome:?}"
+        );
+    }
+    // 1 m: the springs need more sinking than the front knee is above
+    // the front foot; it reaches the surface during the first compression.
+    match run(fall(1.0), "paper_deformable") {
+        Outcome::Crashed { point, t, .. } => {
+            assert_eq!(point, "front_knee");
+            assert!(t < 0.05, "{t}");
+        }
+        other => panic!("H = 1 m: {other:?}"),
+    }
+}
+
+/// The deformable scenario's two phases: during the bounces the servos
+/// hold the touchdown posture (zero speed commands, references at the
+/// touchdown angles); the stand phase starts only once the COM has been
+/// slower than 0.3 m/s for 0.2 s (`Calm`).
+#[test]
+fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
+    let mut s = scenario(fall(0.25), "paper_deformable");
+    let joints0: Vec<f64> = s.q0.as_slice()[3..].to_vec();
+    let mut rec = Recorder::default();
+    let (summary, error) = s.run(&mut rec);
+    assert!(error.is_none(), "{error:?}");
+    assert!(matches!(summary.outcome, Outcome::Landed { .. }));
+    let phase = |i: usize| rec.samples[i].controller.phase.as_str();
+    let first_stand = (0..rec.samples.len())
+        .find(|&i| phase(i) == "stand")
+        .expect("the stand phase starts");
+    let t_stand = rec.samples[first_stand].t;
+    assert!(t_stand > 0.2, "{t_stand}");
+    let speed = |i: usize| {
+        let v = rec.samples[i].com_velocity;
+        v[0].hypot(v[1])
+    };
+    let mut fast_before = false;
+    for i in 0..first_stand {
+        let sample = &rec.samples[i];
+        if phase(i) != "bounce" {
+            continue;
+        }
+        for (j, &c) in sample.command.iter().enumerate() {
+            assert_eq!(c, 0.0, "t = {}: joint {j} commanded {c}", sample.t);
+            assert!((sample.reference[j] - joints0[j]).abs() < 1e-12);
+        }
+        // One control period (10 ms) of slack on the window's ends.
+        if sample.t < t_stand - 0.2 - 0.011 && speed(i) > 0.3 {
+            fast_before = true;
+        }
+        if sample.t > t_stand - 0.2 + 0.011 && sample.t < t_stand - 0.011 {
+            assert!(speed(i) < 0.3, "t = {}: COM at {} m/s", sample.t, speed(i));
+        }
+    }
+    assert!(fast_before, "the COM was fast at touchdown");
 }

@@ -33,6 +33,7 @@ fn shipped_scenarios_load() {
         "stand_rigid_semiflat",
         "paper_rigid",
         "paper_deformable",
+        "paper_deformable_rear_first",
     ] {
         Scenario::load(Path::new(&format!("scenarios/{name}.ron")))
             .unwrap_or_else(|e| panic!("{e}"));
@@ -92,6 +93,21 @@ fn bad_scenarios_say_where_and_what() {
                 "Deformable(stiffness: 0.0, exponent: 1.0, damping: 20.0, damping_depth: 0.01)",
             ),
             "`ground.stiffness`: expected a positive number, found 0",
+        ),
+        (
+            GOOD.replace(
+                "duration: 0.5",
+                "duration: 0.5, highest_landing: [1.0, -0.5]",
+            ),
+            "`highest_landing[1]`: expected a positive number",
+        ),
+        (
+            GOOD.replace(
+                "controller: Hold",
+                "controller: SemiFlat(phases: [(name: \"a\", goals: [], hold_posture: true), \
+                 (name: \"b\", start: Calm(speed: 0.0, time: 0.2), goals: [])])",
+            ),
+            "speed must be positive",
         ),
     ];
     for (text, expected) in cases {

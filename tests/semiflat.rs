@@ -521,6 +521,7 @@ fn the_controller_switches_phases_and_records_every_update() {
             start: PhaseStart::Immediately,
             goals: vec![goal("q1", joint("q1"), 0.3, Law::smooth())],
             hold: vec![],
+            hold_posture: false,
             stop_below_com_speed: None,
         },
         PhaseSpec {
@@ -540,6 +541,7 @@ fn the_controller_switches_phases_and_records_every_update() {
                 joint: "q2".into(),
                 while_closed: vec!["tip".into()],
             }],
+            hold_posture: false,
             stop_below_com_speed: None,
         },
     ];
@@ -859,6 +861,7 @@ fn phases_follow_scripted_time_touches_and_the_stop_signal() {
         start,
         goals: vec![goal("waist", joint("qw"), 0.5, Law::timed(Some(0.05)))],
         hold: vec![],
+        hold_posture: false,
         stop_below_com_speed: stop,
     };
     let phases = [

@@ -1063,6 +1063,9 @@ pub enum PhaseStart {
     /// double-contact phase starts when the second leg pair reaches the
     /// ground, even if a tip is in the air again).
     Touched(Vec<String>),
+    /// Ours: once the COM has been slower than `speed` (m/s) for `time`
+    /// (s) — after the bounces on the deformable ground.
+    Calm { speed: f64, time: f64 },
 }
 
 /// A joint held with q̈_j = 0 (paper §3.2, double contact: "the rear shank
@@ -1091,6 +1094,14 @@ pub struct PhaseSpec {
     /// speed falls below this, m/s.
     #[serde(default)]
     pub stop_below_com_speed: Option<f64>,
+    /// Ours: while this phase lasts, every command holds the joint angles
+    /// the phase started with (zero speed, no feed-forward), so the
+    /// servos' own PD carries the robot — compliant and without the
+    /// control delay. The goals are still solved and recorded. On the
+    /// deformable ground this carries the bounces: the solve's stiff
+    /// commands, one delay late, excite the foot-on-spring mode.
+    #[serde(default)]
+    pub hold_posture: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -1098,6 +1109,7 @@ enum Start {
     Immediately,
     AfterTime(f64),
     Touched(Vec<usize>),
+    Calm { speed: f64, time: f64 },
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -1108,6 +1120,7 @@ struct Phase {
     /// (joint, tips that must be closed)
     hold: Vec<(usize, Vec<usize>)>,
     stop_below_com_speed: Option<f64>,
+    hold_posture: bool,
 }
 
 /// The ground the controller plans for.
@@ -1139,6 +1152,11 @@ pub struct SemiFlatController<M, const N: usize> {
     records: Arc<Mutex<Vec<UpdateRecord>>>,
     /// The last command sent (the servo starts holding: zero).
     previous: Vec<f64>,
+    /// (phase, joint angles at its start) of a `hold_posture` phase.
+    held_posture: Option<(usize, Vec<f64>)>,
+    /// Since when the COM has been slower than the next phase's `Calm`
+    /// speed, s.
+    calm_since: Option<f64>,
 }
 
 fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize, GoalError> {
@@ -1177,6 +1195,20 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             let start = match &spec.start {
                 PhaseStart::Immediately => Start::Immediately,
                 PhaseStart::AfterTime(t) => Start::AfterTime(*t),
+                PhaseStart::Calm { speed, time } => {
+                    if !(speed.is_finite() && *speed > 0.0 && time.is_finite() && *time >= 0.0) {
+                        return Err(GoalError::BadNumber {
+                            goal: context,
+                            what: format!(
+                                "`start: Calm`: speed must be positive and time non-negative (got {speed}, {time})"
+                            ),
+                        });
+                    }
+                    Start::Calm {
+                        speed: *speed,
+                        time: *time,
+                    }
+                }
                 PhaseStart::Touched(tips) => Start::Touched(
                     tips.iter()
                         .map(|t| point_named(info, &context, t))
@@ -1210,6 +1242,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 goals: crate::control::goals::resolve_all(&spec.goals, info)?,
                 hold,
                 stop_below_com_speed: spec.stop_below_com_speed,
+                hold_posture: spec.hold_posture,
             });
         }
         Ok(SemiFlatController {
@@ -1221,6 +1254,8 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             config,
             records: Arc::new(Mutex::new(Vec::new())),
             previous: vec![0.0; info.joints.len()],
+            held_posture: None,
+            calm_since: None,
         })
     }
 
@@ -1237,6 +1272,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             goals: goals.to_vec(),
             hold: Vec::new(),
             stop_below_com_speed: None,
+            hold_posture: false,
         };
         Self::new(model, &[phase], ground, config)
     }
@@ -1257,6 +1293,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 Start::Immediately => true,
                 Start::AfterTime(at) => t >= *at - 1e-12,
                 Start::Touched(tips) => tips.iter().all(|p| self.touched.contains(p)),
+                Start::Calm { time, .. } => self.calm_since.is_some_and(|c| t - c >= *time - 1e-12),
             };
             if !ready {
                 break;
@@ -1282,6 +1319,15 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 self.touched.push(*p);
             }
         }
+        if let Some(Start::Calm { speed, .. }) = self.phases.get(self.current + 1).map(|p| &p.start)
+        {
+            let calm = (self.model.com_jacobian(&q) * qd).norm() < *speed;
+            self.calm_since = match (calm, self.calm_since) {
+                (true, Some(since)) => Some(since),
+                (true, None) => Some(observation.t),
+                (false, _) => None,
+            };
+        }
         self.advance(observation.t);
         if let Some(phase) = self.phases.get_mut(self.current) {
             for goal in &mut phase.goals {
@@ -1295,6 +1341,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             goals: Vec::new(),
             hold: Vec::new(),
             stop_below_com_speed: None,
+            hold_posture: false,
         };
         let phase = self.phases.get(self.current).unwrap_or(&empty);
         let closed = |p: &usize| {
@@ -1355,6 +1402,23 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         {
             solution.command.velocity = vec![0.0; info.joints.len()];
             solution.record.command = solution.command.velocity.clone();
+            solution.record.stopped = true;
+        }
+        if phase.hold_posture {
+            if self
+                .held_posture
+                .as_ref()
+                .is_none_or(|(p, _)| *p != self.current)
+            {
+                let angles = info.joints.iter().map(|j| q[j.coordinate]).collect();
+                self.held_posture = Some((self.current, angles));
+            }
+            let zeros = vec![0.0; info.joints.len()];
+            solution.command.velocity.clone_from(&zeros);
+            solution.command.feedforward.clone_from(&zeros);
+            solution.command.reference = self.held_posture.as_ref().map(|(_, a)| a.clone());
+            solution.record.command = zeros.clone();
+            solution.record.feedforward = zeros;
             solution.record.stopped = true;
         }
         self.previous.clone_from(&solution.command.velocity);

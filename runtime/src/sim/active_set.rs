@@ -393,7 +393,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         }
         let speed_limited = self.switches.speed_limit_constraint;
-        if speed_limited && qd.abs() >= joint.max_speed - VELOCITY_TOLERANCE {
+        // A joint an impact slowed by less than the resting speed stays at
+        // its limit (no Zeno cycle of release and reach).
+        let kept = matches!(self.modes.joints[j], JointMode::AtSpeed { positive } if positive == (qd > 0.0))
+            && qd.abs() >= joint.max_speed - self.config.stop_resting_speed;
+        if speed_limited && (kept || qd.abs() >= joint.max_speed - VELOCITY_TOLERANCE) {
             return Some(Limit::Speed {
                 joint: j,
                 positive: qd > 0.0,

@@ -349,8 +349,16 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                     -kv * qd[c] - kp * (q[c] - self.stop_angle(j, upper))
                 }
                 JointMode::AtSpeed { positive } => {
+                    // Drift past the limit is pulled back; a joint held
+                    // just below it (kept through an impact) is not pushed
+                    // up to it: the constraint only resists.
                     let limit = self.info.joints[j].max_speed;
-                    -kv * (qd[c] - if positive { limit } else { -limit })
+                    let over = if positive {
+                        (qd[c] - limit).max(0.0)
+                    } else {
+                        (qd[c] + limit).min(0.0)
+                    };
+                    -kv * over
                 }
             };
             let mut row = SMatrix::<f64, 1, N>::zeros();

@@ -93,10 +93,18 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let s = &mut self.summary;
         s.max_complementarity_residual = s.max_complementarity_residual.max(result.residual);
         // Speed-limit constraints do not act in impacts; the acceleration
-        // problem decides them again.
-        for mode in self.modes.joints.iter_mut() {
-            if let JointMode::AtSpeed { .. } = mode {
-                *mode = JointMode::Free;
+        // problem decides them again. A joint the impact slowed by less
+        // than the resting speed is offered to it as still at its limit
+        // (else the release and the reach a few µs later can cycle with a
+        // resting contact: Zeno).
+        for (j, mode) in self.modes.joints.iter_mut().enumerate() {
+            if let JointMode::AtSpeed { positive } = *mode {
+                let joint = &info.joints[j];
+                let v = result.qd_plus[joint.coordinate];
+                let near = v.abs() >= joint.max_speed - self.config.stop_resting_speed;
+                if !(near && positive == (v > 0.0)) {
+                    *mode = JointMode::Free;
+                }
             }
         }
         let mut record = ImpactRecord {

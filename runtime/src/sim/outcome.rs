@@ -109,6 +109,10 @@ impl OutcomeTracker {
 }
 
 impl Outcome {
+    pub fn is_landed(&self) -> bool {
+        matches!(self, Outcome::Landed { .. })
+    }
+
     /// The name used in tables: `landed`, `crashed`, …
     pub fn name(&self) -> &'static str {
         match self {

@@ -199,6 +199,9 @@ pub(super) struct Sim<'a, M, const N: usize> {
     pub(super) h: f64,
     /// The energy scale the balance tolerance is relative to, J.
     pub(super) energy_scale: f64,
+    /// Σ over the accepted steps of the balance's change: the integrator's
+    /// error so far (impacts, between steps, are not in it), J.
+    pub(super) balance_drift: f64,
     pub(super) tracker: OutcomeTracker,
 }
 
@@ -306,6 +309,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
         next_control: 0,
         h: config.step,
         energy_scale: 0.0,
+        balance_drift: 0.0,
         tracker: OutcomeTracker::default(),
     };
     sim.summary.energy_start = sim.energy();
@@ -396,6 +400,15 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             / self.config.duration)
             .max(rounding);
         if error > share {
+            // A step this short that still misses its share crosses a kink
+            // the event functions do not locate (a switch inside the flow):
+            // accepted while the run's whole balance keeps within half its
+            // tolerance (the end of the run checks the whole of it).
+            let whole = (self.balance_drift + b1 - b0).abs();
+            if h <= MIN_STEP && whole <= 0.5 * self.config.energy_tolerance * self.energy_scale {
+                self.balance_drift += b1 - b0;
+                return Ok(true);
+            }
             if h <= MIN_STEP {
                 return Err(SimError::Accuracy {
                     t: self.t,
@@ -408,6 +421,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             self.h = (0.5 * h).max(MIN_STEP);
             return Ok(false);
         }
+        self.balance_drift += b1 - b0;
         // RK4's local error grows as h⁵: doubling keeps it within share
         // when it is below share/32 now.
         if (error < share / 32.0 || error <= rounding) && h >= 0.999 * self.h {
