@@ -196,7 +196,10 @@ fn ideal_joints_transmit_no_moment_in_single_and_double_contact_impacts() {
         stopped >= 20,
         "only {stopped} of 40 cat7 impacts kept their stop"
     );
-    eprintln!("max rotational residual over {cases} impacts: {worst:e} N·m·s");
+    assert!(
+        cases >= 100 && worst <= 1e-10,
+        "{cases} impacts, residual {worst:e} N·m·s"
+    );
 }
 
 #[test]

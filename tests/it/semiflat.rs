@@ -333,7 +333,6 @@ fn cat7_double_rigid_contact() {
     let contacts = [(rear, TipContact::Pivot), (front, TipContact::Pivot)];
     let s = solve(&model, &q, &qd, &contacts, &[qbs], &goals, &config());
     let r = &s.record;
-    eprintln!("{r:#?}");
     assert!(s.qdd.iter().chain(&r.tau).all(|v| v.is_finite()));
     assert!(
         r.lambda
@@ -462,7 +461,6 @@ fn cat7_clamping_in_double_contact_drops_from_the_bottom() {
     let contacts = [(rear, TipContact::Pivot), (front, TipContact::Pivot)];
     let s = solve(&model, &q, &qd, &contacts, &[], &goals, &config());
     let r = &s.record;
-    eprintln!("{r:#?}");
     assert!(!r.clamped.is_empty());
     assert!(r.clamped[0].met, "the first clamp always fits: {r:#?}");
     assert_eq!(r.solves, r.clamped.len() + 1);

@@ -333,53 +333,61 @@ fn spec_from_ron() {
     assert!(ron::from_str::<PreLandingSpec>(&text.replace("height", "heigth")).is_err());
 }
 
-/// The figures to set beside the paper's (SPEC.md §8); run with
-/// `--nocapture` to see them.
+/// The figures set beside the paper's (SPEC.md §8), pinned: the optimum
+/// inclination of our reading (33.99°; the paper reports 46.9°), four
+/// joints clamped at the 6.2 rad/s limit with the goals they dropped, and
+/// the laws a hand check confirms: the tip's normal velocity reversed by
+/// e = 0.05 and its tangential one stopped (Eq. 3), the harmful impulse the
+/// sum of the perpendicular in-joint impulses, and the cost the paper's
+/// weighted sum (Eq. 7).
 #[test]
-fn report_cat7_optimum_for_5_m() {
+fn cat7_paper_optimum_for_5_m() {
     let spec = PreLandingSpec::paper_cat7();
     let r = optimise(&cat7::Model, &spec, None, &SimConfig::default()).unwrap();
     let s = &r.optimum;
-    println!(
-        "optimum inclination {:.2}° (paper 46.9°)",
+    assert!(finite(s));
+    assert!(
+        (s.inclination.to_degrees() - 33.99).abs() < 0.05,
+        "{}",
         s.inclination.to_degrees()
     );
-    println!("contact tip {}", s.contact_tip);
-    println!("q = {:?}", s.q);
-    println!(
-        "pre-impact joint speeds [qw, qft, qfs, qbt, qbs] = {:?} (paper [6.2, 6.2, 6.2, -6.2, 6.2])",
-        &s.qd_minus[3..]
+    assert_eq!(s.contact_tip, "rear_tip");
+    let clamped: Vec<(&str, f64)> = s
+        .clamped_joints
+        .iter()
+        .map(|c| (c.name.as_str(), c.speed))
+        .collect();
+    assert_eq!(
+        clamped,
+        [("qbs", -6.2), ("qw", 6.2), ("qft", 6.2), ("qfs", -6.2)]
     );
-    println!("qd_minus = {:?}", s.qd_minus);
-    println!("qd_plus = {:?}", s.qd_plus);
-    println!(
-        "tip velocity before {:?}, after {:?} (paper [0.63, -9.84])",
-        s.tip_velocity_before, s.tip_velocity_after
+    assert_eq!(
+        s.dropped_goals,
+        [
+            "qw speed = 0",
+            "contact impulse Y = target",
+            "contact impulse X = target",
+            "contact velocity Y = 0"
+        ]
     );
-    println!(
-        "contact impulse {:?} (paper [2.47e-2, 3.39e-1])",
-        s.contact_impulse
-    );
-    for j in &s.joint_impulses {
-        println!(
-            "  {}: force {:?} parallel {:.4} perpendicular {:.4}",
-            j.name, j.force, j.parallel, j.perpendicular
-        );
-    }
-    println!("terms {:?}", s.terms);
-    println!("dropped {:?}", s.dropped_goals);
-    println!("clamped {:?}", s.clamped_joints);
-    for p in r.cost_curve.iter().filter(|p| !p.refinement) {
-        println!(
-            "  θ {:7.2}° feasible {} cost {:10.3} stab {:.4} tip {:.4} harm {:.4}",
-            p.inclination.to_degrees(),
-            p.feasible,
-            p.terms.cost,
-            p.terms.stability_index,
-            p.terms.tip_speed,
-            p.terms.harmful_impulse
-        );
-    }
-    assert!(!s.clamped_joints.is_empty());
-    assert!(finite(s));
+    let (before, after) = (s.tip_velocity_before, s.tip_velocity_after);
+    assert!(before[1] < -9.0, "{before:?}");
+    assert!((after[1] + 0.05 * before[1]).abs() < 1e-9, "{after:?}");
+    assert!(after[0].abs() < 1e-9, "{after:?}");
+    let harmful: f64 = s.joint_impulses.iter().map(|j| j.perpendicular.abs()).sum();
+    assert!((harmful - s.terms.harmful_impulse).abs() < 1e-12);
+    let t = &s.terms;
+    let cost = 500.0 * t.stability_index + 1000.0 * t.tip_speed + 500.0 * t.harmful_impulse;
+    assert!((cost - t.cost).abs() < 1e-9 * cost, "{cost} vs {}", t.cost);
+    assert!((t.cost - 1211.14).abs() < 0.5, "{}", t.cost);
+    // The cost curve's grid (41 points) is feasible somewhere and has its
+    // minimum at the optimum.
+    let grid: Vec<_> = r.cost_curve.iter().filter(|p| !p.refinement).collect();
+    assert_eq!(grid.len(), 41);
+    let best = grid
+        .iter()
+        .filter(|p| p.feasible)
+        .map(|p| p.terms.cost)
+        .fold(f64::INFINITY, f64::min);
+    assert!(t.cost <= best + 1e-9, "{} > {best}", t.cost);
 }

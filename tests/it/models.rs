@@ -2,12 +2,10 @@
 //! in, and the CLI serves each one (SPEC.md §1, §4).
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
+use super::common::{MANIFEST_DIR, land};
 use catland::models;
 use serde_json::Value;
-
-const MANIFEST_DIR: &str = env!("CARGO_MANIFEST_DIR");
 
 fn model_files() -> Vec<PathBuf> {
     let dir = Path::new(MANIFEST_DIR).join("models");
@@ -33,14 +31,6 @@ fn stems_on_disk() -> Vec<String> {
         .collect();
     stems.sort();
     stems
-}
-
-fn land(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_land"))
-        .args(args)
-        .current_dir(MANIFEST_DIR)
-        .output()
-        .expect("run land")
 }
 
 fn ok(args: &[&str]) -> String {

@@ -684,12 +684,6 @@ fn the_barrier_holds_in_a_scripted_fall() {
             ydd(&a),
             ydd(&b)
         );
-        eprintln!(
-            "t {:.3}: bound {bound:.3} with {:.3} without {:.3} slack {slack:?}",
-            sample.t,
-            ydd(&a),
-            ydd(&b)
-        );
         if bound > ydd(&b) + 1e-6 {
             // Where the plan without the barrier passes the bound, the
             // barrier closes a good part of the gap.

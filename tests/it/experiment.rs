@@ -1,8 +1,7 @@
 //! `land` with no subcommand: the paper's experiment, from any directory,
 //! writes every product and prints the comparison table.
 
-use std::process::Command;
-
+use super::common::land_command;
 use base64::Engine as _;
 
 #[test]
@@ -10,7 +9,7 @@ fn land_runs_the_experiment_and_writes_every_file() {
     let dir = std::env::temp_dir().join(format!("catland-exp-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     // From an unrelated directory: the paper's scenarios are built in.
-    let out = Command::new(env!("CARGO_BIN_EXE_land"))
+    let out = land_command()
         .current_dir(&dir)
         .args(["--out", "results"])
         .output()

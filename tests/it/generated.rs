@@ -1082,7 +1082,7 @@ mod test_models {
 
 use test_models::cat7_armature;
 
-const CAT7_ARMATURE: &str = include_str!("models/cat7_armature.ron");
+const CAT7_ARMATURE: &str = include_str!("../models/cat7_armature.ron");
 
 /// Armature per coordinate of the test model, from its INFO.
 fn cat7_armature_by_coordinate() -> [f64; 8] {

@@ -101,7 +101,7 @@ fn turned(s: &Scenario, degrees: f64) -> Scenario {
 /// pitch; most runs crash on the nose or rump within 0.45 s, and the
 /// 0.1 m, −10° run stops with an energy-balance failure in a diverging
 /// slide (README, "How the cat lands", robustness). Run it with
-/// `cargo test --release --test landing -- --ignored`.
+/// `cargo test --release --test it landing:: -- --ignored`.
 #[test]
 #[ignore = "issue 10 open: the chest 10° off the optimum does not land yet"]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {

@@ -3,8 +3,8 @@
 //! and keeps its files.
 
 use std::path::Path;
-use std::process::Command;
 
+use super::common::land_command;
 use catland::scenario::Scenario;
 
 fn error(text: &str) -> String {
@@ -120,14 +120,10 @@ fn bad_scenarios_say_where_and_what() {
     );
 }
 
-fn land() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_land"))
-}
-
 #[test]
 fn simulate_writes_its_files_and_a_failed_run_keeps_them() {
     let dir = std::env::temp_dir().join(format!("catland-sim-{}", std::process::id()));
-    let out = land()
+    let out = land_command()
         .args([
             "simulate",
             "--scenario",
@@ -163,7 +159,7 @@ fn simulate_writes_its_files_and_a_failed_run_keeps_them() {
     )
     .unwrap();
     let out_dir = dir.join("crash");
-    let out = land()
+    let out = land_command()
         .args(["simulate", "--scenario"])
         .arg(&crash)
         .arg("--out")
@@ -189,7 +185,7 @@ fn simulate_writes_its_files_and_a_failed_run_keeps_them() {
         .count();
     assert!(rows > 100, "{rows} rows");
     // Bad input: a clear error, no files.
-    let out = land()
+    let out = land_command()
         .args(["simulate", "--scenario", "models/cat7.ron"])
         .output()
         .unwrap();

@@ -2,23 +2,12 @@
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
+use super::common::{MANIFEST_DIR, csv, land};
 use catland::models::{self, cat7};
 use catland::report::{State, dynamics_report};
 use serde_json::Value;
-
-const MANIFEST_DIR: &str = env!("CARGO_MANIFEST_DIR");
-
-/// Runs `land ARGS` from the package root (so `models/cat7.ron` resolves).
-fn land(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_land"))
-        .args(args)
-        .current_dir(MANIFEST_DIR)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run land")
-}
 
 fn stdout(o: &Output) -> String {
     String::from_utf8(o.stdout.clone()).expect("stdout is UTF-8")
@@ -127,13 +116,6 @@ fn positions(err: &str, file: &str) -> Vec<(usize, usize)> {
         }
     }
     out
-}
-
-fn csv(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:?}"))
-        .collect::<Vec<_>>()
-        .join(",")
 }
 
 /// The largest magnitude of the numbers in `v`.

@@ -3,23 +3,11 @@
 //! would: the printed numbers are checked against the equations they claim
 //! to solve, using the generated model's own functions.
 
-use std::process::{Command, Output};
-
+use super::common::{csv, land};
 use catland::models::cat7;
 use catland_runtime::Model as _;
 use nalgebra::{DMatrix, DVector, SVector};
 use serde_json::Value;
-
-const MANIFEST_DIR: &str = env!("CARGO_MANIFEST_DIR");
-
-fn land(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_land"))
-        .args(args)
-        .current_dir(MANIFEST_DIR)
-        .env_remove("RUST_BACKTRACE")
-        .output()
-        .expect("run land")
-}
 
 fn json(args: &[&str]) -> Value {
     let o = land(args);
@@ -42,13 +30,6 @@ fn fails(args: &[&str]) -> String {
     );
     assert!(o.stdout.is_empty(), "nothing on stdout after an error");
     err
-}
-
-fn csv(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:?}"))
-        .collect::<Vec<_>>()
-        .join(",")
 }
 
 fn vector(v: &Value) -> DVector<f64> {

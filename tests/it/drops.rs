@@ -3,7 +3,7 @@
 //! state — and closes its energy balance to 1e-6 of its initial energy.
 //!
 //! The whole matrix (1440 runs per speed-limit model) runs in release from
-//! `.ci/run` (`cargo test --release --test drops -- --ignored`); the
+//! `.ci/run` (`cargo test --release --test it drops:: -- --ignored`); the
 //! default test run takes two heights of it.
 
 use catland::drops::{DropResult, matrix, run_all, table};
