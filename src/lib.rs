@@ -1,21 +1,14 @@
 //! catland: generated equations of motion for planar legged robots.
 //!
 //! The generated models live in [`models`] (one module per `models/*.ron`,
-//! built by `build.rs`); [`report`] and [`summary`] serve the `land` CLI.
+//! built by `build.rs`). By job, each layer using only those before it:
+//! [`scenario`] (scenario files, a run and its files), [`experiment`] (the
+//! paper's experiment, sweeps, drop matrices, figures and report), [`cli`]
+//! (the `land` command and the model inspection it offers).
 
-pub mod animation;
-pub mod contact;
-pub mod drops;
+pub mod cli;
 pub mod experiment;
-pub mod figures;
-pub mod interpreted;
-pub mod output;
-pub mod report;
-pub mod report_html;
-pub mod run;
 pub mod scenario;
-pub mod summary;
-pub mod sweep;
 
 pub mod models {
     //! The generated models, one module per `models/*.ron`.

@@ -10,6 +10,7 @@ use crate::control::goals::GoalError;
 use crate::control::semiflat::{
     PhaseSpec, PlannedGround, Records, SemiFlatConfig, SemiFlatController,
 };
+use crate::dynamics::in_joint::{InJointError, InJointImpulses, from_body_jumps, with_rotors};
 use crate::model::{Model, ModelInfo};
 use crate::plan::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec, optimise};
 use crate::sim::record::{Observer, Summary};
@@ -205,4 +206,37 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
     ) -> Result<PreLandingResult, PreLandingError> {
         optimise(&self.0, spec, surface, config)
     }
+}
+
+/// [`crate::dynamics::in_joint::in_joint_impulses`] (paper Eq. 4/8) for a size-erased model (`q`, `delta_qd`: dof
+/// entries each).
+pub fn in_joint_impulses_dyn(
+    model: &dyn DynModel,
+    q: &[f64],
+    delta_qd: &[f64],
+    contacts: &[(usize, Vector2<f64>)],
+    stops: &[(usize, f64)],
+) -> Result<InJointImpulses, InJointError> {
+    let dof = model.dof();
+    for (what, got) in [("q entries", q.len()), ("Δq̇ entries", delta_qd.len())] {
+        if got != dof {
+            return Err(InJointError::Length {
+                what,
+                expected: dof,
+                got,
+            });
+        }
+    }
+    let poses = model.body_poses(q);
+    let dq = DVector::from_column_slice(delta_qd);
+    let jumps: Vec<Vector3<f64>> = model
+        .body_jacobians(q)
+        .iter()
+        .map(|t: &DMatrix<f64>| {
+            let v = t * &dq;
+            Vector3::new(v[0], v[1], v[2])
+        })
+        .collect();
+    let stops = with_rotors(model.info(), delta_qd, stops);
+    from_body_jumps(model.info(), &poses, &jumps, contacts, &stops)
 }

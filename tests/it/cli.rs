@@ -5,8 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use super::common::{MANIFEST_DIR, csv, land};
+use catland::cli::report::dynamics_report;
+use catland::cli::state::State;
 use catland::models::{self, cat7};
-use catland::report::{State, dynamics_report};
 use serde_json::Value;
 
 fn stdout(o: &Output) -> String {

@@ -6,7 +6,7 @@
 //! `.ci/run` (`cargo test --release --test it drops:: -- --ignored`); the
 //! default test run takes two heights of it.
 
-use catland::drops::{DropResult, matrix, run_all, table};
+use catland::experiment::drops::{DropResult, matrix, run_all, table};
 
 fn check(results: &[DropResult]) {
     let failed: Vec<DropResult> = results

@@ -2,8 +2,8 @@
 
 use std::path::Path;
 
-use catland::animation::{Clip, write_gif};
-use catland::figures::{LineKind, Run, figure_size, landing_figures, write_figure};
+use catland::experiment::animation::{Clip, write_gif};
+use catland::experiment::figures::{LineKind, Run, figure_size, landing_figures, write_figure};
 use catland::scenario::Scenario;
 use catland_runtime::sim::record::{Recorder, Sample};
 

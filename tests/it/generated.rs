@@ -5,9 +5,10 @@
 //! Every random test runs a deterministic proptest runner (fixed seed, no
 //! regression files), so a failure reproduces on every run.
 
-use catland::interpreted::InterpretedModel;
+use catland::cli::interpreted::InterpretedModel;
+use catland::cli::report::{DynamicsReport, dynamics_report};
+use catland::cli::state::State;
 use catland::models::{self, cat7};
-use catland::report::{DynamicsReport, State, dynamics_report};
 use catland_codegen::Interpreter;
 use catland_runtime::{DynModel, Model};
 use nalgebra::{DMatrix, SMatrix, SVector, Vector2, Vector3};

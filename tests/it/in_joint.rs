@@ -4,13 +4,12 @@
 //! the momentum change, a hand-computed pendulum case, and the size-erased
 //! paths agree with the generic ones.
 
-use catland::interpreted::InterpretedModel;
+use catland::cli::interpreted::InterpretedModel;
 use catland::models::{cat7, hopper3, pendulum2};
 use catland_codegen::Interpreter;
+use catland_runtime::dynamic::in_joint_impulses_dyn;
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact, solve_impact_dyn};
-use catland_runtime::dynamics::in_joint::{
-    InJointImpulses, JointType, in_joint_impulses, in_joint_impulses_dyn,
-};
+use catland_runtime::dynamics::in_joint::{InJointImpulses, JointType, in_joint_impulses};
 use catland_runtime::{DynModel, Erased, Model};
 use nalgebra::{DMatrix, DVector, SVector, Vector2};
 

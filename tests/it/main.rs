@@ -17,6 +17,7 @@ mod goals;
 mod impact;
 mod in_joint;
 mod landing;
+mod layers;
 mod models;
 mod pendulum2;
 mod prelanding;

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
+use catland::experiment::sweep::{at_height, csv, sweep, write};
 use catland::scenario::{InitialSpec, Scenario};
-use catland::sweep::{at_height, csv, sweep, write};
 
 #[test]
 fn sweep_runs_each_height_and_writes_its_table() {

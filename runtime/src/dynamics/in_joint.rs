@@ -32,9 +32,8 @@
 //! rotated by the body's absolute angle) of the child and of the parent
 //! (paper Eq. 8, ρ_pp = R ρ: the perpendicular one is the "harmful" one).
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 
-use crate::dynamic::DynModel;
 use crate::model::{JointKind, Model, ModelInfo};
 
 /// A force impulse split along a link axis a and its normal ẑ × a.
@@ -294,7 +293,11 @@ pub fn in_joint_impulses<M: Model<N>, const N: usize>(
 /// The stop impulses less each joint's rotor momentum change
 /// `armature · Δq̇_j`: a geared servo's rotor (SPEC.md §5) takes that part
 /// of its coordinate's impulse, so an ideal joint transmits the rest.
-fn with_rotors(info: &ModelInfo, delta_qd: &[f64], stops: &[(usize, f64)]) -> Vec<(usize, f64)> {
+pub(crate) fn with_rotors(
+    info: &ModelInfo,
+    delta_qd: &[f64],
+    stops: &[(usize, f64)],
+) -> Vec<(usize, f64)> {
     let mut all = stops.to_vec();
     all.extend(
         info.joints
@@ -303,37 +306,4 @@ fn with_rotors(info: &ModelInfo, delta_qd: &[f64], stops: &[(usize, f64)]) -> Ve
             .map(|j| (j.coordinate, -j.armature * delta_qd[j.coordinate])),
     );
     all
-}
-
-/// [`in_joint_impulses`] for a size-erased model (`q`, `delta_qd`: dof
-/// entries each).
-pub fn in_joint_impulses_dyn(
-    model: &dyn DynModel,
-    q: &[f64],
-    delta_qd: &[f64],
-    contacts: &[(usize, Vector2<f64>)],
-    stops: &[(usize, f64)],
-) -> Result<InJointImpulses, InJointError> {
-    let dof = model.dof();
-    for (what, got) in [("q entries", q.len()), ("Δq̇ entries", delta_qd.len())] {
-        if got != dof {
-            return Err(InJointError::Length {
-                what,
-                expected: dof,
-                got,
-            });
-        }
-    }
-    let poses = model.body_poses(q);
-    let dq = DVector::from_column_slice(delta_qd);
-    let jumps: Vec<Vector3<f64>> = model
-        .body_jacobians(q)
-        .iter()
-        .map(|t: &DMatrix<f64>| {
-            let v = t * &dq;
-            Vector3::new(v[0], v[1], v[2])
-        })
-        .collect();
-    let stops = with_rotors(model.info(), delta_qd, stops);
-    from_body_jumps(model.info(), &poses, &jumps, contacts, &stops)
 }

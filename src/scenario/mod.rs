@@ -4,6 +4,9 @@
 //! Errors name the file, the line:column, the field and what was expected,
 //! as for model files.
 
+pub mod output;
+pub mod run;
+
 use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};

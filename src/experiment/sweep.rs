@@ -9,8 +9,8 @@ use catland_runtime::sim::record::Recorder;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
+use crate::experiment::figures::{Figure, Line, LineKind, Panel, write_figure};
 use crate::experiment::{Landing, measure};
-use crate::figures::{Figure, Line, LineKind, Panel, write_figure};
 use crate::scenario::{InitialSpec, Scenario, ScenarioSpec};
 
 /// One point of the sweep.

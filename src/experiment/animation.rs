@@ -11,7 +11,7 @@ use catland_runtime::sim::record::Sample;
 use nalgebra::{Rotation2, Vector2};
 use plotters::prelude::*;
 
-use crate::figures::register_font;
+use crate::experiment::figures::register_font;
 
 /// One landing to animate.
 pub struct Clip<'a> {

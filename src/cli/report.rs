@@ -4,10 +4,11 @@ use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
 
-use crate::contact::{
+use crate::cli::contact::{
     Constraints, ContactError, ContactOutcomeName, constrained_acceleration,
     unilateral_acceleration,
 };
+use crate::cli::state::State;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -45,7 +46,7 @@ pub struct DynamicsReport {
     pub qdd: Vec<f64>,
     /// Constraint name → multipliers ([x, y] for a contact, one number for a
     /// held joint); `{}` without constraints.
-    pub lambda: BTreeMap<String, crate::contact::Multiplier>,
+    pub lambda: BTreeMap<String, crate::cli::contact::Multiplier>,
     /// With `--unilateral`: per contact `stick`, `slide` or `lift_off`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub contact_status: Option<BTreeMap<String, ContactOutcomeName>>,
@@ -53,57 +54,6 @@ pub struct DynamicsReport {
     /// condition, or |λ·a|.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub complementarity_residual: Option<f64>,
-}
-
-/// A user's state, checked against the model.
-#[derive(Debug, Clone, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct State {
-    pub q: Vec<f64>,
-    pub qd: Vec<f64>,
-}
-
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum StateError {
-    #[error("`{field}` has {got} values; expected {expected} ({names})")]
-    Length {
-        field: &'static str,
-        got: usize,
-        expected: usize,
-        names: String,
-    },
-    #[error("`{field}[{index}]` ({name}) is {value}; expected a finite number")]
-    NonFinite {
-        field: &'static str,
-        index: usize,
-        name: String,
-        value: f64,
-    },
-}
-
-impl State {
-    /// Checks lengths and finiteness against the model's coordinates.
-    pub fn check(&self, coordinates: &[String]) -> Result<(), StateError> {
-        for (field, v) in [("q", &self.q), ("qd", &self.qd)] {
-            if v.len() != coordinates.len() {
-                return Err(StateError::Length {
-                    field,
-                    got: v.len(),
-                    expected: coordinates.len(),
-                    names: coordinates.join(", "),
-                });
-            }
-            if let Some(index) = v.iter().position(|x| !x.is_finite()) {
-                return Err(StateError::NonFinite {
-                    field,
-                    index,
-                    name: coordinates[index].clone(),
-                    value: v[index],
-                });
-            }
-        }
-        Ok(())
-    }
 }
 
 fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {

@@ -6,22 +6,23 @@
 use std::collections::BTreeMap;
 
 use catland_runtime::DynModel;
+use catland_runtime::dynamic::in_joint_impulses_dyn;
 use catland_runtime::dynamics::complementarity::{Friction, Inconsistent};
 use catland_runtime::dynamics::constrained::solve_dyn;
 use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact_dyn};
-use catland_runtime::dynamics::in_joint::{AxisComponents, in_joint_impulses_dyn};
+use catland_runtime::dynamics::in_joint::AxisComponents;
 use catland_runtime::model::{ModelInfo, PointRole};
 use nalgebra::{DMatrix, DVector, Vector2};
 use serde::{Deserialize, Serialize};
 
-use crate::report::State;
+use crate::cli::state::State;
 
 /// A user error in a state, or in contact, joint, torque or restitution
 /// arguments; or a singular system.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ContactError {
     #[error("{0}")]
-    State(#[from] crate::report::StateError),
+    State(#[from] crate::cli::state::StateError),
     #[error("unknown point `{0}`; the tips of this model are: {1}")]
     UnknownPoint(String, String),
     #[error("point `{0}` is not a tip (role {1}); only tips may touch the ground: {2}")]

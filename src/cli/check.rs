@@ -91,22 +91,3 @@ pub fn summary(model: &Model) -> String {
     }
     s
 }
-
-/// One line for a run's outcome: `landed (settled 0.62 s after touchdown)`,
-/// `crashed: nose at 0.185 s, 1.6 m/s`, …
-pub fn outcome_text(outcome: &catland_runtime::sim::outcome::Outcome) -> String {
-    use catland_runtime::sim::outcome::Outcome;
-    match outcome {
-        Outcome::Landed { settle_time, .. } => {
-            format!("landed (settled {settle_time:.3} s after the first touchdown)")
-        }
-        Outcome::Crashed { point, t, speed } => {
-            format!("crashed: `{point}` reached the ground at {t:.3} s, {speed:.2} m/s")
-        }
-        Outcome::TippedOver { settled_at, reason } => {
-            format!("tipped over (at rest from {settled_at:.3} s; {reason})")
-        }
-        Outcome::NotSettled => "not settled".into(),
-        Outcome::Failed { reason } => format!("failed: {reason}"),
-    }
-}

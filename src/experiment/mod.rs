@@ -2,30 +2,41 @@
 //! landing scenarios, write each surface's files, the figures, the
 //! animation and the report, and compare with the paper (SPEC.md §8).
 
+pub mod animation;
+pub mod drops;
+pub mod figures;
+pub mod report_html;
+pub mod sweep;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use catland_runtime::sim::record::{Event, Observer, Recorder, Sample, Summary};
 
-use crate::animation::{Clip, write_gif};
-use crate::figures::{Figure, Line, LineKind, Panel, Run, landing_figures, write_figure};
-use crate::output::RunFiles;
-use crate::report_html::{Row, write_report};
+use crate::experiment::animation::{Clip, write_gif};
+use crate::experiment::figures::{
+    Figure, Line, LineKind, Panel, Run, landing_figures, write_figure,
+};
+use crate::experiment::report_html::{Row, write_report};
 use crate::scenario::Scenario;
+use crate::scenario::output::RunFiles;
 
 /// The paper's scenarios, built in so that `land` runs from anywhere: the
 /// landing on rigid ground (ours: both pairs at once), the same fall in the
 /// paper's order (rear pair first, its pre-landing search and goal sets)
 /// beside it, and the deformable ground.
 pub const PAPER_SCENARIOS: [(&str, &str); 3] = [
-    ("paper_rigid", include_str!("../scenarios/paper_rigid.ron")),
+    (
+        "paper_rigid",
+        include_str!("../../scenarios/paper_rigid.ron"),
+    ),
     (
         "paper_rigid_rear_first",
-        include_str!("../scenarios/paper_rigid_rear_first.ron"),
+        include_str!("../../scenarios/paper_rigid_rear_first.ron"),
     ),
     (
         "paper_deformable",
-        include_str!("../scenarios/paper_deformable.ron"),
+        include_str!("../../scenarios/paper_deformable.ron"),
     ),
 ];
 
@@ -520,7 +531,7 @@ fn highest_landing(scenario: &Scenario, out: &Path) -> Result<Option<(Landing, S
     let mut attempts = Vec::new();
     for &h in &scenario.spec.highest_landing {
         let name = format!("{}_{h}m", scenario.name);
-        let spec = crate::sweep::at_height(&scenario.spec, h, gravity);
+        let spec = crate::experiment::sweep::at_height(&scenario.spec, h, gravity);
         let attempt = Scenario::from_spec(spec, &name, &scenario.base)
             .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
         let dir = out.join(&name);
@@ -530,7 +541,7 @@ fn highest_landing(scenario: &Scenario, out: &Path) -> Result<Option<(Landing, S
         }
         attempts.push(format!(
             "{h} m {}",
-            crate::summary::outcome_text(&landing.summary.outcome)
+            crate::scenario::run::outcome_text(&landing.summary.outcome)
         ));
         std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
@@ -578,7 +589,7 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
     let mut notes = Vec::new();
     let mut text = String::new();
     for l in &landings {
-        let status = crate::summary::outcome_text(&l.summary.outcome);
+        let status = crate::scenario::run::outcome_text(&l.summary.outcome);
         text += &format!(
             "{} ({}): {status}; files in {}\n",
             l.scenario.name,
