@@ -11,6 +11,7 @@ pub mod sweep;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::experiment::animation::{Clip, write_gif};
@@ -491,14 +492,7 @@ pub fn deformable_bound(l: &Landing) -> Option<String> {
     else {
         return None;
     };
-    let gravity = l.scenario.model.info().gravity;
-    let height = match &l.scenario.spec.initial {
-        crate::scenario::InitialSpec::PreLanding(p) => p.height,
-        crate::scenario::InitialSpec::Drop { velocity, .. } => {
-            velocity.1 * velocity.1 / (2.0 * gravity)
-        }
-        crate::scenario::InitialSpec::State { .. } => return None,
-    };
+    let height = fall_height(&l.scenario)?;
     if exponent != 1.0 {
         return None;
     }
@@ -518,7 +512,8 @@ pub fn deformable_bound(l: &Landing) -> Option<String> {
         .min_by(|a, b| a.1.total_cmp(&b.1))?;
     let h_max = k * c * c / (2.0 * mg) - c;
     Some(format!(
-        "a fall from {height} m on this ground needs {d:.3} m of sinking with the springs alone ({feet} feet of {stiffness} N/m); `{point}` sits {c:.3} m above the ground at contact, so the posture allows falls up to {:.2} m",
+        "a fall from {} m on this ground needs {d:.3} m of sinking with the springs alone ({feet} feet of {stiffness} N/m); `{point}` sits {c:.3} m above the ground at contact, so the posture allows falls up to {:.2} m",
+        metres(height),
         h_max.max(0.0)
     ))
 }
@@ -526,11 +521,21 @@ pub fn deformable_bound(l: &Landing) -> Option<String> {
 /// The scenario again from each of its `highest_landing` heights, highest
 /// first, until one lands: that landing (in `out/<name>_<H>m/`) and what
 /// the higher ones did. `None` when none lands (or none is listed).
-fn highest_landing(scenario: &Scenario, out: &Path) -> Result<Option<(Landing, String)>, String> {
+fn highest_landing(
+    scenario: &Scenario,
+    outcome: &Outcome,
+    out: &Path,
+) -> Result<Option<(Landing, String)>, String> {
     let gravity = scenario.model.info().gravity;
-    let mut attempts = Vec::new();
+    remove_earlier_attempts(&scenario.name, out)?;
+    let own =
+        fall_height(scenario).map_or("its own fall".to_string(), |h| format!("{} m", metres(h)));
+    let mut attempts = vec![format!(
+        "{own} {}",
+        crate::scenario::run::outcome_text(outcome)
+    )];
     for &h in &scenario.spec.highest_landing {
-        let name = format!("{}_{h}m", scenario.name);
+        let name = format!("{}_{}m", scenario.name, metres(h));
         let spec = crate::experiment::sweep::at_height(&scenario.spec, h, gravity);
         let attempt = Scenario::from_spec(spec, &name, &scenario.base)
             .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
@@ -540,12 +545,53 @@ fn highest_landing(scenario: &Scenario, out: &Path) -> Result<Option<(Landing, S
             return Ok(Some((landing, attempts.join(", "))));
         }
         attempts.push(format!(
-            "{h} m {}",
+            "{} m {}",
+            metres(h),
             crate::scenario::run::outcome_text(&landing.summary.outcome)
         ));
         std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     Ok(None)
+}
+
+/// The fall height H of a scenario: the pre-landing's, or from a drop's
+/// vertical velocity at contact, H = v_y²/2g (`None` for a given state).
+fn fall_height(scenario: &Scenario) -> Option<f64> {
+    let gravity = scenario.model.info().gravity;
+    match &scenario.spec.initial {
+        crate::scenario::InitialSpec::PreLanding(p) => Some(p.height),
+        crate::scenario::InitialSpec::Drop { velocity, .. } => {
+            Some(velocity.1 * velocity.1 / (2.0 * gravity))
+        }
+        crate::scenario::InitialSpec::State { .. } => None,
+    }
+}
+
+/// A height in metres as a user writes it: `0.75`, `5`.
+fn metres(h: f64) -> String {
+    let s = format!("{h:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Removes `out/<name>_<H>m/` folders an earlier `land` left (another
+/// height may land this time).
+fn remove_earlier_attempts(name: &str, out: &Path) -> Result<(), String> {
+    let Ok(entries) = std::fs::read_dir(out) else {
+        return Ok(());
+    };
+    let prefix = format!("{name}_");
+    for entry in entries.flatten() {
+        let file = entry.file_name().to_string_lossy().into_owned();
+        let earlier = file
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix('m'))
+            .is_some_and(|h| h.parse::<f64>().is_ok());
+        if earlier && entry.path().is_dir() {
+            std::fs::remove_dir_all(entry.path())
+                .map_err(|e| format!("{}: {e}", entry.path().display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// What [`run`] did.
@@ -569,7 +615,7 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
         let lower = if landing.summary.outcome.is_landed() {
             None
         } else {
-            highest_landing(&landing.scenario, out)?
+            highest_landing(&landing.scenario, &landing.summary.outcome, out)?
         };
         landings.push(landing);
         if let Some((found, attempts)) = lower {

@@ -556,7 +556,17 @@ fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fai
     let info = model.info();
     let duration = positive(field("duration"), spec.duration)?;
     for (i, &h) in spec.highest_landing.iter().enumerate() {
-        positive(at(&field("highest_landing"), &[Step::Index(i)]), h)?;
+        let path = at(&field("highest_landing"), &[Step::Index(i)]);
+        positive(path.clone(), h)?;
+        if i > 0 && h >= spec.highest_landing[i - 1] {
+            return Err((
+                path,
+                format!(
+                    "expected the heights highest first, found {h} after {}",
+                    spec.highest_landing[i - 1]
+                ),
+            ));
+        }
     }
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;

@@ -9,6 +9,7 @@
 
 use std::path::Path;
 
+use catland::experiment::sweep;
 use catland::scenario::{InitialSpec, Scenario};
 use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::Recorder;
@@ -33,14 +34,29 @@ fn outcome(mut s: Scenario) -> Outcome {
     summary.outcome
 }
 
+/// `text` with `from` replaced by `to`; `from` must be there (a test on an
+/// unedited scenario would pass for the wrong reason).
+fn replaced(text: &str, from: &str, to: &str) -> String {
+    assert!(text.contains(from), "the scenario no longer has `{from}`");
+    text.replace(from, to)
+}
+
 fn height(h: f64) -> impl Fn(String) -> String {
-    move |t| t.replace("height: 5.0, // m, paper", &format!("height: {h},"))
+    move |t| replaced(&t, "height: 5.0, // m, paper", &format!("height: {h},"))
+}
+
+/// The scenario from fall height `h`, as `land sweep` sets it.
+fn at_height(name: &str, h: f64) -> Scenario {
+    let s = scenario(|t| t, name);
+    let spec = sweep::at_height(&s.spec, h, s.model.info().gravity);
+    Scenario::from_spec(spec, name, Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
 }
 
 #[test]
 fn the_cat_lands_on_rigid_ground_from_every_height() {
-    for h in [0.1, 1.0, 5.0] {
-        let outcome = run(height(h), "paper_rigid");
+    for h in [0.05, 0.1, 0.25, 0.5, 1.0, 2.0, 3.0, 5.0] {
+        let outcome = outcome(at_height("paper_rigid", h));
         match outcome {
             Outcome::Landed { settle_time, .. } => assert!(settle_time < 0.5, "H = {h}"),
             other => panic!("H = {h} m: {other:?}"),
@@ -51,14 +67,20 @@ fn the_cat_lands_on_rigid_ground_from_every_height() {
 #[test]
 fn it_still_lands_with_less_friction_and_a_horizontal_velocity() {
     let mu = |t: String| {
-        height(1.0)(t).replace(
+        replaced(
+            &height(1.0)(t),
             "friction: Coulomb(0.8), // ours: rubber on a hard floor",
             "friction: Coulomb(0.5),",
         )
     };
     assert!(matches!(run(mu, "paper_rigid"), Outcome::Landed { .. }));
-    let sideways =
-        |t: String| height(1.0)(t).replace("height: 1,", "height: 1, horizontal_speed: 0.5,");
+    let sideways = |t: String| {
+        replaced(
+            &height(1.0)(t),
+            "height: 1,",
+            "height: 1, horizontal_speed: 0.5,",
+        )
+    };
     assert!(matches!(
         run(sideways, "paper_rigid"),
         Outcome::Landed { .. }
@@ -117,20 +139,10 @@ fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
     }
 }
 
-fn fall(h: f64) -> impl Fn(String) -> String {
-    move |t| {
-        let v = (2.0 * 9.81 * h).sqrt();
-        t.replace(
-            "velocity: (0.0, -9.904544411531507),",
-            &format!("velocity: (0.0, -{v}),"),
-        )
-    }
-}
-
 #[test]
 fn on_the_springs_it_lands_below_the_bound_and_the_knee_hits_above() {
     for h in [0.1, 0.5] {
-        let outcome = run(fall(h), "paper_deformable");
+        let outcome = outcome(at_height("paper_deformable", h));
         assert!(
             matches!(outcome, Outcome::Landed { .. }),
             "H = {h} m: {outcome:?}"
@@ -138,7 +150,7 @@ fn on_the_springs_it_lands_below_the_bound_and_the_knee_hits_above() {
     }
     // 1 m: the springs need more sinking than the front knee is above
     // the front foot; it reaches the surface during the first compression.
-    match run(fall(1.0), "paper_deformable") {
+    match outcome(at_height("paper_deformable", 1.0)) {
         Outcome::Crashed { point, t, .. } => {
             assert_eq!(point, "front_knee");
             assert!(t < 0.05, "{t}");
@@ -153,7 +165,7 @@ fn on_the_springs_it_lands_below_the_bound_and_the_knee_hits_above() {
 /// slower than 0.3 m/s for 0.2 s (`Calm`).
 #[test]
 fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
-    let mut s = scenario(fall(0.25), "paper_deformable");
+    let mut s = at_height("paper_deformable", 0.25);
     let joints0: Vec<f64> = s.q0.as_slice()[3..].to_vec();
     let mut rec = Recorder::default();
     let (summary, error) = s.run(&mut rec);

@@ -1,9 +1,10 @@
 //! The import graph has no circle: each crate's top-level modules form
 //! layers, and a module names (`crate::…`) only modules of its own layer or
 //! below (ARCHITECTURE.md, "Layers"). A new top-level module must be given
-//! a layer here.
+//! a layer here; a name the crate root re-exports counts as the module it
+//! comes from.
 
-use std::collections::BTreeSet;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::common::MANIFEST_DIR;
@@ -39,45 +40,122 @@ fn layer(layers: &[&str], module: &str) -> Option<usize> {
         .position(|l| l.split('|').any(|m| m == module))
 }
 
-/// Every `crate::name` in the text, with the line it is on; comments
-/// excluded.
-fn crate_paths(text: &str) -> BTreeSet<(usize, String)> {
-    let mut found = BTreeSet::new();
-    for (n, line) in text.lines().enumerate() {
-        let code = line.split("//").next().unwrap();
-        let mut rest = code;
-        while let Some(i) = rest.find("crate::") {
-            let before = rest[..i].chars().last();
-            rest = &rest[i + "crate::".len()..];
-            if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
-                continue; // a name ending in `crate`, not the keyword
-            }
-            let name: String = rest
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect();
-            found.insert((n + 1, name));
+/// The text without `//` comments (line lengths kept, so offsets keep
+/// their line numbers).
+fn without_comments(text: &str) -> String {
+    text.lines()
+        .map(|l| l.split("//").next().unwrap())
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn identifier(text: &str) -> String {
+    text.trim_start()
+        .chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect()
+}
+
+/// Every top-level name after `crate::` in the text, with its line: a path
+/// `crate::a::b` gives `a`; a group `crate::{a, b::{c, d}}` (over any
+/// number of lines) gives `a` and `b`.
+fn crate_paths(text: &str) -> Vec<(usize, String)> {
+    let code = without_comments(text);
+    let line_of = |offset: usize| code[..offset].matches('\n').count() + 1;
+    let mut found = Vec::new();
+    let mut from = 0;
+    while let Some(i) = code[from..].find("crate::") {
+        let start = from + i;
+        from = start + "crate::".len();
+        let before = code[..start].chars().last();
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+            continue; // a name ending in `crate`, not the keyword
         }
-        // `use crate::{a, b::c}`
-        if let Some(i) = code.find("use crate::{") {
-            let group = &code[i + "use crate::{".len()..];
-            for part in group.split(',') {
-                let name: String = part
-                    .trim()
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect();
-                if !name.is_empty() {
-                    found.insert((n + 1, name));
+        let rest = &code[from..];
+        if let Some(group) = rest.strip_prefix('{') {
+            // The group's top-level items, up to its closing brace, each
+            // with the line it starts on.
+            let item = |a: usize, b: usize| {
+                let text = &group[a..b];
+                let lead = text.len() - text.trim_start().len();
+                (line_of(from + 1 + a + lead), identifier(text))
+            };
+            let (mut depth, mut item_start) = (0, 0);
+            for (k, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => {
+                        found.push(item(item_start, k));
+                        break;
+                    }
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        found.push(item(item_start, k));
+                        item_start = k + 1;
+                    }
+                    _ => {}
                 }
             }
+        } else {
+            found.push((line_of(start), identifier(rest)));
         }
     }
+    found.retain(|(_, name)| !name.is_empty());
     found
 }
 
-/// The violations in one crate: upward imports and unlayered modules.
+/// The names `lib.rs` re-exports (`pub use module::{A, B};`), mapped to
+/// their module.
+fn reexports(lib: &str) -> BTreeMap<String, String> {
+    let mut map = BTreeMap::new();
+    for line in without_comments(lib).lines() {
+        let Some(rest) = line.trim().strip_prefix("pub use ") else {
+            continue;
+        };
+        let module = identifier(rest);
+        let names = rest[module.len()..].trim_start_matches("::");
+        let names = names
+            .trim_end_matches(';')
+            .trim_matches(|c| c == '{' || c == '}');
+        for name in names.split(',') {
+            let name = identifier(name);
+            if !name.is_empty() && name != module {
+                map.insert(name, module.clone());
+            }
+        }
+    }
+    map
+}
+
+/// The upward imports of one file of module `module`, and the names it uses
+/// that have no layer.
+fn file_violations(
+    file: &str,
+    module: &str,
+    text: &str,
+    layers: &[&str],
+    reexported: &BTreeMap<String, String>,
+) -> Vec<String> {
+    let Some(own) = layer(layers, module) else {
+        return vec![format!("{file}: module `{module}` has no layer")];
+    };
+    let mut bad = Vec::new();
+    for (line, name) in crate_paths(text) {
+        let target = reexported.get(&name).cloned().unwrap_or(name.clone());
+        match layer(layers, &target) {
+            Some(l) if l > own => bad.push(format!(
+                "{file}:{line}: `{module}` (layer {own}) names `{name}` of `{target}` (layer {l})"
+            )),
+            Some(_) => {}
+            None => bad.push(format!("{file}:{line}: `crate::{name}` has no layer")),
+        }
+    }
+    bad
+}
+
+/// The violations in one crate's `src`.
 fn violations(src: &Path, layers: &[&str]) -> Vec<String> {
+    let reexported = reexports(&std::fs::read_to_string(src.join("lib.rs")).unwrap());
     let mut files = Vec::new();
     rust_files(src, &mut files);
     let mut bad = Vec::new();
@@ -89,32 +167,13 @@ fn violations(src: &Path, layers: &[&str]) -> Vec<String> {
             .unwrap()
             .as_os_str()
             .to_string_lossy();
-        let module = first.trim_end_matches(".rs").to_string();
+        let module = first.trim_end_matches(".rs");
         if module == "lib" || module == "bin" {
             continue;
         }
-        let Some(own) = layer(layers, &module) else {
-            bad.push(format!(
-                "{}: module `{module}` has no layer",
-                file.display()
-            ));
-            continue;
-        };
         let text = std::fs::read_to_string(&file).unwrap();
-        for (line, name) in crate_paths(&text) {
-            match layer(layers, &name) {
-                Some(l) if l > own => bad.push(format!(
-                    "{}:{line}: `{module}` (layer {own}) imports `{name}` (layer {l})",
-                    file.display()
-                )),
-                Some(_) => {}
-                None if name.is_empty() || name.chars().next().unwrap().is_uppercase() => {}
-                None => bad.push(format!(
-                    "{}:{line}: `crate::{name}` is not a layered module",
-                    file.display()
-                )),
-            }
-        }
+        let name = file.display().to_string();
+        bad.extend(file_violations(&name, module, &text, layers, &reexported));
     }
     bad
 }
@@ -128,9 +187,21 @@ fn no_module_imports_a_layer_above_its_own() {
 }
 
 #[test]
-fn the_check_sees_an_upward_import() {
-    let text = "use crate::sim::simulate::Simulator;\nfn f() { crate::plan::x(); }\n";
-    let paths: Vec<String> = crate_paths(text).into_iter().map(|(_, n)| n).collect();
-    assert_eq!(paths, ["sim", "plan"]);
-    assert!(layer(RUNTIME, "plan") > layer(RUNTIME, "sim"));
+fn the_check_sees_upward_imports_in_every_form() {
+    let reexported = reexports("pub use dynamic::{DynModel, Erased};\npub use model::Model;\n");
+    assert_eq!(reexported["DynModel"], "dynamic");
+    assert_eq!(reexported["Model"], "model");
+    let text = "use crate::model::Model; // crate::plan in a comment\n\
+                use crate::{\n    contact::Surface,\n    plan::{a, b},\n};\n\
+                fn f() { crate::sim::x(); let _: &dyn crate::DynModel; }\n";
+    let bad = file_violations("f.rs", "control", text, RUNTIME, &reexported);
+    assert_eq!(bad.len(), 3, "{bad:#?}");
+    assert!(
+        bad[0].starts_with("f.rs:4: `control` (layer 3) names `plan`"),
+        "{}",
+        bad[0]
+    );
+    assert!(bad[1].contains("names `sim`") && bad[2].contains("names `DynModel` of `dynamic`"));
+    assert!(file_violations("g.rs", "nowhere", "", RUNTIME, &reexported)[0].contains("no layer"));
+    assert!(file_violations("h.rs", "plan", text, RUNTIME, &reexported).len() == 1);
 }

@@ -374,10 +374,21 @@ fn cat7_paper_optimum_for_5_m() {
     assert!(before[1] < -9.0, "{before:?}");
     assert!((after[1] + 0.05 * before[1]).abs() < 1e-9, "{after:?}");
     assert!(after[0].abs() < 1e-9, "{after:?}");
+    // Our figures beside the paper's [0.63, −9.84] m/s and
+    // [2.47e-2, 3.39e-1] N·s (SPEC.md §8 explains the difference).
+    assert!((before[1] + 9.479).abs() < 1e-3, "{before:?}");
+    let p = s.contact_impulse;
+    assert!(
+        (p[0] - 0.431).abs() < 1e-3 && (p[1] - 7.189).abs() < 1e-3,
+        "{p:?}"
+    );
     let harmful: f64 = s.joint_impulses.iter().map(|j| j.perpendicular.abs()).sum();
     assert!((harmful - s.terms.harmful_impulse).abs() < 1e-12);
     let t = &s.terms;
-    let cost = 500.0 * t.stability_index + 1000.0 * t.tip_speed + 500.0 * t.harmful_impulse;
+    let w = &spec.weights;
+    let cost = w.stability * t.stability_index
+        + w.tip_velocity * t.tip_speed
+        + w.harmful_impulse * t.harmful_impulse;
     assert!((cost - t.cost).abs() < 1e-9 * cost, "{cost} vs {}", t.cost);
     assert!((t.cost - 1211.14).abs() < 0.5, "{}", t.cost);
     // The cost curve's grid (41 points) is feasible somewhere and has its
@@ -389,5 +400,6 @@ fn cat7_paper_optimum_for_5_m() {
         .filter(|p| p.feasible)
         .map(|p| p.terms.cost)
         .fold(f64::INFINITY, f64::min);
+    assert!(best.is_finite(), "no feasible grid point");
     assert!(t.cost <= best + 1e-9, "{} > {best}", t.cost);
 }

@@ -24,19 +24,15 @@ const GOOD: &str = r#"Scenario(
 
 #[test]
 fn shipped_scenarios_load() {
-    for name in [
-        "drop_rigid",
-        "drop_deformable",
-        "pendulum_stop",
-        "stand_rigid_hold",
-        "stand_rigid_paper_goals",
-        "stand_rigid_semiflat",
-        "paper_rigid",
-        "paper_deformable",
-        "paper_deformable_rear_first",
-    ] {
-        Scenario::load(Path::new(&format!("scenarios/{name}.ron")))
-            .unwrap_or_else(|e| panic!("{e}"));
+    let mut names: Vec<_> = std::fs::read_dir("scenarios")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for path in names {
+        Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
     }
     Scenario::parse(GOOD, "good.ron", "good", Path::new(".")).unwrap();
 }
@@ -108,6 +104,21 @@ fn bad_scenarios_say_where_and_what() {
                  (name: \"b\", start: Calm(speed: 0.0, time: 0.2), goals: [])])",
             ),
             "speed must be positive",
+        ),
+        (
+            GOOD.replace(
+                "controller: Hold",
+                "controller: SemiFlat(phases: [(name: \"a\", goals: []), \
+                 (name: \"b\", start: Calm(speed: 0.3, time: -1.0), goals: [])])",
+            ),
+            "time non-negative",
+        ),
+        (
+            GOOD.replace(
+                "duration: 0.5",
+                "duration: 0.5, highest_landing: [0.5, 1.0]",
+            ),
+            "`highest_landing[1]`: expected the heights highest first, found 1 after 0.5",
         ),
     ];
     for (text, expected) in cases {
