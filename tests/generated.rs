@@ -257,6 +257,31 @@ fn generated_equals_interpreted_on_every_report_quantity() {
     }
 }
 
+/// Generated and interpreted evaluate the same DAG with the same operations
+/// in the same order: every entry of every report quantity is bit-identical
+/// (a change of the emitted text, names or constants, must not change a bit).
+#[test]
+fn generated_equals_interpreted_bit_for_bit() {
+    for (name, generated) in models::registry() {
+        let interp = interpreted(name);
+        let dof = generated.dof();
+        let strategy = (
+            proptest::collection::vec(-3.0..3.0f64, dof),
+            proptest::collection::vec(-4.0..4.0f64, dof),
+        );
+        check_all(32, strategy, |(q, qd)| {
+            let state = State { q, qd };
+            let g = dynamics_report(generated.as_ref(), &state).expect("valid state");
+            let i = dynamics_report(&interp, &state).expect("valid state");
+            for ((what, a), (_, b)) in quantities(&g, dof).iter().zip(&quantities(&i, dof)) {
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                prop_assert_eq!(bits(a), bits(b), "{}: {}", name, what);
+            }
+            Ok(())
+        });
+    }
+}
+
 #[test]
 fn cat7_body_functions_equal_interpreted() {
     // The per-body functions are not in the report; compare them directly.
