@@ -42,9 +42,96 @@ pub enum Rate {
     Zero,
 }
 
+/// How a constant was computed from the model's named numbers, so that the
+/// emitter can write `CHEST_MASS * GRAVITY` instead of the folded literal.
+/// Evaluating it with f64 operations in this order gives the constant's
+/// bits exactly (checked when it is recorded).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Sym {
+    /// A named number of the model (`FRONT_SHANK_MASS`) and its value.
+    Name(std::sync::Arc<str>, f64),
+    Lit(f64),
+    Neg(Box<Sym>),
+    Add(Box<Sym>, Box<Sym>),
+    Sub(Box<Sym>, Box<Sym>),
+    Mul(Box<Sym>, Box<Sym>),
+    Div(Box<Sym>, Box<Sym>),
+}
+
+impl Sym {
+    pub fn name(name: &str, value: f64) -> Sym {
+        Sym::Name(name.into(), value)
+    }
+
+    pub fn mul(a: Sym, b: Sym) -> Sym {
+        Sym::Mul(Box::new(a), Box::new(b))
+    }
+
+    pub fn div(a: Sym, b: Sym) -> Sym {
+        Sym::Div(Box::new(a), Box::new(b))
+    }
+
+    /// −a; −(−x) is x (negation is exact).
+    pub fn neg(a: Sym) -> Sym {
+        match a {
+            Sym::Neg(x) => *x,
+            Sym::Lit(c) => Sym::Lit(-c),
+            a => Sym::Neg(Box::new(a)),
+        }
+    }
+
+    /// The value, by the same f64 operations a Rust constant expression does.
+    pub fn value(&self) -> f64 {
+        match self {
+            Sym::Name(_, v) | Sym::Lit(v) => *v,
+            Sym::Neg(a) => -a.value(),
+            Sym::Add(a, b) => a.value() + b.value(),
+            Sym::Sub(a, b) => a.value() - b.value(),
+            Sym::Mul(a, b) => a.value() * b.value(),
+            Sym::Div(a, b) => a.value() / b.value(),
+        }
+    }
+
+    /// The names it uses, in order of appearance.
+    pub fn names(&self, out: &mut Vec<(std::sync::Arc<str>, f64)>) {
+        match self {
+            Sym::Name(n, v) => out.push((n.clone(), *v)),
+            Sym::Lit(_) => {}
+            Sym::Neg(a) => a.names(out),
+            Sym::Add(a, b) | Sym::Sub(a, b) | Sym::Mul(a, b) | Sym::Div(a, b) => {
+                a.names(out);
+                b.names(out);
+            }
+        }
+    }
+
+    /// Number of names (a size bound for readable constant expressions).
+    fn weight(&self) -> usize {
+        match self {
+            Sym::Name(..) => 1,
+            Sym::Lit(_) => 0,
+            Sym::Neg(a) => a.weight(),
+            Sym::Add(a, b) | Sym::Sub(a, b) | Sym::Mul(a, b) | Sym::Div(a, b) => {
+                a.weight() + b.weight()
+            }
+        }
+    }
+}
+
+/// Constant expressions with more names than this are emitted as literals.
+const MAX_SYM_NAMES: usize = 3;
+
 /// The arena, the interning table and the derivative caches.
 #[derive(Default)]
 pub struct Graph {
+    /// How constant nodes were computed from named numbers. Equal values
+    /// share one node: if two different computations (or a computation and
+    /// a plain literal) meet in one node it is `None`, and the emitter writes
+    /// the literal rather than a name that is right for one user only.
+    syms: HashMap<Id, Option<Sym>>,
+    /// Readable names of nodes (`s_qw`, `v_hip_x`), first one wins, unique.
+    labels: HashMap<Id, String>,
+    labelled: std::collections::HashSet<String>,
     nodes: Vec<Node>,
     interned: HashMap<Node, Id>,
     /// Variables each node depends on, `words` u64 per node.
@@ -115,10 +202,120 @@ impl Graph {
         self.deps[id.index() * self.words + v as usize / 64] & (1 << (v % 64)) != 0
     }
 
+    /// A literal constant (not a named number of the model).
     pub fn constant(&mut self, c: f64) -> Id {
+        let id = self.constant_raw(c);
+        self.describe(id, Sym::Lit(c));
+        id
+    }
+
+    fn constant_raw(&mut self, c: f64) -> Id {
         assert!(c.is_finite(), "non-finite constant {c} in a model");
         let c = if c == 0.0 { 0.0 } else { c };
         self.intern(Node::Const(c.to_bits()))
+    }
+
+    /// A constant computed as `sym` (its value is `sym.value()`), recorded
+    /// for the emitter if the node has no description yet.
+    pub fn constant_sym(&mut self, sym: Sym) -> Id {
+        let id = self.constant_raw(sym.value());
+        self.describe(id, sym);
+        id
+    }
+
+    /// A named number of the model.
+    pub fn named(&mut self, name: &str, value: f64) -> Id {
+        self.constant_sym(Sym::name(name, value))
+    }
+
+    fn describe(&mut self, id: Id, sym: Sym) {
+        let value = self.value(id).expect("a constant");
+        if value == 0.0 {
+            return;
+        }
+        let sym = if sym.weight() == 0 || sym.weight() > MAX_SYM_NAMES {
+            Sym::Lit(value)
+        } else {
+            assert_eq!(
+                sym.value().to_bits(),
+                value.to_bits(),
+                "constant expression {sym:?} must evaluate to {value}"
+            );
+            sym
+        };
+        match self.syms.entry(id) {
+            std::collections::hash_map::Entry::Vacant(e) => {
+                e.insert(Some(sym));
+            }
+            std::collections::hash_map::Entry::Occupied(mut e) => {
+                if e.get().as_ref() != Some(&sym) {
+                    e.insert(None);
+                }
+            }
+        }
+    }
+
+    /// The named expression a constant node was computed by, if it is the
+    /// only way the node was built (otherwise the emitter writes the literal).
+    pub fn sym(&self, id: Id) -> Option<&Sym> {
+        match self.syms.get(&id) {
+            Some(Some(Sym::Lit(_))) | Some(None) | None => None,
+            Some(Some(s)) => Some(s),
+        }
+    }
+
+    /// A constant node's description for folding: its expression if it has
+    /// one, else its literal.
+    fn sym_or_lit(&self, id: Id) -> Sym {
+        match self.sym(id) {
+            Some(s) => s.clone(),
+            None => Sym::Lit(self.value(id).expect("a constant")),
+        }
+    }
+
+    /// Folds `x op y` of two constant nodes, recording how.
+    fn fold(&mut self, a: Id, b: Id, value: f64, op: fn(Box<Sym>, Box<Sym>) -> Sym) -> Id {
+        let id = self.constant_raw(value);
+        let (x, y) = (self.sym_or_lit(a), self.sym_or_lit(b));
+        // The exact identities first, so that `A * 1` is described as `A`.
+        let sym = match (op(Box::new(Sym::Lit(0.0)), Box::new(Sym::Lit(0.0))), &x, &y) {
+            (Sym::Mul(..), Sym::Lit(c), _) if *c == 1.0 => y,
+            (Sym::Mul(..), _, Sym::Lit(c)) if *c == 1.0 => x,
+            (Sym::Mul(..), Sym::Lit(c), _) if *c == -1.0 => Sym::neg(y),
+            (Sym::Mul(..), _, Sym::Lit(c)) if *c == -1.0 => Sym::neg(x),
+            (Sym::Add(..) | Sym::Sub(..), _, Sym::Lit(c)) if *c == 0.0 => x,
+            (Sym::Add(..), Sym::Lit(c), _) if *c == 0.0 => y,
+            (Sym::Sub(..), Sym::Lit(c), _) if *c == 0.0 => Sym::neg(y),
+            _ => op(Box::new(x), Box::new(y)),
+        };
+        self.describe(id, sym);
+        id
+    }
+
+    /// −x of a constant node, recording how.
+    fn fold_neg(&mut self, a: Id) -> Id {
+        let id = self.constant_raw(-self.value(a).expect("a constant"));
+        let sym = Sym::neg(self.sym_or_lit(a));
+        self.describe(id, sym);
+        id
+    }
+
+    /// Gives `id` a readable name unless it has one or the name is taken.
+    /// Inputs and constants are named by the emitter, not here.
+    pub fn label(&mut self, id: Id, name: String) {
+        if matches!(self.node(id), Node::Const(_) | Node::Var(_))
+            || self.labels.contains_key(&id)
+            || self.labelled.contains(&name)
+        {
+            return;
+        }
+        self.labelled.insert(name.clone());
+        self.labels.insert(id, name);
+    }
+
+    /// The readable name of a node, if it has one.
+    pub fn label_of(&self, id: Id) -> Option<&str> {
+        self.labels.get(&id).map(String::as_str)
     }
 
     pub fn var(&mut self, v: u32) -> Id {
@@ -136,7 +333,7 @@ impl Graph {
 
     pub fn add(&mut self, a: Id, b: Id) -> Id {
         match (self.value(a), self.value(b)) {
-            (Some(x), Some(y)) => return self.constant(x + y),
+            (Some(x), Some(y)) => return self.fold(a, b, x + y, Sym::Add),
             (Some(0.0), _) => return b,
             (_, Some(0.0)) => return a,
             _ => {}
@@ -153,7 +350,7 @@ impl Graph {
 
     pub fn sub(&mut self, a: Id, b: Id) -> Id {
         match (self.value(a), self.value(b)) {
-            (Some(x), Some(y)) => return self.constant(x - y),
+            (Some(x), Some(y)) => return self.fold(a, b, x - y, Sym::Sub),
             (Some(0.0), _) => return self.neg(b),
             (_, Some(0.0)) => return a,
             _ => {}
@@ -179,7 +376,7 @@ impl Graph {
             (a, b)
         };
         match (self.value(a), self.value(b)) {
-            (Some(x), Some(y)) => return self.constant(x * y),
+            (Some(x), Some(y)) => return self.fold(a, b, x * y, Sym::Mul),
             (Some(0.0), _) => return self.constant(0.0),
             (Some(1.0), _) => return b,
             (Some(-1.0), _) => return self.neg(b),
@@ -196,7 +393,7 @@ impl Graph {
         }
         if let Some(x) = self.value(a) {
             if x < 0.0 {
-                let c = self.constant(-x);
+                let c = self.fold_neg(a);
                 let m = self.mul(c, b);
                 return self.neg(m);
             }
@@ -204,7 +401,7 @@ impl Graph {
             if let Node::Mul(ba, bb) = self.node(b)
                 && let Some(y) = self.value(ba)
             {
-                let c = self.constant(x * y);
+                let c = self.fold(a, ba, x * y, Sym::Mul);
                 return self.mul(c, bb);
             }
             return self.intern(Node::Mul(a, b));
@@ -214,8 +411,8 @@ impl Graph {
     }
 
     pub fn neg(&mut self, a: Id) -> Id {
-        if let Some(x) = self.value(a) {
-            return self.constant(-x);
+        if self.value(a).is_some() {
+            return self.fold_neg(a);
         }
         match self.node(a) {
             Node::Neg(x) => x,

@@ -13,7 +13,7 @@
 //! rows. With every armature 0 the graph, and so the emitted code, is the
 //! same node for node as without the feature.
 
-use crate::expr::{Graph, Id, OperationCount, Rate};
+use crate::expr::{Graph, Id, Node, OperationCount, Rate, Sym};
 use crate::model::{Attachment, Model, Root};
 
 /// Which inputs a function takes.
@@ -95,9 +95,29 @@ struct BodyKinematics {
     cos: Vec<Id>,
 }
 
-/// `r + R(φ) a`, with R the rotation by φ (sin, cos given).
-fn transform(g: &mut Graph, origin: [Id; 2], s: Id, c: Id, a: [f64; 2]) -> [Id; 2] {
-    let (ax, ay) = (g.constant(a[0]), g.constant(a[1]));
+/// The name of a model number in the generated code: `FRONT_SHANK_MASS`.
+fn const_name(owner: &str, field: &str) -> String {
+    format!("{}_{}", owner.to_uppercase(), field)
+}
+
+/// A readable node name: lower case, the non-empty parts `_`-joined (`v_hip_x`).
+fn label(g: &mut Graph, id: Id, parts: &[&str]) {
+    let parts: Vec<&str> = parts.iter().copied().filter(|p| !p.is_empty()).collect();
+    g.label(id, parts.join("_").to_lowercase());
+}
+
+/// `r + R(φ) a`, with R the rotation by φ (sin, cos given); `a` is the
+/// model's offset `OWNER_FIELD_X`, `OWNER_FIELD_Y`.
+fn transform(
+    g: &mut Graph,
+    origin: [Id; 2],
+    s: Id,
+    c: Id,
+    a: [f64; 2],
+    (owner, field): (&str, &str),
+) -> [Id; 2] {
+    let ax = g.named(&const_name(owner, &format!("{field}_X")), a[0]);
+    let ay = g.named(&const_name(owner, &format!("{field}_Y")), a[1]);
     let (cax, say) = (g.mul(c, ax), g.mul(s, ay));
     let (sax, cay) = (g.mul(s, ax), g.mul(c, ay));
     let dx = g.sub(cax, say);
@@ -118,7 +138,10 @@ fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
         let (angle, origin) = match model.bodies[b].attachment {
             Attachment::Root => match model.root {
                 Root::Floating => (g.var(2), [g.var(0), g.var(1)]),
-                Root::Fixed { x, y, angle } => (g.constant(angle), [g.constant(x), g.constant(y)]),
+                Root::Fixed { x, y, angle } => (
+                    g.named("ROOT_ANGLE", angle),
+                    [g.named("ROOT_X", x), g.named("ROOT_Y", y)],
+                ),
             },
             Attachment::Revolute {
                 parent,
@@ -126,12 +149,21 @@ fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
                 coordinate,
             } => {
                 let qi = g.var(coordinate as u32);
-                let o = transform(g, k.origin[parent], k.sin[parent], k.cos[parent], at);
+                let name = (model.bodies[b].name.as_str(), "JOINT");
+                let o = transform(g, k.origin[parent], k.sin[parent], k.cos[parent], at, name);
                 (g.add(k.angle[parent], qi), o)
             }
             Attachment::Fixed { parent, at, angle } => {
-                let a = g.constant(angle);
-                let o = transform(g, k.origin[parent], k.sin[parent], k.cos[parent], at);
+                let bn = model.bodies[b].name.as_str();
+                let a = g.named(&const_name(bn, "JOINT_ANGLE"), angle);
+                let o = transform(
+                    g,
+                    k.origin[parent],
+                    k.sin[parent],
+                    k.cos[parent],
+                    at,
+                    (bn, "JOINT"),
+                );
                 (g.add(k.angle[parent], a), o)
             }
         };
@@ -140,6 +172,18 @@ fn kinematics(model: &Model, g: &mut Graph) -> BodyKinematics {
         // The sin and cos of each absolute angle: built once, shared by all users.
         k.sin[b] = g.sin(angle);
         k.cos[b] = g.cos(angle);
+        let bn = model.bodies[b].name.as_str();
+        // The sin and cos of a coordinate are named after it (`s_theta`),
+        // of a sum of angles after the body (`c_waist`).
+        let angle_name = match g.node(angle) {
+            Node::Var(v) => model.coordinate_names()[v as usize].clone(),
+            _ => bn.to_string(),
+        };
+        label(g, angle, &["phi", bn]);
+        label(g, origin[0], &["o", bn, "x"]);
+        label(g, origin[1], &["o", bn, "y"]);
+        label(g, k.sin[b], &["s", &angle_name]);
+        label(g, k.cos[b], &["c", &angle_name]);
     }
     k
 }
@@ -171,7 +215,10 @@ impl Tmt {
         // T(q): [x, y, φ] of each body's centre of mass.
         let mut t: Vec<[Id; 3]> = Vec::with_capacity(nb);
         for (b, body) in model.bodies.iter().enumerate() {
-            let c = transform(&mut g, k.origin[b], k.sin[b], k.cos[b], body.com);
+            let name = (body.name.as_str(), "COM");
+            let c = transform(&mut g, k.origin[b], k.sin[b], k.cos[b], body.com, name);
+            label(&mut g, c[0], &["p", &body.name, "x"]);
+            label(&mut g, c[1], &["p", &body.name, "y"]);
             t.push([c[0], c[1], k.angle[b]]);
         }
         let t_flat: Vec<Id> = t.iter().flatten().copied().collect();
@@ -190,6 +237,14 @@ impl Tmt {
             .iter()
             .map(|&e| (0..dof).map(|j| g.partial(e, j as u32)).collect())
             .collect();
+        let coords = model.coordinate_names();
+        const AXES: [&str; 3] = ["x", "y", "phi"];
+        for (r, row) in t_bar.iter().enumerate() {
+            let body = &model.bodies[r / 3].name;
+            for (j, &e) in row.iter().enumerate() {
+                label(&mut g, e, &["j", body, AXES[r % 3], &coords[j]]);
+            }
+        }
         functions.push(Function {
             name: "body_jacobians".into(),
             doc: "T̄ = ∂T/∂q: per body, the 3 × dof Jacobian of [x, y, φ] (paper Eq. 2).".into(),
@@ -201,6 +256,13 @@ impl Tmt {
         // Velocities Ṫ = T̄ q̇ and the convective term g = (∂(T̄ q̇)/∂q) q̇.
         let t_dot: Vec<Id> = t_flat.iter().map(|&e| g.time_derivative(e)).collect();
         let conv: Vec<Id> = t_dot.iter().map(|&e| g.time_derivative(e)).collect();
+        for (r, (&v, &a)) in t_dot.iter().zip(&conv).enumerate() {
+            let body = &model.bodies[r / 3].name;
+            let (vn, an) = [("v", "a"), ("v", "a"), ("w", "alpha")][r % 3];
+            let axis = ["x", "y", ""][r % 3];
+            label(&mut g, v, &[vn, body, axis]);
+            label(&mut g, a, &[an, body, axis]);
+        }
         functions.push(Function {
             name: "body_convective".into(),
             doc: "g = (∂(T̄ q̇)/∂q) q̇: per body, the accelerations of [x, y, φ] with q̈ = 0 (paper Eq. 2).".into(),
@@ -222,6 +284,10 @@ impl Tmt {
             .iter()
             .flat_map(|b| [b.mass, b.mass, b.inertia])
             .collect();
+        let inertia_name = |r: usize| {
+            const FIELD: [&str; 3] = ["MASS", "MASS", "INERTIA"];
+            const_name(&model.bodies[r / 3].name, FIELD[r % 3])
+        };
         let armature = armature_by_coordinate(model);
         // Docs mention the armature only where there is one, so that models
         // without it generate exactly the code they always did.
@@ -231,7 +297,7 @@ impl Tmt {
             for j in i..dof {
                 let terms: Vec<Id> = (0..3 * nb)
                     .map(|r| {
-                        let w = g.constant(inertia[r]);
+                        let w = g.named(&inertia_name(r), inertia[r]);
                         let p = g.mul(t_bar[r][i], t_bar[r][j]);
                         g.mul(w, p)
                     })
@@ -239,9 +305,10 @@ impl Tmt {
                 let mut e = g.sum(terms);
                 if i == j {
                     // Folding drops `+ 0.0`: with no armature, M̄ is T̄ᵀ M T̄ node for node.
-                    let a = g.constant(armature[i]);
+                    let a = g.named(&const_name(&coords[i], "ARMATURE"), armature[i]);
                     e = g.add(e, a);
                 }
+                label(&mut g, e, &["m", &coords[i], &coords[j]]);
                 m_bar[i * dof + j] = e;
                 m_bar[j * dof + i] = e;
             }
@@ -263,19 +330,36 @@ impl Tmt {
         // joint coordinate, with no convective or gravity term (SPEC.md §5).
         let mut force = Vec::with_capacity(3 * nb);
         for (r, &c) in conv.iter().enumerate() {
-            let w = g.constant(inertia[r]);
+            let w = g.named(&inertia_name(r), inertia[r]);
             let mg = g.mul(w, c);
             let f = if r % 3 == 1 {
-                g.constant(-inertia[r] * model.gravity)
+                let weight = Sym::mul(
+                    Sym::neg(Sym::name(&inertia_name(r), inertia[r])),
+                    Sym::name("GRAVITY", model.gravity),
+                );
+                debug_assert_eq!(
+                    weight.value().to_bits(),
+                    (-inertia[r] * model.gravity).to_bits()
+                );
+                g.constant_sym(weight)
             } else {
                 g.constant(0.0)
             };
-            force.push(g.sub(f, mg));
+            let f = g.sub(f, mg);
+            let body = &model.bodies[r / 3].name;
+            label(
+                &mut g,
+                f,
+                &[["f", "f", "tau"][r % 3], body, ["x", "y", ""][r % 3]],
+            );
+            force.push(f);
         }
         let d_eom: Vec<Id> = (0..dof)
             .map(|j| {
                 let col: Vec<Id> = t_bar.iter().map(|row| row[j]).collect();
-                g.dot(&col, &force)
+                let d = g.dot(&col, &force);
+                label(&mut g, d, &["d", &coords[j]]);
+                d
             })
             .collect();
         functions.push(Function {
@@ -299,7 +383,16 @@ impl Tmt {
             .iter()
             .map(|p| {
                 let b = p.body;
-                let r = transform(&mut g, k.origin[b], k.sin[b], k.cos[b], p.at);
+                let r = transform(
+                    &mut g,
+                    k.origin[b],
+                    k.sin[b],
+                    k.cos[b],
+                    p.at,
+                    (&p.name, "AT"),
+                );
+                label(&mut g, r[0], &["r", &p.name, "x"]);
+                label(&mut g, r[1], &["r", &p.name, "y"]);
                 let doc = format!("point `{}` on body `{}`", p.name, model.bodies[b].name);
                 (p.name.clone(), doc, r)
             })
@@ -312,12 +405,19 @@ impl Tmt {
             let terms: Vec<Id> = mobile
                 .iter()
                 .map(|&b| {
-                    let w = g.constant(model.bodies[b].mass / total);
+                    let body = &model.bodies[b];
+                    let w = g.constant_sym(Sym::div(
+                        Sym::name(&const_name(&body.name, "MASS"), body.mass),
+                        Sym::name("MOBILE_MASS", total),
+                    ));
+                    debug_assert_eq!(g.value(w), Some(body.mass / total));
                     g.mul(w, t[b][axis])
                 })
                 .collect();
             g.sum(terms)
         });
+        label(&mut g, com[0], &["com", "x"]);
+        label(&mut g, com[1], &["com", "y"]);
         point_exprs.push(("com".into(), "the centre of mass".into(), com));
         for (name, what, r) in &point_exprs {
             functions.push(Function {
@@ -367,8 +467,8 @@ impl Tmt {
         let mut pe = g.constant(0.0);
         for &b in &mobile {
             let body = &model.bodies[b];
-            let m = g.constant(body.mass);
-            let i = g.constant(body.inertia);
+            let m = g.named(&const_name(&body.name, "MASS"), body.mass);
+            let i = g.named(&const_name(&body.name, "INERTIA"), body.inertia);
             let (vx, vy, w) = (t_dot[3 * b], t_dot[3 * b + 1], t_dot[3 * b + 2]);
             let (mvx, mvy) = (g.mul(m, vx), g.mul(m, vy));
             p_lin = [g.add(p_lin[0], mvx), g.add(p_lin[1], mvy)];
@@ -387,7 +487,10 @@ impl Tmt {
             let half = g.constant(0.5);
             let e = g.mul(half, e);
             ke = g.add(ke, e);
-            let mgy = g.constant(body.mass * model.gravity);
+            let mgy = g.constant_sym(Sym::mul(
+                Sym::name(&const_name(&body.name, "MASS"), body.mass),
+                Sym::name("GRAVITY", model.gravity),
+            ));
             let p = g.mul(mgy, t[b][1]);
             pe = g.add(pe, p);
         }
@@ -398,7 +501,10 @@ impl Tmt {
             if a != 0.0 {
                 let qd = g.var(qd_var(c));
                 let qd2 = g.mul(qd, qd);
-                let w = g.constant(0.5 * a);
+                let w = g.constant_sym(Sym::mul(
+                    Sym::Lit(0.5),
+                    Sym::name(&const_name(&coords[c], "ARMATURE"), a),
+                ));
                 let e = g.mul(w, qd2);
                 ke = g.add(ke, e);
             }
