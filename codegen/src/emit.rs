@@ -4,15 +4,26 @@
 //! once gets one `let`; nodes used once are inlined with the parentheses their
 //! precedence needs (so the evaluation order, and the floating-point result,
 //! is exactly the DAG's); `sin`/`cos` of the same angle become one
-//! `sin_cos()`. Model numbers are literals. The output is formatted with
-//! prettyplease.
+//! `sin_cos()`. The output is formatted with prettyplease and meant to be
+//! read (in the style of Robotran's symbolic output):
+//!
+//! - nodes are named after what they are where the TMT build knows it
+//!   (`s_theta`, `c_waist`, `v_hip_x`, `j_chest_x_qw`, [`Graph::label`]),
+//!   otherwise `v{id}` (the node's id: stable, and the same node has the same
+//!   name in every function); inputs after their coordinates (`q_qw`, `qd_x`);
+//! - the model's numbers are named constants (`CHEST_MASS`), and a constant
+//!   the graph folded from them is written as the same f64 operations in the
+//!   same order (`(CHEST_MASS * GRAVITY)`), which Rust evaluates exactly as
+//!   the fold did: the results are bit-identical to the literal's;
+//! - a `//` comment opens each section of the file and of each function.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
 
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::expr::{Graph, Id, Node, OperationCount};
+use crate::expr::{Graph, Id, Node, OperationCount, Sym};
 use crate::model::{Attachment, Model, PointRole, Root};
 use crate::tmt::{Function, Inputs, Shape, Tmt};
 
@@ -178,8 +189,106 @@ fn let_stmt(pattern: syn::Pat, value: syn::Expr) -> syn::Stmt {
     })
 }
 
-fn node_name(id: Id) -> Ident {
-    format_ident!("v{}", id.index())
+fn node_name(graph: &Graph, id: Id) -> Ident {
+    match graph.label_of(id) {
+        Some(label) => Ident::new(label, Span::call_site()),
+        None => format_ident!("v{}", id.index()),
+    }
+}
+
+/// Marks a `// text` comment line; [`format`] turns the marker into it.
+const SECTION: &str = "__catland_section";
+
+fn section_stmt(text: &str) -> syn::Stmt {
+    let mac = format_ident!("{}", SECTION);
+    parse(quote!(#mac!(#text);))
+}
+
+fn section_item(text: &str) -> syn::Item {
+    let mac = format_ident!("{}", SECTION);
+    parse(quote!(#mac!(#text);))
+}
+
+/// The named numbers a module's functions use, declared once per module as
+/// `const NAME: f64 = value;`. A name that would stand
+/// for two values (two model names that upper-case alike) gets a suffix.
+#[derive(Default)]
+pub struct Consts {
+    idents: HashMap<(Arc<str>, u64), Ident>,
+    taken: HashSet<String>,
+    order: Vec<(Ident, f64)>,
+}
+
+impl Consts {
+    fn ident(&mut self, name: &Arc<str>, value: f64) -> Ident {
+        let key = (name.clone(), value.to_bits());
+        if let Some(i) = self.idents.get(&key) {
+            return i.clone();
+        }
+        let mut text = name.to_string();
+        let mut k = 2;
+        while self.taken.contains(&text) {
+            text = format!("{name}_{k}");
+            k += 1;
+        }
+        self.taken.insert(text.clone());
+        let ident = Ident::new(&text, Span::call_site());
+        self.idents.insert(key, ident.clone());
+        self.order.push((ident.clone(), value));
+        ident
+    }
+
+    /// The `const` items, by name (so grouped by body).
+    fn items(&self) -> Vec<syn::Item> {
+        let mut order: Vec<&(Ident, f64)> = self.order.iter().collect();
+        order.sort_by_key(|(name, _)| name.to_string());
+        order
+            .into_iter()
+            .map(|(name, value)| {
+                let v = float(*value);
+                parse(quote!(const #name: f64 = #v;))
+            })
+            .collect()
+    }
+
+    /// The code of a constant expression, evaluated left to right exactly
+    /// as the graph folded it.
+    fn code(&mut self, sym: &Sym) -> Code {
+        match sym {
+            Sym::Name(n, v) => Code::atom(path(self.ident(n, *v))),
+            Sym::Lit(c) => literal(*c),
+            Sym::Neg(a) => unary_neg(self.code(a)),
+            Sym::Add(a, b) | Sym::Sub(a, b) | Sym::Mul(a, b) | Sym::Div(a, b) => {
+                let (l, r) = (self.code(a), self.code(b));
+                let (op, prec) = match sym {
+                    Sym::Add(..) => (syn::BinOp::Add(Default::default()), Prec::Sum),
+                    Sym::Sub(..) => (syn::BinOp::Sub(Default::default()), Prec::Sum),
+                    Sym::Mul(..) => (syn::BinOp::Mul(Default::default()), Prec::Product),
+                    _ => (syn::BinOp::Div(Default::default()), Prec::Product),
+                };
+                binary(l, op, r, prec)
+            }
+        }
+    }
+
+    /// A constant node: its named expression in parentheses (it is one
+    /// number), or the literal.
+    fn constant(&mut self, graph: &Graph, id: Id, c: f64) -> Code {
+        match graph.sym(id) {
+            Some(sym) => {
+                let code = self.code(sym);
+                match code.prec {
+                    Prec::Atom => code,
+                    _ => Code::atom(syn::Expr::Paren(syn::ExprParen {
+                        attrs: vec![],
+                        paren_token: Default::default(),
+                        expr: Box::new(code.expr),
+                    })),
+                }
+            }
+            None => literal(c),
+        }
+    }
 }
 
 /// The body of one function: `let` bindings and the output expressions.
@@ -188,13 +297,15 @@ struct Body {
     outputs: Vec<syn::Expr>,
 }
 
-fn input_name(dof: usize, v: u32) -> Ident {
-    let v = v as usize;
-    if v < dof {
-        format_ident!("q{}", v)
-    } else {
-        format_ident!("qd{}", v - dof)
-    }
+/// Names of the inputs: `q_NAME` for q[i], then `qd_NAME` for q̇[i].
+fn input_names(coordinates: &[String]) -> Vec<Ident> {
+    let q = coordinates
+        .iter()
+        .map(|c| format_ident!("q_{}", c.to_lowercase()));
+    let qd = coordinates
+        .iter()
+        .map(|c| format_ident!("qd_{}", c.to_lowercase()));
+    q.chain(qd).collect()
 }
 
 /// How often each node is used by the nodes of `order` and by the outputs.
@@ -240,7 +351,7 @@ fn sin_cos_pairs(graph: &Graph, order: &[Id]) -> HashMap<Id, (Id, Id)> {
 /// `order` rearranged so that every sin/cos (and the angle it takes) comes
 /// first: the calls then run back to back, before the arithmetic, and no
 /// intermediate value has to survive a call in a spilled register.
-fn trig_first(graph: &Graph, order: Vec<Id>) -> Vec<Id> {
+fn trig_first(graph: &Graph, order: Vec<Id>) -> (Vec<Id>, usize) {
     let trig: Vec<Id> = order
         .iter()
         .copied()
@@ -248,34 +359,51 @@ fn trig_first(graph: &Graph, order: Vec<Id>) -> Vec<Id> {
         .collect();
     let first: std::collections::HashSet<Id> = graph.reachable(&trig).into_iter().collect();
     let (mut head, tail): (Vec<Id>, Vec<Id>) = order.into_iter().partition(|id| first.contains(id));
+    let n = head.len();
     head.extend(tail);
-    head
+    (head, n)
 }
 
 /// Straight-line code for `roots`: one `let` per node used twice (and per
 /// sin/cos), single-use nodes inlined into their user.
-fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
+/// `inputs` names q[i] and q̇[i] (2 × dof names).
+fn straight_line(graph: &Graph, inputs: &[Ident], consts: &mut Consts, roots: &[Id]) -> Body {
+    let dof = inputs.len() / 2;
     let reachable = graph.reachable(roots);
     let uses = use_counts(graph, &reachable, roots);
     let pairs = sin_cos_pairs(graph, &reachable);
-    let order = trig_first(graph, reachable);
+    let (order, head) = trig_first(graph, reachable);
+    // The section a let opens, and the last one opened.
+    let section = |k: usize| {
+        if k < head {
+            "Absolute angles, their sines and cosines"
+        } else {
+            "Intermediate quantities, each used more than once"
+        }
+    };
+    // The section of each let, filled in at the next iteration (the loop
+    // body `continue`s).
+    let mut let_sections: Vec<&str> = Vec::new();
+    let mut last = 0;
     // An inlined node's code is moved into its single user; a bound node is
     // referred to by name.
     let mut pending: HashMap<Id, Code> = HashMap::new();
     let mut bound: HashMap<Id, Ident> = HashMap::new();
     let mut lets = Vec::new();
     let mut inputs_used = Vec::new();
-    let take = |pending: &mut HashMap<Id, Code>, bound: &HashMap<Id, Ident>, id: Id| -> Code {
+    let mut take = |pending: &mut HashMap<Id, Code>, bound: &HashMap<Id, Ident>, id: Id| -> Code {
         match graph.node(id) {
-            Node::Const(bits) => literal(f64::from_bits(bits)),
-            Node::Var(v) => Code::atom(path(input_name(dof, v))),
+            Node::Const(bits) => consts.constant(graph, id, f64::from_bits(bits)),
+            Node::Var(v) => Code::atom(path(inputs[v as usize].clone())),
             _ => match bound.get(&id) {
                 Some(name) => Code::atom(path(name.clone())),
                 None => pending.remove(&id).expect("inlined node used once"),
             },
         }
     };
-    for &id in &order {
+    for (k, &id) in order.iter().enumerate() {
+        let_sections.resize(lets.len(), section(last));
+        last = k;
         let code = match graph.node(id) {
             Node::Const(_) => continue,
             Node::Var(v) => {
@@ -301,7 +429,7 @@ fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
                     // The first of the pair emits one sin_cos() for both.
                     if id == s.min(c) {
                         let x = method(take(&mut pending, &bound, a), "sin_cos");
-                        let (sn, cn) = (node_name(s), node_name(c));
+                        let (sn, cn) = (node_name(graph, s), node_name(graph, c));
                         let names = syn::Pat::Tuple(syn::PatTuple {
                             attrs: vec![],
                             paren_token: Default::default(),
@@ -319,18 +447,30 @@ fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
                     "cos"
                 };
                 let code = method(take(&mut pending, &bound, a), name);
-                lets.push(let_stmt(pat(node_name(id)), code.expr));
-                bound.insert(id, node_name(id));
+                lets.push(let_stmt(pat(node_name(graph, id)), code.expr));
+                bound.insert(id, node_name(graph, id));
                 continue;
             }
         };
         if uses.get(&id).copied().unwrap_or(0) > 1 {
-            lets.push(let_stmt(pat(node_name(id)), code.expr));
-            bound.insert(id, node_name(id));
+            lets.push(let_stmt(pat(node_name(graph, id)), code.expr));
+            bound.insert(id, node_name(graph, id));
         } else {
             pending.insert(id, code);
         }
     }
+    let_sections.resize(lets.len(), section(last));
+    // A comment before the first let of each section.
+    let mut commented = Vec::with_capacity(lets.len() + 2);
+    let mut previous = None;
+    for (stmt, text) in lets.into_iter().zip(let_sections) {
+        if previous != Some(text) {
+            commented.push(section_stmt(text));
+            previous = Some(text);
+        }
+        commented.push(stmt);
+    }
+    let lets = commented;
     let outputs: Vec<syn::Expr> = roots
         .iter()
         .map(|&r| take(&mut pending, &bound, r).expr)
@@ -353,9 +493,17 @@ fn straight_line(graph: &Graph, dof: usize, roots: &[Id]) -> Body {
                     lit: syn::Lit::Int(syn::LitInt::new(&i.to_string(), Span::call_site())),
                 })),
             });
-            let_stmt(pat(input_name(dof, v)), index)
+            let_stmt(pat(inputs[v as usize].clone()), index)
         })
         .collect();
+    if !prelude.is_empty() {
+        let what = if inputs_used.iter().any(|&v| v as usize >= dof) {
+            "Coordinates q and velocities qd"
+        } else {
+            "Coordinates q"
+        };
+        prelude.insert(0, section_stmt(what));
+    }
     prelude.extend(lets);
     Body {
         lets: prelude,
@@ -468,12 +616,18 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
     }
 }
 
-fn function(tmt: &Tmt, f: &Function, ops: OperationCount) -> syn::Item {
+fn function(
+    tmt: &Tmt,
+    inputs: &[Ident],
+    consts: &mut Consts,
+    f: &Function,
+    ops: OperationCount,
+) -> syn::Item {
     let n = int(tmt.dof);
     let name = format_ident!("{}", f.name);
-    let doc = &f.doc;
+    let doc = format!(" {}", f.doc);
     let ops_doc = format!(
-        "Operations: {} add, {} mul, {} neg, {} trig.",
+        " Operations: {} add, {} mul, {} neg, {} trig.",
         ops.adds, ops.muls, ops.negs, ops.trig
     );
     let ret = return_type(f.shape);
@@ -487,9 +641,10 @@ fn function(tmt: &Tmt, f: &Function, ops: OperationCount) -> syn::Item {
         #[doc = #ops_doc]
         pub fn #name(#args) -> #ret {}
     });
-    let body = straight_line(&tmt.graph, tmt.dof, &f.outputs);
+    let body = straight_line(&tmt.graph, inputs, consts, &f.outputs);
     let value = build_value(f.shape, body.outputs);
     item.block.stmts = body.lets;
+    item.block.stmts.push(section_stmt("The result"));
     item.block.stmts.push(syn::Stmt::Expr(value, None));
     syn::Item::Fn(item)
 }
@@ -650,23 +805,88 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         #imp
     });
     let mut items = head.items;
-    items.extend(
-        tmt.functions
+    let inputs = input_names(&model.coordinate_names());
+    let mut consts = Consts::default();
+    let mut functions = Vec::new();
+    let mut group = String::new();
+    for (f, &ops) in tmt.functions.iter().zip(&counts) {
+        let g = function_group(&f.name);
+        if g != group {
+            functions.push(section_item(&g));
+            group = g;
+        }
+        functions.push(function(tmt, &inputs, &mut consts, f, ops));
+    }
+    let declared = consts.items();
+    if !declared.is_empty() {
+        // After DOF and BODIES, before INFO.
+        let at = items
             .iter()
-            .zip(&counts)
-            .map(|(f, &ops)| function(tmt, f, ops)),
-    );
+            .position(|i| matches!(i, syn::Item::Static(_)))
+            .unwrap_or(items.len());
+        let mut numbers = vec![section_item(
+            "The model's numbers (SI units), as in the model file",
+        )];
+        numbers.extend(declared);
+        items.splice(at..at, numbers);
+    }
+    items.extend(functions);
     items
 }
 
-/// Formats items as a whole file.
+/// The file section a generated function belongs to.
+fn function_group(name: &str) -> String {
+    if name.starts_with("body_") {
+        "Per-body kinematics: T, its Jacobian and convective terms (paper Eq. 2)".into()
+    } else if matches!(name, "mass_matrix" | "d_eom" | "mass_matrix_and_d_eom") {
+        "Equations of motion: mass matrix and d_EOM (paper Eq. 1, 2)".into()
+    } else if let Some(point) = ["_position", "_jacobian", "_jdot_qd"]
+        .iter()
+        .find_map(|s| name.strip_suffix(s))
+    {
+        if point == "com" {
+            "The centre of mass: position, Jacobian, convective term".into()
+        } else {
+            format!("Point `{point}`: position, Jacobian, convective term")
+        }
+    } else {
+        "Momenta and energies".into()
+    }
+}
+
+/// The first line of every generated file.
+pub const HEADER: &str = "// This file is @generated by catland-codegen. Do not edit.";
+
+/// Formats items as a whole file, with the header, and section markers
+/// turned into `//` comments.
 pub fn format(items: Vec<syn::Item>) -> String {
-    prettyplease::unparse(&syn::File {
+    let text = prettyplease::unparse(&syn::File {
         shebang: None,
         frontmatter: None,
         attrs: vec![],
         items,
-    })
+    });
+    // A marker may be broken over lines: `__catland_section!(\n "text"\n);`.
+    let marker = format!("{SECTION}!(");
+    let mut out = String::with_capacity(text.len() + HEADER.len() + 2);
+    out.push_str(HEADER);
+    out.push_str("\n\n");
+    let mut rest = text.as_str();
+    while let Some(at) = rest.find(&marker) {
+        out.push_str(&rest[..at]);
+        let after = &rest[at + marker.len()..];
+        let end = after.find(");").expect("a section marker ends with );");
+        let literal = after[..end].trim();
+        let comment = literal
+            .strip_prefix('"')
+            .and_then(|l| l.strip_suffix('"'))
+            .expect("a section marker holds one string");
+        out.push_str("// ");
+        out.push_str(&comment.replace("\\\"", "\"").replace("\\\\", "\\"));
+        rest = &after[end + 2..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// One model as a complete formatted file (its items at top level).
@@ -677,7 +897,7 @@ pub fn model_file(model: &Model, tmt: &Tmt, config: &Config) -> String {
 /// Wraps model items into `pub mod NAME { … }` with the lints generated code needs.
 pub fn model_module(model: &Model, tmt: &Tmt, config: &Config) -> syn::Item {
     let name = Ident::new(&model.name, Span::call_site());
-    let doc = format!("Generated from the model `{}`. Do not edit.", model.name);
+    let doc = format!(" Generated from the model `{}`. Do not edit.", model.name);
     let mut module: syn::ItemMod = parse(quote! {
         #[doc = #doc]
         #[allow(clippy::all, clippy::pedantic, unused_variables, unused_parens)]
@@ -700,7 +920,11 @@ mod tests {
         let mut g = Graph::new(vec![Rate::Zero; 3]);
         let vars = [g.var(0), g.var(1), g.var(2)];
         let root = build(&mut g, vars);
-        let body = straight_line(&g, 3, &[root]);
+        let names: Vec<Ident> = ["q0", "q1", "q2", "qd0", "qd1", "qd2"]
+            .iter()
+            .map(|n| format_ident!("{}", n))
+            .collect();
+        let body = straight_line(&g, &names, &mut Consts::default(), &[root]);
         body.outputs[0].to_token_stream().to_string()
     }
 

@@ -248,23 +248,36 @@ fn function_text<'a>(file: &'a str, name: &str) -> &'a str {
 #[test]
 fn armature_reaches_the_emitted_code_and_info() {
     let text = emitted(CAT7_ARMATURE, "cat7_armature.ron");
-    for a in ["0.002", "0.001", "0.0005", "0.0015", "0.00025"] {
+    // The armature is added to M̄'s diagonal, and ½ a q̇² to the kinetic
+    // energy (½ a folded by Rust at compile time, as the graph folded it).
+    let ke = function_text(&text, "kinetic_energy");
+    for (joint, a, half) in [
+        ("qw", "0.002", "0.001"),
+        ("qft", "0.001", "0.0005"),
+        ("qfs", "0.0005", "0.00025"),
+        ("qbt", "0.0015", "0.00075"),
+        ("qbs", "0.00025", "0.000125"),
+    ] {
         assert!(
             text.contains(&format!("armature: {a},")),
             "INFO lacks armature {a}"
         );
+        // Named where the node is the armature only; a value that is also
+        // another joint's ½ a is written as the literal.
+        let name = format!("{}_ARMATURE", joint.to_uppercase());
+        let added = |f: &str| f.contains(&format!("+ {name}")) || f.contains(&format!("+ {a}"));
         let mm = function_text(&text, "mass_matrix");
-        assert!(mm.contains(&format!("+ {a}")), "mass_matrix lacks + {a}");
+        assert!(added(mm), "mass_matrix lacks + {name}");
         let both = function_text(&text, "mass_matrix_and_d_eom");
+        assert!(added(both), "mass_matrix_and_d_eom lacks + {name}");
+        // A ½ a equal to another joint's armature is one node with it, and
+        // is then written as the literal, not under a misleading name.
+        let term = format!("(0.5 * {name}) * (qd_{joint} * qd_{joint})");
+        let literal = format!("{half} * (qd_{joint} * qd_{joint})");
         assert!(
-            both.contains(&format!("+ {a}")),
-            "mass_matrix_and_d_eom lacks + {a}"
+            ke.contains(&term) || ke.contains(&literal),
+            "kinetic_energy lacks ½ {name} q̇²:\n{ke}"
         );
-    }
-    // ½ a q̇² with ½ a folded: 0.001, 0.0005, 0.00025, 0.00075, 0.000125.
-    let ke = function_text(&text, "kinetic_energy");
-    for half in ["0.001", "0.0005", "0.00025", "0.00075", "0.000125"] {
-        assert!(ke.contains(half), "kinetic_energy lacks {half}:\n{ke}");
     }
     assert!(text.contains("M̄ = T̄ᵀ M T̄ + diag(armature)"));
     let plain = emitted(CAT7, "cat7.ron");
@@ -284,12 +297,12 @@ fn urdf_carries_the_armature_only_where_there_is_one() {
         "<robot name=\"cat7_armature\" xmlns:drake=\"{}\">",
         urdf::DRAKE_NAMESPACE
     )));
-    for (joint, a) in [
-        ("qw", "0.002"),
-        ("qft", "0.001"),
-        ("qfs", "0.0005"),
-        ("qbt", "0.0015"),
-        ("qbs", "0.00025"),
+    for (joint, a, half) in [
+        ("qw", "0.002", "0.001"),
+        ("qft", "0.001", "0.0005"),
+        ("qfs", "0.0005", "0.00025"),
+        ("qbt", "0.0015", "0.00075"),
+        ("qbs", "0.00025", "0.000125"),
     ] {
         // The comment sits inside the joint element.
         let start = text
