@@ -117,7 +117,8 @@ pub fn compile_dir(dir: &Path, config: &Config) -> Result<Generated, Vec<ModelEr
 
         /// Every generated model, by name, behind the size-erased interface.
         pub fn registry() -> ::std::vec::Vec<(&'static str, ::std::boxed::Box<dyn #rt::DynModel>)> {
-            ::std::vec![#(#entries),*]
+            // An array, not `vec![…]`, so that the formatter lays it out.
+            ::std::vec::Vec::from([#(#entries),*])
         }
     })
     .expect("registry must parse");
