@@ -63,16 +63,16 @@ impl Sym {
         Sym::Name(name.into(), value)
     }
 
-    pub fn mul(a: Sym, b: Sym) -> Sym {
+    pub fn product(a: Sym, b: Sym) -> Sym {
         Sym::Mul(Box::new(a), Box::new(b))
     }
 
-    pub fn div(a: Sym, b: Sym) -> Sym {
+    pub fn quotient(a: Sym, b: Sym) -> Sym {
         Sym::Div(Box::new(a), Box::new(b))
     }
 
     /// −a; −(−x) is x (negation is exact).
-    pub fn neg(a: Sym) -> Sym {
+    pub fn negated(a: Sym) -> Sym {
         match a {
             Sym::Neg(x) => *x,
             Sym::Lit(c) => Sym::Lit(-c),
@@ -281,11 +281,11 @@ impl Graph {
         let sym = match (op(Box::new(Sym::Lit(0.0)), Box::new(Sym::Lit(0.0))), &x, &y) {
             (Sym::Mul(..), Sym::Lit(c), _) if *c == 1.0 => y,
             (Sym::Mul(..), _, Sym::Lit(c)) if *c == 1.0 => x,
-            (Sym::Mul(..), Sym::Lit(c), _) if *c == -1.0 => Sym::neg(y),
-            (Sym::Mul(..), _, Sym::Lit(c)) if *c == -1.0 => Sym::neg(x),
+            (Sym::Mul(..), Sym::Lit(c), _) if *c == -1.0 => Sym::negated(y),
+            (Sym::Mul(..), _, Sym::Lit(c)) if *c == -1.0 => Sym::negated(x),
             (Sym::Add(..) | Sym::Sub(..), _, Sym::Lit(c)) if *c == 0.0 => x,
             (Sym::Add(..), Sym::Lit(c), _) if *c == 0.0 => y,
-            (Sym::Sub(..), Sym::Lit(c), _) if *c == 0.0 => Sym::neg(y),
+            (Sym::Sub(..), Sym::Lit(c), _) if *c == 0.0 => Sym::negated(y),
             _ => op(Box::new(x), Box::new(y)),
         };
         self.describe(id, sym);
@@ -295,7 +295,7 @@ impl Graph {
     /// −x of a constant node, recording how.
     fn fold_neg(&mut self, a: Id) -> Id {
         let id = self.constant_raw(-self.value(a).expect("a constant"));
-        let sym = Sym::neg(self.sym_or_lit(a));
+        let sym = Sym::negated(self.sym_or_lit(a));
         self.describe(id, sym);
         id
     }

@@ -333,8 +333,8 @@ impl Tmt {
             let w = g.named(&inertia_name(r), inertia[r]);
             let mg = g.mul(w, c);
             let f = if r % 3 == 1 {
-                let weight = Sym::mul(
-                    Sym::neg(Sym::name(&inertia_name(r), inertia[r])),
+                let weight = Sym::product(
+                    Sym::negated(Sym::name(&inertia_name(r), inertia[r])),
                     Sym::name("GRAVITY", model.gravity),
                 );
                 debug_assert_eq!(
@@ -406,7 +406,7 @@ impl Tmt {
                 .iter()
                 .map(|&b| {
                     let body = &model.bodies[b];
-                    let w = g.constant_sym(Sym::div(
+                    let w = g.constant_sym(Sym::quotient(
                         Sym::name(&const_name(&body.name, "MASS"), body.mass),
                         Sym::name("MOBILE_MASS", total),
                     ));
@@ -487,7 +487,7 @@ impl Tmt {
             let half = g.constant(0.5);
             let e = g.mul(half, e);
             ke = g.add(ke, e);
-            let mgy = g.constant_sym(Sym::mul(
+            let mgy = g.constant_sym(Sym::product(
                 Sym::name(&const_name(&body.name, "MASS"), body.mass),
                 Sym::name("GRAVITY", model.gravity),
             ));
@@ -501,7 +501,7 @@ impl Tmt {
             if a != 0.0 {
                 let qd = g.var(qd_var(c));
                 let qd2 = g.mul(qd, qd);
-                let w = g.constant_sym(Sym::mul(
+                let w = g.constant_sym(Sym::product(
                     Sym::Lit(0.5),
                     Sym::name(&const_name(&coords[c], "ARMATURE"), a),
                 ));

@@ -297,12 +297,12 @@ fn urdf_carries_the_armature_only_where_there_is_one() {
         "<robot name=\"cat7_armature\" xmlns:drake=\"{}\">",
         urdf::DRAKE_NAMESPACE
     )));
-    for (joint, a, half) in [
-        ("qw", "0.002", "0.001"),
-        ("qft", "0.001", "0.0005"),
-        ("qfs", "0.0005", "0.00025"),
-        ("qbt", "0.0015", "0.00075"),
-        ("qbs", "0.00025", "0.000125"),
+    for (joint, a) in [
+        ("qw", "0.002"),
+        ("qft", "0.001"),
+        ("qfs", "0.0005"),
+        ("qbt", "0.0015"),
+        ("qbs", "0.00025"),
     ] {
         // The comment sits inside the joint element.
         let start = text
