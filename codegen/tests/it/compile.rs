@@ -6,8 +6,8 @@ use std::path::PathBuf;
 use catland_codegen::model::ErrorKind;
 use catland_codegen::{Config, compile_dir};
 
-const CAT7: &str = include_str!("../../models/cat7.ron");
-const HOPPER3: &str = include_str!("../../models/hopper3.ron");
+const CAT7: &str = include_str!("../../../models/cat7.ron");
+const HOPPER3: &str = include_str!("../../../models/hopper3.ron");
 
 /// A fresh directory under the system temp dir, removed on drop.
 struct TempDir(PathBuf);

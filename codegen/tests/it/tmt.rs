@@ -39,21 +39,25 @@ use proptest::test_runner::RngSeed;
 // Models
 
 static CAT7: LazyLock<Interpreter> = LazyLock::new(|| {
-    let m = Model::parse(include_str!("../../models/cat7.ron"), "cat7.ron").unwrap();
+    let m = Model::parse(include_str!("../../../models/cat7.ron"), "cat7.ron").unwrap();
     Interpreter::new(m)
 });
 static HOPPER3: LazyLock<Interpreter> = LazyLock::new(|| {
-    let m = Model::parse(include_str!("../../models/hopper3.ron"), "hopper3.ron").unwrap();
+    let m = Model::parse(include_str!("../../../models/hopper3.ron"), "hopper3.ron").unwrap();
     Interpreter::new(m)
 });
 static PENDULUM2: LazyLock<Interpreter> = LazyLock::new(|| {
-    let m = Model::parse(include_str!("../../models/pendulum2.ron"), "pendulum2.ron").unwrap();
+    let m = Model::parse(
+        include_str!("../../../models/pendulum2.ron"),
+        "pendulum2.ron",
+    )
+    .unwrap();
     Interpreter::new(m)
 });
 /// cat7 with a rotor inertia on every joint (SPEC.md §5): energy balance and,
 /// in flight, the momenta of the bodies hold with the armature in M̄.
 static CAT7_ARMATURE: LazyLock<Interpreter> = LazyLock::new(|| {
-    let src = include_str!("../../tests/models/cat7_armature.ron");
+    let src = include_str!("../../../tests/models/cat7_armature.ron");
     let m = Model::parse(src, "cat7_armature.ron").unwrap();
     assert!(m.joints.iter().all(|j| j.armature > 0.0));
     Interpreter::new(m)

@@ -42,7 +42,7 @@ Model(
 "#;
 
 fn cat7() -> (Model, Tmt) {
-    let m = Model::parse(include_str!("../../models/cat7.ron"), "cat7.ron").unwrap();
+    let m = Model::parse(include_str!("../../../models/cat7.ron"), "cat7.ron").unwrap();
     let t = Tmt::build(&m);
     (m, t)
 }

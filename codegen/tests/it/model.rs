@@ -9,9 +9,9 @@ use catland_codegen::Model;
 use catland_codegen::model::{ErrorKind, ModelError};
 use catland_codegen::span::Position;
 
-const CAT7: &str = include_str!("../../models/cat7.ron");
-const HOPPER3: &str = include_str!("../../models/hopper3.ron");
-const PENDULUM2: &str = include_str!("../../models/pendulum2.ron");
+const CAT7: &str = include_str!("../../../models/cat7.ron");
+const HOPPER3: &str = include_str!("../../../models/hopper3.ron");
+const PENDULUM2: &str = include_str!("../../../models/pendulum2.ron");
 const FILE: &str = "cat7.ron";
 
 /// An edited copy of cat7 and where the edit starts.

@@ -11,7 +11,7 @@ use catland_codegen::{Interpreter, Model, Tmt};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-const CAT7: &str = include_str!("../../models/cat7.ron");
+const CAT7: &str = include_str!("../../../models/cat7.ron");
 
 struct Both {
     interp: Interpreter,

@@ -18,10 +18,10 @@ use catland_codegen::{Config, Interpreter, Model, Tmt, emit, urdf};
 use proptest::prelude::*;
 use proptest::test_runner::RngSeed;
 
-const CAT7: &str = include_str!("../../models/cat7.ron");
+const CAT7: &str = include_str!("../../../models/cat7.ron");
 /// models/cat7.ron with a different armature on each revolute joint.
-const CAT7_ARMATURE: &str = include_str!("../../tests/models/cat7_armature.ron");
-const PENDULUM2: &str = include_str!("../../models/pendulum2.ron");
+const CAT7_ARMATURE: &str = include_str!("../../../tests/models/cat7_armature.ron");
+const PENDULUM2: &str = include_str!("../../../models/pendulum2.ron");
 
 /// `src` with `armature: VALUE` after the servo gains of each revolute
 /// joint, in file order.
