@@ -20,6 +20,7 @@ pub mod control;
 pub mod dynamic;
 pub mod dynamics;
 pub mod model;
+pub mod numerics;
 pub mod plan;
 pub mod sim;
 

@@ -11,7 +11,7 @@
 
 use nalgebra::Vector2;
 
-use super::{AnchoredForce, Friction, Surface, Touchdown};
+use super::{AnchoredForce, Compliant, Friction, Surface, Touchdown};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeformableGround {
@@ -101,6 +101,38 @@ impl Surface for DeformableGround {
             damper_power: damper.dot(&velocity),
             stored_energy: tangential_energy + self.spring_energy(d.y),
             tangential_energy,
+        }
+    }
+}
+
+impl Compliant for DeformableGround {
+    fn applied_force(
+        &self,
+        anchor: Vector2<f64>,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> Vector2<f64> {
+        DeformableGround::applied_force(self, anchor, position, velocity)
+    }
+
+    fn damping(&self, penetration: f64) -> (f64, f64) {
+        let c = self.damping * cubic_step(penetration, self.damping_depth);
+        let s = (penetration / self.damping_depth).clamp(0.0, 1.0);
+        let dc_dp = if s > 0.0 && s < 1.0 {
+            self.damping * 6.0 * s * (1.0 - s) / self.damping_depth
+        } else {
+            0.0
+        };
+        (c, dc_dp)
+    }
+
+    fn spring_slope(&self, d: f64) -> f64 {
+        let ei = self.exponent;
+        let spring_slope = self.stiffness * ei * d.abs().powf(ei - 1.0);
+        if spring_slope.is_finite() {
+            spring_slope
+        } else {
+            0.0
         }
     }
 }

@@ -83,3 +83,24 @@ pub trait Surface: Send + Sync {
         }
     }
 }
+
+/// A ground that deforms under a tip (paper Eq. 11): its force on an
+/// anchored tip is a function of the state. What a planner needs of it —
+/// the force it applies and the slopes of its spring and damping — without
+/// naming the concrete ground.
+pub trait Compliant: Surface + std::fmt::Debug {
+    /// The force the ground applies with its rules (no pulling, the
+    /// friction cap).
+    fn applied_force(
+        &self,
+        anchor: Vector2<f64>,
+        position: Vector2<f64>,
+        velocity: Vector2<f64>,
+    ) -> Vector2<f64>;
+    /// The damping coefficient C(p) at penetration p (≤ 0 above the
+    /// surface) and its slope dC/dp.
+    fn damping(&self, penetration: f64) -> (f64, f64);
+    /// The slope of the spring force on one axis at displacement d,
+    /// Ks ei |d|^(ei−1) (0 where that is not finite).
+    fn spring_slope(&self, d: f64) -> f64;
+}

@@ -1,0 +1,324 @@
+//! The level loop of [`solve`]: an exact candidate first, an interior-point
+//! solve where it fails, the active set, the repairs and the polish.
+
+use nalgebra::DVector;
+
+use super::exact::{Affine, apply_level, equalities, exact, hard_set, outcome, regularised};
+use super::interior_point::interior_point;
+use super::{ActiveSet, Outcome, Program, QpError, Row, Settings, Side};
+
+/// Solves the program (module doc).
+pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
+    check(p)?;
+    let mut fixed: Vec<Vec<f64>> = Vec::with_capacity(p.levels.len());
+    let mut active = ActiveSet {
+        hard: vec![None; p.hard.len()],
+        levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
+    };
+    let mut current: Option<DVector<f64>> = None;
+    let mut solves = 0;
+    let mut warnings = Vec::new();
+    // The affine set of the levels met so far on `active`, while no
+    // interior-point solve or repair has changed either: the next
+    // candidate goes on from it.
+    // The hard equalities' affine set, computed once.
+    let eq = equalities(p, s);
+    let eq = &eq;
+    let mut base: Option<Affine> = Some(hard_set(p, &active, s, eq));
+    for k in 0..p.levels.len() {
+        let met = |x: &DVector<f64>, fixed: &[Vec<f64>]| {
+            admissible(p, fixed, x, s) && norm(&excesses(&p.levels[k], x)) <= s.feasibility
+        };
+        if let Some(mut set) = base.take() {
+            apply_level(p, &fixed, &active, k, &mut set, s);
+            let x = regularised(p, set.clone(), s);
+            if met(&x, &fixed) {
+                fixed.push(excesses(&p.levels[k], &x));
+                current = Some(x);
+                base = Some(set);
+                continue;
+            }
+        }
+        // The repairs stay local: a constraint the tie-break of one
+        // candidate broke need not bind the levels below.
+        if let Some((x, _)) = repaired(p, &fixed, &active, k + 1, s, eq, met) {
+            fixed.push(excesses(&p.levels[k], &x));
+            current = Some(x);
+            continue;
+        }
+        solves += 1;
+        let x = match interior_point(p, &fixed, Some(k), s, &mut warnings) {
+            Ok((x, held)) => {
+                active.merge(&held);
+                x
+            }
+            Err(status) => match &current {
+                // Keep what the levels above gave: this level gets no say.
+                Some(x) => {
+                    warnings.push(format!("level {k}: {status}; kept the level above"));
+                    x.clone()
+                }
+                None => return Err(QpError::NoSolution(status)),
+            },
+        };
+        fixed.push(excesses(&p.levels[k], &x));
+        // Re-centre the levels solved so far on the exact solution of this
+        // active set when it is as good: the bands of the next solves then
+        // hold around a point that meets the hard rows to rounding, so they
+        // always contain one.
+        let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
+        if s.polish
+            && let Some((exact, _)) = repaired(p, &fixed, &active, k + 1, s, eq, accept)
+        {
+            for (j, e) in fixed.iter_mut().enumerate() {
+                *e = excesses(&p.levels[j], &exact);
+            }
+            current = Some(exact);
+        } else {
+            current = Some(x);
+        }
+    }
+    // Every level met on one active set: the last candidate is the exact
+    // solution, regularisation included.
+    if let (Some(_), Some(x)) = (&base, &current) {
+        return Ok(outcome(p, x.clone(), solves, true, warnings, s));
+    }
+    // The regularisation: exact on the active set if that is admissible,
+    // else one more interior-point solve and its polished form.
+    let all = p.levels.len();
+    let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| admissible(p, fixed, x, s);
+    if let Some((x, _)) = repaired(p, &fixed, &active, all, s, eq, accept) {
+        return Ok(outcome(p, x, solves, true, warnings, s));
+    }
+    solves += 1;
+    let x = match interior_point(p, &fixed, None, s, &mut warnings) {
+        Ok((x, held)) => {
+            active.merge(&held);
+            x
+        }
+        Err(status) => match current {
+            Some(x) => {
+                warnings.push(format!("regularisation: {status}; kept the last level"));
+                x
+            }
+            None => return Err(QpError::NoSolution(status)),
+        },
+    };
+    if s.polish {
+        // The sides the multipliers held over the levels, then those the
+        // last iterate sits on.
+        let accept = |x: &DVector<f64>, fixed: &[Vec<f64>]| polished(p, fixed, x, s);
+        for held in [active.clone(), active_set(p, &fixed, &x, s)] {
+            if let Some((x, _)) = repaired(p, &fixed, &held, all, s, eq, accept) {
+                return Ok(outcome(p, x, solves, true, warnings, s));
+            }
+        }
+    }
+    Ok(outcome(p, x, solves, false, warnings, s))
+}
+
+/// How many times an exact candidate that breaks an inequality is rebuilt
+/// with that inequality held at its bound.
+pub(super) const REPAIRS: usize = 4;
+
+/// The exact solution of levels `0..upto` on `active`, accepted by
+/// `accept`; an inequality it breaks is added to the active set at the
+/// bound it passed and the solution rebuilt, up to [`REPAIRS`] times.
+/// Returns it with the active set it was built on.
+pub(super) fn repaired(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    active: &ActiveSet,
+    upto: usize,
+    s: &Settings,
+    eq: &Affine,
+    accept: impl Fn(&DVector<f64>, &[Vec<f64>]) -> bool,
+) -> Option<(DVector<f64>, ActiveSet)> {
+    let mut active = active.clone();
+    for _ in 0..=REPAIRS {
+        let x = exact(p, fixed, &active, upto, s, eq);
+        if accept(&x, fixed) {
+            return Some((x, active));
+        }
+        if !x.iter().all(|v| v.is_finite()) || !hold_broken(p, fixed, &x, upto, s, &mut active) {
+            return None;
+        }
+    }
+    None
+}
+
+/// Adds to `active` the inequality x breaks most (hard rows, rows of the
+/// solved levels met at their optimum, rows of the level being solved),
+/// held at the bound it passed; false if x breaks none.
+pub(super) fn hold_broken(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    x: &DVector<f64>,
+    upto: usize,
+    s: &Settings,
+    active: &mut ActiveSet,
+) -> bool {
+    let side = |e: f64| if e > 0.0 { Side::Upper } else { Side::Lower };
+    // (excess, level, row)
+    let mut worst: Option<(f64, Option<usize>, usize)> = None;
+    let mut consider = |e: f64, level: Option<usize>, row: usize| {
+        if worst.is_none_or(|w| e.abs() > w.0.abs()) {
+            worst = Some((e, level, row));
+        }
+    };
+    for (i, (r, held)) in p.hard.iter().zip(&active.hard).enumerate() {
+        let e = r.excess(x);
+        if !r.is_equality() && held.is_none() && e.abs() > s.feasibility {
+            consider(e, None, i);
+        }
+    }
+    for k in 0..upto {
+        for (i, r) in p.levels[k].iter().enumerate() {
+            let optimum = fixed.get(k).map_or(0.0, |e| e[i]);
+            let e = r.excess(x);
+            if !r.is_equality()
+                && active.levels[k][i].is_none()
+                && optimum.abs() <= s.band
+                && e.abs() > s.band
+            {
+                consider(e, Some(k), i);
+            }
+        }
+    }
+    match worst {
+        Some((e, None, i)) => active.hard[i] = Some(side(e)),
+        Some((e, Some(k), i)) => active.levels[k][i] = Some(side(e)),
+        None => return false,
+    }
+    true
+}
+
+pub(super) fn check(p: &Program) -> Result<(), QpError> {
+    let rows = p.hard.iter().chain(p.levels.iter().flatten());
+    for r in rows {
+        if r.a.len() != p.n {
+            return Err(QpError::Size(format!(
+                "row `{}` has {} coefficients; x has {}",
+                r.name,
+                r.a.len(),
+                p.n
+            )));
+        }
+        if !(r.a.iter().all(|v| v.is_finite()) && r.lower <= r.upper)
+            || r.lower.is_nan()
+            || r.upper.is_nan()
+            || r.lower == f64::INFINITY
+            || r.upper == f64::NEG_INFINITY
+        {
+            return Err(QpError::Size(format!(
+                "row `{}` is not finite or has lower > upper ({} > {})",
+                r.name, r.lower, r.upper
+            )));
+        }
+    }
+    if p.weights.len() != p.n {
+        return Err(QpError::Size(format!(
+            "{} regularisation weights; x has {}",
+            p.weights.len(),
+            p.n
+        )));
+    }
+    Ok(())
+}
+
+pub(super) fn excesses(rows: &[Row], x: &DVector<f64>) -> Vec<f64> {
+    rows.iter().map(|r| r.excess(x)).collect()
+}
+
+pub(super) fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|e| e * e).sum::<f64>().sqrt()
+}
+
+/// The bounds a row of a solved level keeps: its optimal excess widened by
+/// `band`.
+pub(super) fn held_bounds(row: &Row, excess: f64, band: f64) -> (f64, f64) {
+    if row.is_equality() {
+        let v = row.lower + excess;
+        (v - band, v + band)
+    } else {
+        (
+            row.lower - (-excess).max(0.0) - band,
+            row.upper + excess.max(0.0) + band,
+        )
+    }
+}
+
+/// Satisfies the hard rows and keeps every solved level at its optimum.
+pub(super) fn admissible(p: &Program, fixed: &[Vec<f64>], x: &DVector<f64>, s: &Settings) -> bool {
+    if !x.iter().all(|v| v.is_finite()) {
+        return false;
+    }
+    if p.hard.iter().any(|r| r.excess(x).abs() > s.feasibility) {
+        return false;
+    }
+    fixed.iter().zip(&p.levels).all(|(e, rows)| {
+        rows.iter().zip(e).all(|(r, &e)| {
+            let (lo, hi) = held_bounds(r, e, s.band);
+            let v = r.a.dot(x);
+            v >= lo && v <= hi
+        })
+    })
+}
+
+/// Satisfies the hard rows, and no level is worse than its interior-point
+/// optimum by more than the fraction `verify` of it plus `band`: the
+/// interior-point optimum of a level uses the bands of the levels above,
+/// and where the limits make the problem stiff that buys it slightly more
+/// than the exact optimum gets; a level the interior-point solve met stays
+/// met to `band`.
+pub(super) fn polished(p: &Program, fixed: &[Vec<f64>], x: &DVector<f64>, s: &Settings) -> bool {
+    x.iter().all(|v| v.is_finite())
+        && p.hard.iter().all(|r| r.excess(x).abs() <= s.feasibility)
+        && fixed
+            .iter()
+            .zip(&p.levels)
+            .all(|(e, rows)| norm(&excesses(rows, x)) <= norm(e) * (1.0 + s.verify) + s.band)
+}
+
+/// The sides held at x: hard inequalities and rows of solved levels within
+/// `active` of their (held) bound.
+pub(super) fn active_set(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    x: &DVector<f64>,
+    s: &Settings,
+) -> ActiveSet {
+    let side = |r: &Row, lo: f64, hi: f64| {
+        if r.is_equality() {
+            return None;
+        }
+        let v = r.a.dot(x);
+        if hi.is_finite() && hi - v <= s.active {
+            Some(Side::Upper)
+        } else if lo.is_finite() && v - lo <= s.active {
+            Some(Side::Lower)
+        } else {
+            None
+        }
+    };
+    ActiveSet {
+        hard: p.hard.iter().map(|r| side(r, r.lower, r.upper)).collect(),
+        levels: p
+            .levels
+            .iter()
+            .enumerate()
+            .map(|(k, rows)| {
+                rows.iter()
+                    .enumerate()
+                    .map(|(i, r)| match fixed.get(k) {
+                        Some(e) => {
+                            let e = e[i];
+                            side(r, r.lower - (-e).max(0.0), r.upper + e.max(0.0))
+                        }
+                        None => side(r, r.lower, r.upper),
+                    })
+                    .collect()
+            })
+            .collect(),
+    }
+}

@@ -1,0 +1,158 @@
+//! The compass search's moves, the contact configuration of a candidate
+//! and the horizon simulation that decides its feasibility.
+
+use nalgebra::SVector;
+
+use crate::control::controller::HoldPosture;
+use crate::model::Model;
+use crate::plan::search::{Candidate, Coordinate, Point, Searcher, TouchdownOrder};
+use crate::sim::record::Discard;
+use crate::sim::simulate::{SimConfig, simulate};
+
+impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
+    pub(super) fn clamp_joints(&self, joints: &[f64]) -> Vec<f64> {
+        let m = self.spec.limit_margin.radians();
+        self.model
+            .info()
+            .joints
+            .iter()
+            .zip(joints)
+            .map(|(j, &a)| a.clamp(j.lower + m, (j.upper - m).max(j.lower + m)))
+            .collect()
+    }
+
+    /// Compass search from a feasible start.
+    pub(super) fn descend(
+        &mut self,
+        mut x: Point,
+        mut best: Candidate,
+        history: &mut Vec<f64>,
+    ) -> (Point, Candidate) {
+        let joints = x.joints.len();
+        let mut step = self.spec.first_step.radians();
+        let mut speed_step = self.spec.speed_step;
+        let last = self.spec.last_step.radians();
+        let first_foot = self.spec.touchdown == TouchdownOrder::FirstFoot;
+        while step >= last && self.evaluations < self.spec.max_evaluations {
+            let mut improved = false;
+            // Coordinates: inclination (first foot only), angles, speeds.
+            let mut coordinates = Vec::new();
+            if first_foot {
+                coordinates.push(Coordinate::Inclination);
+            }
+            coordinates.extend((0..joints).map(Coordinate::Angle));
+            if self.spec.speeds {
+                coordinates.extend((0..joints).map(Coordinate::Speed));
+            }
+            for &k in &coordinates {
+                for sign in [1.0, -1.0] {
+                    let mut y = x.clone();
+                    match k {
+                        Coordinate::Inclination => {
+                            y.inclination = (y.inclination + sign * step)
+                                .clamp(self.fall.inclination.0, self.fall.inclination.1)
+                        }
+                        Coordinate::Angle(j) => {
+                            y.joints[j] += sign * step;
+                            y.joints = self.clamp_joints(&y.joints);
+                        }
+                        Coordinate::Speed(j) => {
+                            let u = self.model.info().joints[j].max_speed;
+                            y.speeds[j] = (y.speeds[j] + sign * speed_step).clamp(-u, u);
+                        }
+                    }
+                    if y == x {
+                        continue;
+                    }
+                    let Some(c) = self.evaluate(&y) else { continue };
+                    if c.cost < best.cost - 1e-12 * best.cost.abs() {
+                        let c = self.feasible(c);
+                        if c.infeasible.is_empty() {
+                            x = y;
+                            best = c;
+                            history.push(best.cost);
+                            improved = true;
+                            break;
+                        }
+                    }
+                }
+            }
+            if !improved {
+                step *= 0.5;
+                speed_step *= 0.5;
+            }
+        }
+        (x, best)
+    }
+
+    /// q at a candidate with the first foot at the origin; `None` when
+    /// the feet cannot be levelled (both at once) in the inclination range.
+    pub(super) fn configuration(&self, x: &Point) -> Option<SVector<f64, N>> {
+        let info = self.model.info();
+        let mut q = SVector::<f64, N>::zeros();
+        for (j, &a) in info.joints.iter().zip(&x.joints) {
+            q[j.coordinate] = a;
+        }
+        let (a, b) = self.feet;
+        let height_difference = |theta: f64, q: &mut SVector<f64, N>| {
+            q[2] = theta;
+            self.model.point_position(a, q).y - self.model.point_position(b, q).y
+        };
+        q[2] = match self.spec.touchdown {
+            TouchdownOrder::FirstFoot => x.inclination,
+            TouchdownOrder::BothAtOnce => {
+                let (mut lo, mut hi) = self.fall.inclination;
+                let (flo, fhi) = (height_difference(lo, &mut q), height_difference(hi, &mut q));
+                if flo * fhi > 0.0 {
+                    return None;
+                }
+                for _ in 0..60 {
+                    let mid = 0.5 * (lo + hi);
+                    if flo * height_difference(mid, &mut q) <= 0.0 {
+                        hi = mid;
+                    } else {
+                        lo = mid;
+                    }
+                }
+                0.5 * (lo + hi)
+            }
+        };
+        let p = self.model.point_position(a, &q);
+        q[0] -= p.x;
+        q[1] -= p.y;
+        Some(q)
+    }
+
+    /// The candidate with the horizon simulated: infeasible if a protected
+    /// point reaches the ground (or the run fails) within the horizon.
+    pub(super) fn feasible(&mut self, mut c: Candidate) -> Candidate {
+        if !c.infeasible.is_empty() || !self.check_horizon {
+            return c;
+        }
+        self.simulations += 1;
+        let config = SimConfig {
+            duration: self.spec.horizon,
+            output_interval: self.spec.horizon,
+            ..self.config.clone()
+        };
+        let q = SVector::<f64, N>::from_column_slice(&c.q);
+        let qd = SVector::<f64, N>::from_column_slice(&c.qd_minus);
+        let mut hold = HoldPosture {
+            joints: self.model.info().joints.len(),
+        };
+        let (_, error) = simulate(
+            self.model,
+            &q,
+            &qd,
+            &config,
+            self.surface,
+            &mut hold,
+            &mut Discard,
+        );
+        if let Some(e) = error {
+            c.infeasible
+                .push(format!("within {} s of the impact: {e}", self.spec.horizon));
+        }
+        c
+    }
+}
