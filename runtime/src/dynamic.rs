@@ -15,6 +15,23 @@ use crate::plan::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec,
 use crate::sim::record::{Observer, Summary};
 use crate::sim::simulate::{SimConfig, SimError, simulate};
 
+/// The bodies' poses and Jacobians are all the size-erased in-joint
+/// impulses need ([`crate::dynamics::in_joint::in_joint_impulses_dyn`]).
+impl<T: DynModel + ?Sized> crate::dynamics::in_joint::ErasedBodies for T {
+    fn info(&self) -> &ModelInfo {
+        DynModel::info(self)
+    }
+    fn dof(&self) -> usize {
+        DynModel::dof(self)
+    }
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>> {
+        DynModel::body_poses(self, q)
+    }
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>> {
+        DynModel::body_jacobians(self, q)
+    }
+}
+
 /// Model quantities with run-time sizes. `q` and `qd` have `dof()` entries.
 pub trait DynModel: Send + Sync {
     fn name(&self) -> String;

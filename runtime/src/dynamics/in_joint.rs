@@ -34,7 +34,6 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
 
-use crate::dynamic::DynModel;
 use crate::model::{JointKind, Model, ModelInfo};
 
 /// A force impulse split along a link axis a and its normal ẑ × a.
@@ -305,10 +304,22 @@ fn with_rotors(info: &ModelInfo, delta_qd: &[f64], stops: &[(usize, f64)]) -> Ve
     all
 }
 
+/// What [`in_joint_impulses_dyn`] needs of a size-erased model. Every
+/// `DynModel` has it (implemented in `crate::dynamic`, the layer above, so
+/// that this one does not import it).
+pub trait ErasedBodies {
+    fn info(&self) -> &ModelInfo;
+    fn dof(&self) -> usize;
+    /// T(q): per body [x, y, φ] of the centre of mass.
+    fn body_poses(&self, q: &[f64]) -> Vec<Vector3<f64>>;
+    /// T̄(q) per body, each 3 × dof.
+    fn body_jacobians(&self, q: &[f64]) -> Vec<DMatrix<f64>>;
+}
+
 /// [`in_joint_impulses`] for a size-erased model (`q`, `delta_qd`: dof
 /// entries each).
 pub fn in_joint_impulses_dyn(
-    model: &dyn DynModel,
+    model: &(impl ErasedBodies + ?Sized),
     q: &[f64],
     delta_qd: &[f64],
     contacts: &[(usize, Vector2<f64>)],

@@ -10,14 +10,15 @@
 //!   an SVD of only the tall side per level ([`complement::of`]).
 //!
 //! They stay two functions: merged, one of them would change its numbers
-//! (the padded SVD of the first loses accuracy on the second's systems,
-//! see [`priority_solve`]), and both the controller's records and the
+//! (the padded SVD of the first was seen to lose accuracy on the second's
+//! systems, see `level_step`), and both the controller's records and the
 //! pre-landing optimum are kept bit for bit.
 
 use nalgebra::{DMatrix, DVector};
 
 use super::complement;
 
+/// What became of one prioritized row in [`prioritized`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum RowStatus {
     Independent,
