@@ -1,17 +1,18 @@
-//! The import graph has no circle: each crate's top-level modules form
+//! The import graph of `src/` has no circle: its top-level modules form
 //! layers, and a module names (`crate::…`) only modules of its own layer or
 //! below (ARCHITECTURE.md, "Layers"). A new top-level module must be given
 //! a layer here; a name the crate root re-exports counts as the module it
-//! comes from.
+//! comes from. The runtime's layers (and its submodules') are checked by
+//! its own unit test, `runtime/src/layers.rs`.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::common::MANIFEST_DIR;
 
-/// The runtime's layers, lowest first.
+/// Layers as the runtime has them, lowest first (for the check's own test).
 const RUNTIME: &[&str] = &[
-    "model", "dynamics", "contact", "control", "sim", "plan", "dynamic",
+    "model", "numerics", "dynamics", "contact", "control", "sim", "plan", "dynamic",
 ];
 
 /// The top-level crate's layers, lowest first (`models`, `generated_model`
@@ -180,9 +181,7 @@ fn violations(src: &Path, layers: &[&str]) -> Vec<String> {
 
 #[test]
 fn no_module_imports_a_layer_above_its_own() {
-    let root = Path::new(MANIFEST_DIR);
-    let mut bad = violations(&root.join("runtime/src"), RUNTIME);
-    bad.extend(violations(&root.join("src"), CATLAND));
+    let bad = violations(&Path::new(MANIFEST_DIR).join("src"), CATLAND);
     assert!(bad.is_empty(), "upward imports:\n{}", bad.join("\n"));
 }
 
@@ -197,7 +196,7 @@ fn the_check_sees_upward_imports_in_every_form() {
     let bad = file_violations("f.rs", "control", text, RUNTIME, &reexported);
     assert_eq!(bad.len(), 3, "{bad:#?}");
     assert!(
-        bad[0].starts_with("f.rs:4: `control` (layer 3) names `plan`"),
+        bad[0].starts_with("f.rs:4: `control` (layer 4) names `plan`"),
         "{}",
         bad[0]
     );
