@@ -920,6 +920,79 @@ fn phases_follow_scripted_time_touches_and_the_stop_signal() {
     );
 }
 
+/// `Calm` starts wait their own time: two in a row start one `time` apart
+/// (not both at once), a fast COM restarts the wait, and a
+/// `hold_posture` phase sends zero speed and no feed-forward at the angles
+/// it started with, recorded as `posture_held`, not as the stop signal.
+#[test]
+fn calm_starts_wait_their_own_time_and_a_held_posture_is_recorded() {
+    let model = cat7::Model;
+    let info = model.info();
+    let rear = info.point_index("rear_tip").unwrap();
+    let front = info.point_index("front_tip").unwrap();
+    let phase = |name: &str, start: PhaseStart, hold_posture: bool| PhaseSpec {
+        name: name.into(),
+        start,
+        goals: vec![goal("waist", joint("qw"), 0.5, Law::timed(Some(0.05)))],
+        hold: vec![],
+        hold_posture,
+        stop_below_com_speed: None,
+    };
+    let calm = || PhaseStart::Calm {
+        speed: 0.5,
+        time: 0.03,
+    };
+    let phases = [
+        phase("bounce", PhaseStart::Immediately, true),
+        phase("first", calm(), false),
+        phase("second", calm(), false),
+    ];
+    let mut controller = SemiFlatController::new(
+        model,
+        &phases,
+        PlannedGround::Rigid { level: 0.0 },
+        config(),
+    )
+    .unwrap();
+    let records = controller.records();
+    let mut q = [0.0; 8];
+    q[1] = 0.3;
+    q[3] = 0.2;
+    let fast = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let slow = [0.0, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let open = [contact(rear, "open"), contact(front, "open")];
+    // (t, q̇, expected phase)
+    let script: [(f64, &[f64], &str); 9] = [
+        (0.00, &fast, "bounce"),
+        (0.01, &slow, "bounce"), // calm from here
+        (0.02, &fast, "bounce"), // not any more
+        (0.03, &slow, "bounce"), // calm again from 0.03
+        (0.05, &slow, "bounce"),
+        (0.06, &slow, "first"), // 0.03 s calm
+        (0.07, &slow, "first"), // the second's wait starts here
+        (0.09, &slow, "first"),
+        (0.10, &slow, "second"),
+    ];
+    for (t, qd, expected) in script {
+        let c = controller.command(&observation(t, &q, qd, &open)).unwrap();
+        assert_eq!(controller.phase(), Some(expected), "t = {t}");
+        if expected == "bounce" {
+            assert!(
+                c.velocity.iter().chain(&c.feedforward).all(|v| *v == 0.0),
+                "{c:?}"
+            );
+            let reference = c.reference.as_ref().expect("a reference");
+            assert_eq!(reference[0], 0.2, "the waist's angle at the phase start");
+        }
+    }
+    let records = records.lock().unwrap();
+    assert!(records.iter().all(|r| !r.stopped));
+    assert_eq!(
+        records.iter().map(|r| r.posture_held).collect::<Vec<_>>(),
+        [true, true, true, true, true, false, false, false, false]
+    );
+}
+
 /// The semi-flat controller in closed loop on cat7's double rigid contact
 /// (`scenarios/stand_rigid_semiflat.ron`): a goal set that holds the stance
 /// is met at every update to 1e-9, with no clamp, for a whole second; the

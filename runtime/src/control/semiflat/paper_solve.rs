@@ -311,6 +311,7 @@ fn finish<M: Model<N>, const N: usize>(
         command: Vec::new(),
         feedforward: Vec::new(),
         stopped: false,
+        posture_held: false,
         predicted: false,
         qp: None,
     };

@@ -196,6 +196,8 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 break;
             }
             self.current += 1;
+            // A later `Calm` start waits its own time from here.
+            self.calm_since = None;
         }
     }
 
@@ -316,7 +318,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             solution.command.reference = self.held_posture.as_ref().map(|(_, a)| a.clone());
             solution.record.command = zeros.clone();
             solution.record.feedforward = zeros;
-            solution.record.stopped = true;
+            solution.record.posture_held = true;
         }
         self.previous.clone_from(&solution.command.velocity);
         self.records

@@ -155,6 +155,11 @@ pub struct UpdateRecord {
     pub feedforward: Vec<f64>,
     /// The stop signal commanded zero speed.
     pub stopped: bool,
+    /// The phase holds the posture it started in with the servos alone
+    /// (`hold_posture`): the command sent was zero speed and no
+    /// feed-forward at those angles; q̈, τ and the goals are the solve's,
+    /// not sent.
+    pub posture_held: bool,
     /// Planned from the state predicted at t + h
     /// ([`SemiFlatConfig::predict_delay`]); q̈ and the goal residuals are
     /// those of that state.

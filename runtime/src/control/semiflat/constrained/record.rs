@@ -116,6 +116,7 @@ pub(super) fn update_record<const N: usize>(
         command: Vec::new(),
         feedforward: Vec::new(),
         stopped: false,
+        posture_held: false,
         predicted: false,
         qp: Some(qp_record),
     };
