@@ -86,6 +86,36 @@ pub struct ControllerStatus {
     pub max_residual: f64,
 }
 
+/// Why a controller could not command: its own typed error (e.g. a
+/// `SemiFlatError`), shared so that the simulator's error stays `Clone`.
+/// Two are equal when they say the same.
+#[derive(Clone, Debug)]
+pub struct ControllerError(std::sync::Arc<dyn std::error::Error + Send + Sync>);
+
+impl ControllerError {
+    pub fn new(error: impl std::error::Error + Send + Sync + 'static) -> Self {
+        ControllerError(std::sync::Arc::new(error))
+    }
+}
+
+impl std::fmt::Display for ControllerError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for ControllerError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for ControllerError {
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
+}
+
 pub trait Controller: Send {
     /// Name used in outputs.
     fn name(&self) -> String;
@@ -94,7 +124,7 @@ pub trait Controller: Send {
         true
     }
     /// The command for the state sampled at `observation.t`.
-    fn command(&mut self, observation: &Observation) -> Result<Command, String>;
+    fn command(&mut self, observation: &Observation) -> Result<Command, ControllerError>;
     /// About the last update; the simple controllers have only a name.
     fn status(&self) -> ControllerStatus {
         ControllerStatus {
@@ -114,7 +144,7 @@ impl Controller for HoldPosture {
     fn name(&self) -> String {
         "hold".into()
     }
-    fn command(&mut self, _: &Observation) -> Result<Command, String> {
+    fn command(&mut self, _: &Observation) -> Result<Command, ControllerError> {
         Ok(Command::zero(self.joints))
     }
 }
@@ -132,7 +162,7 @@ impl Controller for Passive {
     fn powered(&self) -> bool {
         false
     }
-    fn command(&mut self, _: &Observation) -> Result<Command, String> {
+    fn command(&mut self, _: &Observation) -> Result<Command, ControllerError> {
         Ok(Command::zero(self.joints))
     }
 }
@@ -220,7 +250,7 @@ impl Controller for ReplayTable {
     fn name(&self) -> String {
         "replay".into()
     }
-    fn command(&mut self, observation: &Observation) -> Result<Command, String> {
+    fn command(&mut self, observation: &Observation) -> Result<Command, ControllerError> {
         let row = self.times.partition_point(|&t| t <= observation.t + 1e-12);
         Ok(match row {
             0 => Command::zero(self.joints),

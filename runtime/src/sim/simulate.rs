@@ -150,8 +150,12 @@ pub enum SimError {
         rows: String,
         violation: f64,
     },
-    #[error("at t = {t:.6} s: the controller failed: {message}")]
-    Controller { t: f64, message: String },
+    #[error("at t = {t:.6} s: the controller failed: {source}")]
+    Controller {
+        t: f64,
+        #[source]
+        source: crate::control::controller::ControllerError,
+    },
     #[error("model `{0}` can only be simulated as generated code (rebuild with it in models/)")]
     Unsupported(String),
     #[error("writing output: {0}")]
@@ -637,7 +641,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             let command = self
                 .controller
                 .command(&obs)
-                .map_err(|message| SimError::Controller { t, message })?;
+                .map_err(|source| SimError::Controller { t, source })?;
             self.schedule.push(t + self.config.control_delay, command);
         }
         if self.schedule.next_change().is_some_and(|at| due(at, t)) {

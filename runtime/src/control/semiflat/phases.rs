@@ -355,10 +355,13 @@ impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
         "semiflat".into()
     }
 
-    fn command(&mut self, observation: &Observation) -> Result<Command, String> {
+    fn command(
+        &mut self,
+        observation: &Observation,
+    ) -> Result<Command, crate::control::controller::ControllerError> {
         self.update(observation)
             .map(|s| s.command)
-            .map_err(|e| e.to_string())
+            .map_err(crate::control::controller::ControllerError::new)
     }
 
     fn status(&self) -> crate::control::controller::ControllerStatus {
