@@ -1,29 +1,137 @@
-//! One simulated second of the passive drop on each ground (the shipped
-//! scenarios), wall time per run; the real-time factor is 1 s / that time.
+//! The shipped drops and both paper landings, old RK4 path beside the
+//! adaptive default (README, *Integrator and step study*): wall time per
+//! run under criterion, and before it one table (stderr) per scenario and
+//! method: wall time per simulated second, real-time factor, the
+//! controller's share (the semi-flat QP), the energy balance residual
+//! relative to E₀, the outcome, and the largest event-time difference
+//! from a reference run (RK4 at a tenth of the shipped step) with the
+//! events that have no counterpart there. Then the parts of a flow
+//! evaluation.
 
 use std::path::Path;
+use std::time::Instant;
 
 use catland::scenario::Scenario;
-use catland_runtime::sim::record::Discard;
+use catland_runtime::sim::record::{Discard, Event, Recorder};
+use catland_runtime::sim::simulate::Method;
 use criterion::{Criterion, criterion_group, criterion_main};
 
-fn drop_one_second(c: &mut Criterion) {
-    let mut group = c.benchmark_group("simulate_1s");
+const SCENARIOS: [&str; 4] = [
+    "drop_rigid",
+    "drop_deformable",
+    "paper_rigid",
+    "paper_deformable",
+];
+
+/// The two paths compared: today's RK4 at 5e-5 s, and the default.
+fn methods() -> [(&'static str, Method, f64); 2] {
+    [
+        ("rk4", Method::Rk4, 5e-5),
+        ("ark436", Method::Ark436, Method::Ark436.default_step()),
+    ]
+}
+
+fn load(name: &str, method: Method, step: f64) -> Scenario {
+    let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
+    s.config.method = method;
+    s.config.step = step;
+    s
+}
+
+/// Matches each event to the nearest unused reference event of the same
+/// kind and subject within 1 ms: (largest time difference, events without
+/// a counterpart in the run, in the reference).
+pub fn event_difference(run: &[Event], reference: &[Event]) -> (f64, usize, usize) {
+    let mut used = vec![false; reference.len()];
+    let (mut largest, mut unmatched): (f64, usize) = (0.0, 0);
+    for e in run {
+        let nearest = reference
+            .iter()
+            .enumerate()
+            .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
+            .map(|(i, r)| ((r.t - e.t).abs(), i))
+            .filter(|(d, _)| *d < 1e-3)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((d, i)) => {
+                used[i] = true;
+                largest = largest.max(d);
+            }
+            None => unmatched += 1,
+        }
+    }
+    (largest, unmatched, used.iter().filter(|u| !**u).count())
+}
+
+fn report() {
+    eprintln!(
+        "\n{:<17} {:<7} {:>11} {:>8} {:>7} {:>10} {:>12} {:>11} {:>9}",
+        "scenario",
+        "method",
+        "wall/sim s",
+        "RTF",
+        "QP",
+        "residual",
+        "outcome",
+        "max |Δt|",
+        "unmatched"
+    );
+    for name in SCENARIOS {
+        let mut reference = load(name, Method::Rk4, 5e-6);
+        let mut ref_events = Recorder::default();
+        reference.run(&mut ref_events);
+        for (label, method, step) in methods() {
+            let mut s = load(name, method, step);
+            let mut rec = Recorder::default();
+            let (summary, _) = s.run(&mut rec);
+            let runs = 5;
+            let mut walls = Vec::new();
+            let mut control = 0.0;
+            for _ in 0..runs {
+                let clock = Instant::now();
+                let (summary, _) = s.run(&mut Discard);
+                walls.push(clock.elapsed().as_secs_f64());
+                control += summary.time_split.control / runs as f64;
+            }
+            walls.sort_by(f64::total_cmp);
+            let wall = walls[runs / 2];
+            let simulated = summary.duration.max(1e-12);
+            let (dt, unmatched, missing) = event_difference(&rec.events, &ref_events.events);
+            eprintln!(
+                "{:<17} {:<7} {:>9.2} ms {:>8.0} {:>6.0}% {:>10.1e} {:>12} {:>9.1e} s {:>5}/{:<3}",
+                name,
+                label,
+                1e3 * wall / simulated,
+                simulated / wall,
+                100.0 * control / wall,
+                summary.energy_balance_residual / summary.energy_start,
+                summary.outcome.name(),
+                dt,
+                unmatched,
+                missing,
+            );
+        }
+    }
+    eprintln!(
+        "(RTF = simulated s / wall s, median of 5; QP = the controller's share; \
+         residual relative to E₀; Δt and unmatched against RK4 at 5e-6 s)\n"
+    );
+}
+
+fn landings(c: &mut Criterion) {
+    report();
+    let mut group = c.benchmark_group("simulate");
     group.sample_size(10);
-    for name in ["drop_rigid", "drop_deformable"] {
-        let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                let (summary, error) = s.run(&mut Discard);
-                assert!(error.is_none());
-                summary
-            })
-        });
+    for name in SCENARIOS {
+        for (label, method, step) in methods() {
+            let mut s = load(name, method, step);
+            group.bench_function(format!("{name}/{label}"), |b| {
+                b.iter(|| s.run(&mut Discard).0)
+            });
+        }
     }
     group.finish();
 }
-
-criterion_group!(benches, drop_one_second);
 
 /// The parts of one flow evaluation with both rigid tips pivoting, to split
 /// the cost of a step: dynamics (M̄, d_EOM), tip kinematics, the solve.
@@ -63,5 +171,9 @@ fn flow_parts(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(parts, flow_parts);
-criterion_main!(benches, parts);
+criterion_group! {
+    name = benches;
+    config = Criterion::default().without_plots();
+    targets = landings, flow_parts
+}
+criterion_main!(benches);

@@ -19,7 +19,7 @@ use catland_runtime::plan::prelanding::{PreLandingResult, PreLandingSpec};
 use catland_runtime::sim::flow::Stabilization;
 use catland_runtime::sim::outcome::OutcomeSpec;
 use catland_runtime::sim::record::{Observer, Summary};
-use catland_runtime::sim::simulate::{SimConfig, SimError, SpeedLimit};
+use catland_runtime::sim::simulate::{Method, SimConfig, SimError, SpeedLimit};
 use serde::Deserialize;
 
 /// The scenario file as written.
@@ -241,9 +241,17 @@ pub struct ControlSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IntegratorSpec {
-    /// RK4 step, s.
-    #[serde(default = "default_step")]
-    pub step: f64,
+    /// `Ark436` (default), `Ark324`, `ImexEuler` or `Rk4` (README,
+    /// *Integrator and step study*).
+    #[serde(default = "default_method")]
+    pub method: Method,
+    /// Largest step, s; default: the method's (RK4 5e-5, the others 1e-2).
+    #[serde(default)]
+    pub step: Option<f64>,
+    /// Local error tolerance of the adaptive methods (m, rad, m/s, rad/s,
+    /// relative to 1 + |y|).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
     /// Event location bracket, s.
     #[serde(default = "default_event_tolerance")]
     pub event_tolerance: f64,
@@ -255,13 +263,18 @@ pub struct IntegratorSpec {
     pub energy_tolerance: f64,
 }
 
+fn default_method() -> Method {
+    SimConfig::default().method
+}
+
+fn default_tolerance() -> f64 {
+    SimConfig::default().tolerance
+}
+
 fn default_energy_tolerance() -> f64 {
     1e-6
 }
 
-fn default_step() -> f64 {
-    5e-5
-}
 fn default_event_tolerance() -> f64 {
     1e-9
 }
@@ -269,7 +282,9 @@ fn default_event_tolerance() -> f64 {
 impl Default for IntegratorSpec {
     fn default() -> Self {
         IntegratorSpec {
-            step: default_step(),
+            method: default_method(),
+            step: None,
+            tolerance: default_tolerance(),
             energy_tolerance: default_energy_tolerance(),
             event_tolerance: default_event_tolerance(),
             locate_saturation: true,
@@ -838,7 +853,12 @@ fn sim_config(
         Some(p) => positive(sub("control", "period"), p)?,
         None => delay,
     };
-    let step = positive(sub("integrator", "step"), spec.integrator.step)?;
+    let method = spec.integrator.method;
+    let step = positive(
+        sub("integrator", "step"),
+        spec.integrator.step.unwrap_or(method.default_step()),
+    )?;
+    let tolerance = positive(sub("integrator", "tolerance"), spec.integrator.tolerance)?;
     let event_tolerance = positive(
         sub("integrator", "event_tolerance"),
         spec.integrator.event_tolerance,
@@ -855,7 +875,9 @@ fn sim_config(
     }
     Ok(SimConfig {
         duration,
+        method,
         step,
+        tolerance,
         event_tolerance,
         output_interval: positive(sub("output", "interval"), spec.output.interval)?,
         control_period: period,

@@ -100,13 +100,65 @@ struct Margins {
 impl EventValues {
     /// The events between `self` (start of a step) and `after` (same modes).
     pub fn crossed(&self, after: &EventValues) -> Vec<EventKind> {
+        let mut out = Vec::new();
+        self.crossed_into(after, &mut out);
+        out
+    }
+
+    /// Makes `self` a copy of `other` (reusing its buffer).
+    pub fn copy_from(&mut self, other: &EventValues) {
+        self.values.clear();
+        self.values.extend_from_slice(&other.values);
+    }
+
+    /// [`EventValues::crossed`] into a reused buffer.
+    pub fn crossed_into(&self, after: &EventValues, out: &mut Vec<EventKind>) {
         debug_assert_eq!(self.values.len(), after.values.len());
+        out.clear();
+        out.extend(
+            self.values
+                .iter()
+                .zip(&after.values)
+                .filter(|((_, b, c), (_, a, _))| triggered(*c, *b, *a))
+                .map(|((k, ..), _)| *k),
+        );
+    }
+
+    /// Whether any event lies between `self` (start of a step) and `after`.
+    pub fn any_crossed(&self, after: &EventValues) -> bool {
         self.values
             .iter()
             .zip(&after.values)
-            .filter(|((_, b, c), (_, a, _))| triggered(*c, *b, *a))
-            .map(|((k, ..), _)| *k)
-            .collect()
+            .any(|((_, b, c), (_, a, _))| triggered(*c, *b, *a))
+    }
+
+    /// The secant estimate (as a fraction of the bracket) of the earliest
+    /// crossing between `lo` (nothing crossed since `self`, the step's
+    /// start) and `hi` (something crossed), each end's distance from the
+    /// threshold scaled by its Illinois weight. Each crossing's threshold
+    /// is where [`triggered`] switches: −margin, 0, or (for a tip already
+    /// below the surface) its start value − margin.
+    pub fn secant(&self, lo: &EventValues, hi: &EventValues, weights: (f64, f64)) -> f64 {
+        let mut earliest: f64 = 1.0;
+        for (((_, before, crossing), (_, g_lo, _)), (_, g_hi, _)) in
+            self.values.iter().zip(&lo.values).zip(&hi.values)
+        {
+            if !triggered(*crossing, *before, *g_hi) {
+                continue;
+            }
+            let threshold = match *crossing {
+                Crossing::Falling(m) => -m,
+                Crossing::Either => 0.0,
+                Crossing::Entering(m) if *before > -m => -m,
+                Crossing::Entering(m) => before - m,
+            };
+            let (a, b) = (weights.0 * (g_lo - threshold), weights.1 * (g_hi - threshold));
+            let fraction = if a != b { a / (a - b) } else { 0.5 };
+            if fraction.is_finite() {
+                earliest = earliest.min(fraction.clamp(0.0, 1.0));
+            }
+        }
+        earliest
     }
 }
 
@@ -128,7 +180,24 @@ pub fn event_values<M: Model<N>, const N: usize>(
     flow: &Flow<N>,
     switches: EventSwitches,
 ) -> EventValues {
-    let mut values = Vec::with_capacity(4 * modes.contacts.len() + 3 * modes.joints.len() + 8);
+    let mut out = EventValues {
+        values: Vec::with_capacity(4 * modes.contacts.len() + 3 * modes.joints.len() + 8),
+    };
+    event_values_into(system, x, modes, flow, switches, &mut out);
+    out
+}
+
+/// [`event_values`] into a reused buffer (no allocation once it has grown).
+pub fn event_values_into<M: Model<N>, const N: usize>(
+    system: &System<M, N>,
+    x: &Continuous<N>,
+    modes: &Modes,
+    flow: &Flow<N>,
+    switches: EventSwitches,
+    out: &mut EventValues,
+) {
+    let values = &mut out.values;
+    values.clear();
     let mut push = |k, g, c| values.push((k, g, c));
     let m = Margins {
         position: 1e-9,
@@ -264,5 +333,4 @@ pub fn event_values<M: Model<N>, const N: usize>(
             );
         }
     }
-    EventValues { values }
 }

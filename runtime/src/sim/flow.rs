@@ -360,6 +360,41 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         rows
     }
 
+    /// The closed rows at `q` with zero right-hand sides (what an implicit
+    /// stage's constrained response G(q) τ keeps: [`crate::sim::integrator`]);
+    /// a sliding contact's force along n − μ s t, as in [`System::closed_rows`].
+    pub fn stage_rows(&self, q: &SVector<f64, N>, modes: &Modes) -> ConstraintRows<N> {
+        let mu = self.sliding_friction();
+        let mut rows = ConstraintRows::empty();
+        for (i, mode) in modes.contacts.iter().enumerate() {
+            match *mode {
+                ContactMode::Pivot { .. } => {
+                    let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(self.tips[i], q);
+                    rows.push(&jac, &Vector2::zeros());
+                }
+                ContactMode::Slide { direction, .. } => {
+                    let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(self.tips[i], q);
+                    let normal = jac.row(1).into_owned();
+                    let force = if mu > 0.0 {
+                        normal - jac.row(0) * (mu * direction)
+                    } else {
+                        normal
+                    };
+                    rows.push_with_force(&normal, &force, 0.0);
+                }
+                _ => {}
+            }
+        }
+        for (j, mode) in modes.joints.iter().enumerate() {
+            if *mode != JointMode::Free {
+                let mut row = SMatrix::<f64, 1, N>::zeros();
+                row[self.info.joints[j].coordinate] = 1.0;
+                rows.push_row(&row, 0.0);
+            }
+        }
+        rows
+    }
+
     /// Paper Eq. (1) with the servo torques and the ground forces, for the
     /// given modes, at time `t` (the servo reference moves with time).
     pub fn flow(

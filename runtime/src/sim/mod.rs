@@ -3,9 +3,12 @@
 //! and what a run reports.
 
 mod active_set;
+mod adaptive;
+pub mod dense;
 pub mod events;
 pub mod flow;
 mod impact;
+pub mod integrator;
 pub mod outcome;
 pub mod record;
 mod sample;

@@ -150,6 +150,8 @@ pub struct TimeSplit {
     pub event_handling: f64,
     /// Building samples and passing them to the observer.
     pub output: f64,
+    /// The controller's updates (the semi-flat solve, its QP).
+    pub control: f64,
 }
 
 /// What a simulation did.
@@ -197,6 +199,11 @@ pub struct Summary {
 pub trait Observer {
     fn sample(&mut self, sample: &Sample) -> std::io::Result<()>;
     fn event(&mut self, event: &Event) -> std::io::Result<()>;
+    /// Whether [`Observer::sample`] is to be called (building a sample
+    /// allocates; the outcome is tracked either way).
+    fn wants_samples(&self) -> bool {
+        true
+    }
 }
 
 /// Keeps everything in memory (tests, benchmarks, the planner).
@@ -223,6 +230,9 @@ pub struct Discard;
 impl Observer for Discard {
     fn sample(&mut self, _: &Sample) -> std::io::Result<()> {
         Ok(())
+    }
+    fn wants_samples(&self) -> bool {
+        false
     }
     fn event(&mut self, _: &Event) -> std::io::Result<()> {
         Ok(())

@@ -8,7 +8,7 @@ use nalgebra::Vector2;
 
 use crate::control::controller::{ContactState, JointLimit};
 use crate::model::Model;
-use crate::sim::flow::{ContactMode, JointMode};
+use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode};
 use crate::sim::record::{Event, ImpactRecord, Sample};
 use crate::sim::simulate::SimError;
 
@@ -129,12 +129,29 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     pub(super) fn record(&mut self) -> Result<(), SimError> {
         let clock = Instant::now();
         self.observe_outcome();
-        let sample = self.sample();
-        self.observer
-            .sample(&sample)
-            .map_err(|e| SimError::Output(e.to_string()))?;
+        if self.observer.wants_samples() {
+            let sample = self.sample();
+            self.observer
+                .sample(&sample)
+                .map_err(|e| SimError::Output(e.to_string()))?;
+        }
         self.summary.time_split.output += clock.elapsed().as_secs_f64();
         Ok(())
+    }
+
+    /// [`Sim::record`] of another state at another time of the current
+    /// step (same modes and schedule): a sample from the dense output.
+    pub(super) fn record_at(
+        &mut self,
+        t: f64,
+        x: Continuous<N>,
+        flow: Flow<N>,
+    ) -> Result<(), SimError> {
+        let current = (self.t, self.x, self.flow);
+        (self.t, self.x, self.flow) = (t, x, flow);
+        let recorded = self.record();
+        (self.t, self.x, self.flow) = current;
+        recorded
     }
 
     pub(super) fn contact_states(&self) -> Vec<ContactState> {

@@ -26,6 +26,7 @@ use crate::sim::flow::{
     ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, Stabilization, System, Work,
     rk4_step,
 };
+pub use crate::sim::integrator::Method;
 use crate::sim::outcome::{Outcome, OutcomeSpec, OutcomeTracker};
 use crate::sim::record::{Dissipation, Observer, Summary};
 use crate::sim::servo::{CommandSchedule, Servo};
@@ -50,8 +51,14 @@ pub enum SpeedLimit {
 pub struct SimConfig {
     /// Simulated time, s.
     pub duration: f64,
-    /// Largest Runge–Kutta step, s (the step the integrator starts with).
+    /// How the flow is integrated between events ([`Method`]).
+    pub method: Method,
+    /// Largest step, s (RK4: the step it starts with and returns to).
     pub step: f64,
+    /// Local error tolerance of the adaptive methods: each step's embedded
+    /// error estimate must stay within `tolerance · (1 + |y|)` on every
+    /// coordinate and speed (m, rad, m/s, rad/s). Unused by RK4.
+    pub tolerance: f64,
     /// The energy balance's tolerance, relative to the run's energy scale
     /// E_ref = max(|E₀|, m g · 0.01 m): each step's share of it is
     /// `energy_tolerance · E_ref · h / duration`; a step that misses its
@@ -92,7 +99,9 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             duration: 1.0,
-            step: 5e-5,
+            method: Method::Ark436,
+            step: Method::Ark436.default_step(),
+            tolerance: 1e-8,
             energy_tolerance: 1e-6,
             event_tolerance: 1e-9,
             output_interval: 1e-3,
@@ -200,10 +209,22 @@ pub(super) struct Sim<'a, M, const N: usize> {
     /// The energy scale the balance tolerance is relative to, J.
     pub(super) energy_scale: f64,
     pub(super) tracker: OutcomeTracker,
+    /// Reused event-function buffers (start, bracket ends, trial).
+    pub(super) scratch: [EventValues; 4],
+    /// Reused list of crossed events.
+    pub(super) crossed: Vec<EventKind>,
+}
+
+/// A step's energy-balance change and what it may be, J.
+pub(super) struct EnergyCheck {
+    pub(super) error: f64,
+    /// `energy_tolerance · E_ref · h / duration` / 2 (at least `rounding`).
+    pub(super) share: f64,
+    pub(super) rounding: f64,
 }
 
 /// Steps are not halved below this, s.
-const MIN_STEP: f64 = 1e-9;
+pub(super) const MIN_STEP: f64 = 1e-9;
 
 /// Simulates `model` from (q0, q̇0) and reports to `observer`. The summary
 /// is returned in every case; `summary.failure` says why a run stopped
@@ -307,6 +328,8 @@ pub fn simulate<M: Model<N>, const N: usize>(
         h: config.step,
         energy_scale: 0.0,
         tracker: OutcomeTracker::default(),
+        scratch: Default::default(),
+        crossed: Vec::new(),
     };
     sim.summary.energy_start = sim.energy();
     sim.energy_scale = sim
@@ -324,6 +347,16 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         self.check_initial()?;
         self.settle(&[])?;
         self.time_events()?;
+        match self.config.method.tableau() {
+            None => self.run_rk4(),
+            Some(tableau) => self.run_adaptive(tableau),
+        }
+    }
+
+    /// RK4 at the largest step the energy balance allows (≤ `step`): every
+    /// time event (output samples included) ends a step, events are
+    /// bisected by re-integrating from the step's start.
+    fn run_rk4(&mut self) -> Result<(), SimError> {
         let end = self.config.duration;
         while self.t < end - 1e-12 {
             let t_next = self.next_time_event().min(self.t + self.h).min(end);
@@ -367,12 +400,36 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
 
     /// Work done on the robot minus its energy: constant along an exact
     /// solution between events.
-    fn balance(&self, x: &Continuous<N>, flow: &Flow<N>) -> f64 {
+    pub(super) fn balance(&self, x: &Continuous<N>, flow: &Flow<N>) -> f64 {
         let w = x.work;
         let energy = self.system.model.kinetic_energy(&x.q, &x.qd)
             + self.system.model.potential_energy(&x.q)
             + flow.stored_energy;
         w.servo + w.damper + w.speed_limit + w.constraint + w.friction - energy
+    }
+
+    /// The change of the energy balance over a step of `h` from the current
+    /// state to `x_end`, against the step's share of the tolerance.
+    pub(super) fn energy_check(
+        &self,
+        h: f64,
+        x_end: &Continuous<N>,
+        flow_end: &Flow<N>,
+    ) -> EnergyCheck {
+        let (b0, b1) = (
+            self.balance(&self.x, &self.flow),
+            self.balance(x_end, flow_end),
+        );
+        // Rounding in the balance (sums of terms of the energy's size) is
+        // not the integrator's error: below it a step is always accepted.
+        let rounding = 1e-12 * (self.energy_scale + b0.abs() + b1.abs());
+        EnergyCheck {
+            error: (b1 - b0).abs(),
+            share: (0.5 * self.config.energy_tolerance * self.energy_scale * h
+                / self.config.duration)
+                .max(rounding),
+            rounding,
+        }
     }
 
     /// Whether a step of `h` to `x_end` met its share of the energy
@@ -384,17 +441,11 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         x_end: &Continuous<N>,
         flow_end: &Flow<N>,
     ) -> Result<bool, SimError> {
-        let (b0, b1) = (
-            self.balance(&self.x, &self.flow),
-            self.balance(x_end, flow_end),
-        );
-        let error = (b1 - b0).abs();
-        // Rounding in the balance (sums of terms of the energy's size) is
-        // not the integrator's error: below it a step is always accepted.
-        let rounding = 1e-12 * (self.energy_scale + b0.abs() + b1.abs());
-        let share = (0.5 * self.config.energy_tolerance * self.energy_scale * h
-            / self.config.duration)
-            .max(rounding);
+        let EnergyCheck {
+            error,
+            share,
+            rounding,
+        } = self.energy_check(h, x_end, flow_end);
         if error > share {
             if h <= MIN_STEP {
                 return Err(SimError::Accuracy {
@@ -445,7 +496,11 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                     t: self.t,
                     residual: s.energy_balance_residual,
                     limit,
-                    advice: "reduce `integrator.step`",
+                    advice: if self.config.method == Method::Rk4 {
+                        "reduce `integrator.step`"
+                    } else {
+                        "reduce `integrator.tolerance`"
+                    },
                 })
             } else {
                 Ok(())
@@ -474,7 +529,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         (self.summary, error)
     }
 
-    fn check_initial(&self) -> Result<(), SimError> {
+    pub(super) fn check_initial(&self) -> Result<(), SimError> {
         let Some(surface) = self.system.surface else {
             return Ok(());
         };
@@ -599,13 +654,19 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
 
     fn next_time_event(&self) -> f64 {
         let output = self.next_output as f64 * self.config.output_interval;
+        output.min(self.next_hard_stop())
+    }
+
+    /// The next control update or command change: the dynamics (or what
+    /// the controller sees) changes there, so a step ends there.
+    pub(super) fn next_hard_stop(&self) -> f64 {
         let control = self.next_control as f64 * self.config.control_period;
         let change = self.schedule.next_change().unwrap_or(f64::INFINITY);
-        output.min(control).min(change)
+        control.min(change)
     }
 
     /// Control updates, command changes and output samples due now.
-    fn time_events(&mut self) -> Result<(), SimError> {
+    pub(super) fn time_events(&mut self) -> Result<(), SimError> {
         let due = |at: f64, t: f64| at <= t + 1e-12;
         let t = self.t;
         if due(self.next_control as f64 * self.config.control_period, t) {
@@ -620,10 +681,10 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 contacts: &contacts,
                 joints: &joints,
             };
-            let command = self
-                .controller
-                .command(&obs)
-                .map_err(|message| SimError::Controller { t, message })?;
+            let clock = Instant::now();
+            let command = self.controller.command(&obs);
+            self.summary.time_split.control += clock.elapsed().as_secs_f64();
+            let command = command.map_err(|message| SimError::Controller { t, message })?;
             self.schedule.push(t + self.config.control_delay, command);
         }
         if self.schedule.next_change().is_some_and(|at| due(at, t)) {

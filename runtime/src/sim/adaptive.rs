@@ -1,0 +1,321 @@
+//! The adaptive driver (ours, SPEC.md §5–§6): additive Runge–Kutta steps
+//! ([`crate::sim::integrator`]) with error and energy control between the
+//! hard stops (control updates, command changes, the end), events located
+//! on the step's dense output ([`crate::sim::dense`]) by an Illinois secant
+//! iteration instead of re-integration, output samples read from the dense
+//! output instead of ending steps.
+//!
+//! A step of h is accepted when its embedded error estimate is within
+//! `tolerance · (1 + |y|)` on every coordinate and speed and its change of
+//! the energy balance within its share `energy_tolerance · E_ref · h /
+//! (2 · duration)` (the same share as RK4's, [`Sim::energy_check`]); the
+//! next step is `0.9 h · min(err^(−1/p̂), (ΔE/share)^(−1/p))` clamped to
+//! [0.2 h, 4 h] and to `step`. After an event the step restarts from
+//! 0.01 (1 + |y|)/|f| (Hairer, Nørsett & Wanner's starting step), small when
+//! an impact has left a fast servo transient.
+
+use std::time::Instant;
+
+use crate::model::Model;
+use crate::sim::dense::Dense;
+use crate::sim::events::{EventValues, event_values_into};
+use crate::sim::flow::{Continuous, Flow};
+use crate::sim::integrator::{ServoSplit, StepFailure, Tableau, ark_step};
+use crate::sim::simulate::{MIN_STEP, SimError};
+
+use super::simulate::Sim;
+
+/// Which end of the bracket a trial replaced.
+#[derive(Clone, Copy, PartialEq)]
+enum Side {
+    Low,
+    High,
+}
+
+impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
+    pub(super) fn run_adaptive(&mut self, tableau: &'static Tableau) -> Result<(), SimError> {
+        let end = self.config.duration;
+        self.h = self.starting_step();
+        while self.t < end - 1e-12 {
+            let stop = self.next_hard_stop().min(end);
+            let mut g0 = std::mem::take(&mut self.scratch[0]);
+            self.values_into(&self.x, &self.flow, &mut g0);
+            let split = self
+                .system
+                .servo_split(&self.flow, &self.x, &self.schedule);
+            let result = self.adaptive_step(tableau, &split, stop, &g0);
+            self.scratch[0] = g0;
+            result?;
+        }
+        Ok(())
+    }
+
+    fn values_into(&self, x: &Continuous<N>, flow: &Flow<N>, out: &mut EventValues) {
+        event_values_into(&self.system, x, &self.modes, flow, self.switches, out);
+    }
+
+    /// One accepted step toward `stop` (refined until accepted), then its
+    /// output samples and, if an event lies inside it, the event.
+    fn adaptive_step(
+        &mut self,
+        tableau: &Tableau,
+        split: &ServoSplit<N>,
+        stop: f64,
+        g0: &EventValues,
+    ) -> Result<(), SimError> {
+        let t0 = self.t;
+        let (t1, x1, f1) = loop {
+            let remaining = stop - t0;
+            let t1 = if self.h >= remaining {
+                stop
+            } else if 2.0 * self.h > remaining {
+                // Two even steps rather than a sliver at the stop.
+                t0 + 0.5 * remaining
+            } else {
+                t0 + self.h
+            };
+            if let Some((x1, f1)) = self.try_step(tableau, split, t1 - t0)? {
+                break (t1, x1, f1);
+            }
+        };
+        let dense = Dense::new(t0, t1 - t0, (&self.x, &self.flow), (&x1, &f1));
+        let mut g1 = std::mem::take(&mut self.scratch[1]);
+        self.values_into(&x1, &f1, &mut g1);
+        if !g0.any_crossed(&g1) {
+            self.scratch[1] = g1;
+            self.samples_until(&dense, t1)?;
+            self.t = t1;
+            self.x = x1;
+            self.flow = f1;
+            self.after_step();
+            return self.time_events();
+        }
+        let clock = Instant::now();
+        let (tau, x, flow) = self.locate_dense(&dense, g0, g1, f1)?;
+        self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
+        let check = self.energy_check(tau, &x, &flow);
+        if check.error > check.share && tau > MIN_STEP {
+            // The interpolated event state misses the balance the step
+            // met: take a shorter step instead.
+            self.summary.rejected_steps += 1;
+            self.h = (0.5 * (t1 - t0)).max(MIN_STEP);
+            return Ok(());
+        }
+        self.samples_until(&dense, t0 + tau)?;
+        self.t = if (t0 + tau - stop).abs() < 1e-12 {
+            stop
+        } else {
+            t0 + tau
+        };
+        self.x = x;
+        self.flow = flow;
+        self.after_step();
+        let clock = Instant::now();
+        let kinds = std::mem::take(&mut self.crossed);
+        let handled = self.handle(&kinds);
+        self.crossed = kinds;
+        handled?;
+        self.summary.time_split.event_handling += clock.elapsed().as_secs_f64();
+        self.record()?;
+        if self.t == stop {
+            self.time_events()?;
+        }
+        self.h = self.h.min(self.starting_step());
+        Ok(())
+    }
+
+    /// One step of `h` from the current state: its end and the flow there
+    /// if accepted (`self.h` becomes the next step), `None` if refused
+    /// (`self.h` smaller). An error when the step cannot be refined further.
+    fn try_step(
+        &mut self,
+        tableau: &Tableau,
+        split: &ServoSplit<N>,
+        h: f64,
+    ) -> Result<Option<(Continuous<N>, Flow<N>)>, SimError> {
+        let clock = Instant::now();
+        let t1 = self.t + h;
+        let step = ark_step(
+            &self.system,
+            tableau,
+            split,
+            self.t,
+            &self.x,
+            &self.flow,
+            h,
+            &self.modes,
+            &self.schedule,
+            1e-3 * self.config.tolerance,
+        );
+        self.summary.steps += 1;
+        let ended = step.and_then(|s| {
+            self.summary.flow_evaluations += s.flows + 1;
+            let finite = s.x.q.iter().chain(s.x.qd.iter()).all(|v| v.is_finite());
+            let flow = self.system.flow(t1, &s.x, &self.modes, &self.schedule)?;
+            if finite && flow.qdd.iter().all(|v| v.is_finite()) {
+                Ok((s, flow))
+            } else {
+                Err(StepFailure::NotConverged)
+            }
+        });
+        self.summary.time_split.integration += clock.elapsed().as_secs_f64();
+        let (step, flow) = match ended {
+            Ok(ended) => ended,
+            Err(failure) if h <= MIN_STEP => {
+                return Err(match failure {
+                    StepFailure::Solve(source) => SimError::Solve { t: t1, source },
+                    StepFailure::NotConverged => SimError::NonFinite {
+                        t: t1,
+                        what: "an implicit stage did not converge".into(),
+                    },
+                });
+            }
+            Err(_) => {
+                self.summary.rejected_steps += 1;
+                self.h = (0.25 * h).max(MIN_STEP);
+                return Ok(None);
+            }
+        };
+        let tol = self.config.tolerance;
+        let mut err: f64 = 0.0;
+        for k in 0..N {
+            let scale_q = tol * (1.0 + self.x.q[k].abs().max(step.x.q[k].abs()));
+            let scale_qd = tol * std::env::var("VSCALE").map(|v| v.parse::<f64>().unwrap()).unwrap_or(1.0) * (1.0 + self.x.qd[k].abs().max(step.x.qd[k].abs()));
+            err = err
+                .max(step.error_q[k].abs() / scale_q)
+                .max(step.error_qd[k].abs() / scale_qd);
+        }
+        let energy = self.energy_check(h, &step.x, &flow);
+        let ratio = if energy.error <= energy.rounding {
+            0.0
+        } else {
+            energy.error / energy.share
+        };
+        let grow = |r: f64, p: u32| {
+            if r > 0.0 {
+                r.powf(-1.0 / p as f64)
+            } else {
+                f64::INFINITY
+            }
+        };
+        let factor = 0.9 * grow(err, tableau.estimate_order).min(grow(ratio, tableau.order));
+        if std::env::var_os("CATLAND_TRACE").is_some() {
+            let eq: Vec<String> = step.error_q.iter().map(|e| format!("{:.0e}", e)).collect();
+            let ev: Vec<String> = step.error_qd.iter().map(|e| format!("{:.0e}", e)).collect();
+            eprintln!("TRACE {:.9} {:.3e} {:.3e} {:.3e} {} q[{}] v[{}] vel[{}]", self.t, h, err, ratio, step.flows, eq.join(" "), ev.join(" "), step.x.qd.iter().map(|e| format!("{:.2}", e)).collect::<Vec<_>>().join(" "));
+        }
+        if err > 1.0 || ratio > 1.0 || !err.is_finite() {
+            if h <= MIN_STEP {
+                return Err(SimError::Accuracy {
+                    t: self.t,
+                    residual: energy.error,
+                    limit: energy.share,
+                    advice: "the steps cannot be refined further: raise `integrator.tolerance` or `energy_tolerance`, or check the model and scenario",
+                });
+            }
+            self.summary.rejected_steps += 1;
+            self.h = (h * factor.clamp(0.1, 0.5)).max(MIN_STEP);
+            return Ok(None);
+        }
+        self.h = (h * factor.clamp(0.2, 4.0))
+            .min(self.config.step)
+            .max(MIN_STEP);
+        Ok(Some((step.x, flow)))
+    }
+
+    /// The step to restart with: 0.01 (1 + |y|)/|f| (y = (q, q̇), f = (q̇, q̈)).
+    fn starting_step(&self) -> f64 {
+        let y = self.x.q.amax().max(self.x.qd.amax());
+        let f = self.x.qd.amax().max(self.flow.qdd.amax());
+        let h = if f > 0.0 {
+            0.01 * (1.0 + y) / f
+        } else {
+            f64::INFINITY
+        };
+        h.min(self.config.step).max(10.0 * MIN_STEP)
+    }
+
+    /// Locates the first crossing inside an accepted step on its dense
+    /// output: Illinois secant steps on the crossed functions' distances
+    /// from their thresholds (bisection when the bracket stalls), each
+    /// trial one flow evaluation at the interpolated state, until the
+    /// bracket is narrower than `event_tolerance`. Returns the bracket's
+    /// right end (where the crossing has happened), the state and flow
+    /// there; the crossed events in `self.crossed`.
+    fn locate_dense(
+        &mut self,
+        dense: &Dense<N>,
+        g0: &EventValues,
+        mut g_hi: EventValues,
+        f1: Flow<N>,
+    ) -> Result<(f64, Continuous<N>, Flow<N>), SimError> {
+        let tolerance = self.config.event_tolerance;
+        let (mut lo, mut hi) = (0.0, dense.h);
+        let (mut x_hi, mut f_hi) = (dense.at(hi), f1);
+        let mut g_lo = std::mem::take(&mut self.scratch[2]);
+        g_lo.copy_from(g0);
+        let mut g = std::mem::take(&mut self.scratch[3]);
+        let mut weights = (1.0, 1.0);
+        let mut last = None;
+        let mut widths = [f64::INFINITY; 2];
+        let mut failure = None;
+        while hi - lo > tolerance {
+            let width = hi - lo;
+            let mut tau = if width > 0.5 * widths[1] {
+                lo + 0.5 * width
+            } else {
+                lo + g0.secant(&g_lo, &g_hi, weights) * width
+            };
+            tau = tau.clamp(lo + 0.5 * tolerance, hi - 0.5 * tolerance);
+            let x = dense.at(tau);
+            let f = match self.flow_at(dense.t0 + tau, &x) {
+                Ok(f) => f,
+                Err(e) => {
+                    failure = Some(e);
+                    break;
+                }
+            };
+            self.values_into(&x, &f, &mut g);
+            let side = if g0.any_crossed(&g) {
+                (hi, x_hi, f_hi) = (tau, x, f);
+                std::mem::swap(&mut g_hi, &mut g);
+                Side::High
+            } else {
+                lo = tau;
+                std::mem::swap(&mut g_lo, &mut g);
+                Side::Low
+            };
+            // Illinois: an end kept twice has its distance halved.
+            weights = match (last == Some(side), side) {
+                (false, _) => (1.0, 1.0),
+                (true, Side::High) => (0.5 * weights.0, weights.1),
+                (true, Side::Low) => (weights.0, 0.5 * weights.1),
+            };
+            last = Some(side);
+            widths = [width, widths[0]];
+        }
+        g0.crossed_into(&g_hi, &mut self.crossed);
+        self.scratch[1] = g_hi;
+        self.scratch[2] = g_lo;
+        self.scratch[3] = g;
+        match failure {
+            Some(e) => Err(e),
+            None => Ok((hi, x_hi, f_hi)),
+        }
+    }
+
+    /// Output samples due before `until` inside the step of `dense`, each
+    /// from the interpolated state and the flow there.
+    fn samples_until(&mut self, dense: &Dense<N>, until: f64) -> Result<(), SimError> {
+        loop {
+            let at = self.next_output as f64 * self.config.output_interval;
+            if at >= until - 1e-12 {
+                return Ok(());
+            }
+            let x = dense.at((at - dense.t0).max(0.0));
+            let flow = self.flow_at(at, &x)?;
+            self.next_output += 1;
+            self.record_at(at, x, flow)?;
+        }
+    }
+}

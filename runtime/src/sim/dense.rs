@@ -1,0 +1,94 @@
+//! Dense output of one accepted step: the state anywhere inside it without
+//! integrating again (event location, output samples).
+//!
+//! q is the quintic Hermite interpolant of (q, q̇, q̈) at both ends, q̇ its
+//! derivative (so q̇ = dq/dt holds inside the step too), and each work
+//! accumulator the cubic Hermite interpolant of (W, Ẇ) at both ends. The
+//! interpolation error is O(h⁶) in q and O(h⁴) in W, below the step's own
+//! error for the steps the error control accepts.
+
+use nalgebra::SVector;
+
+use crate::sim::flow::{Continuous, Flow, Work};
+
+/// One step's ends: state and flow at t0 and at t0 + h.
+#[derive(Clone, Copy, Debug)]
+pub struct Dense<const N: usize> {
+    pub t0: f64,
+    pub h: f64,
+    x0: Continuous<N>,
+    a0: SVector<f64, N>,
+    w0: Work,
+    x1: Continuous<N>,
+    a1: SVector<f64, N>,
+    w1: Work,
+}
+
+impl<const N: usize> Dense<N> {
+    pub fn new(
+        t0: f64,
+        h: f64,
+        (x0, f0): (&Continuous<N>, &Flow<N>),
+        (x1, f1): (&Continuous<N>, &Flow<N>),
+    ) -> Self {
+        Dense {
+            t0,
+            h,
+            x0: *x0,
+            a0: f0.qdd,
+            w0: f0.work_rate,
+            x1: *x1,
+            a1: f1.qdd,
+            w1: f1.work_rate,
+        }
+    }
+
+    /// The state at t0 + τ, 0 ≤ τ ≤ h (the ends exactly).
+    pub fn at(&self, tau: f64) -> Continuous<N> {
+        if tau <= 0.0 {
+            return self.x0;
+        }
+        if tau >= self.h {
+            return self.x1;
+        }
+        let h = self.h;
+        let s = tau / h;
+        let (s2, s3) = (s * s, s * s * s);
+        let (s4, s5) = (s3 * s, s3 * s2);
+        // Quintic Hermite basis (values) and its derivative (per unit s).
+        let p0 = 1.0 - 10.0 * s3 + 15.0 * s4 - 6.0 * s5;
+        let p1 = s - 6.0 * s3 + 8.0 * s4 - 3.0 * s5;
+        let p2 = 0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5;
+        let p3 = 1.0 - p0;
+        let p4 = -4.0 * s3 + 7.0 * s4 - 3.0 * s5;
+        let p5 = 0.5 * s3 - s4 + 0.5 * s5;
+        let d0 = -30.0 * s2 + 60.0 * s3 - 30.0 * s4;
+        let d1 = 1.0 - 18.0 * s2 + 32.0 * s3 - 15.0 * s4;
+        let d2 = s - 4.5 * s2 + 6.0 * s3 - 2.5 * s4;
+        let d3 = -d0;
+        let d4 = -12.0 * s2 + 28.0 * s3 - 15.0 * s4;
+        let d5 = 1.5 * s2 - 4.0 * s3 + 2.5 * s4;
+        let (x0, x1) = (&self.x0, &self.x1);
+        let q = x0.q * p0
+            + x0.qd * (p1 * h)
+            + self.a0 * (p2 * h * h)
+            + x1.q * p3
+            + x1.qd * (p4 * h)
+            + self.a1 * (p5 * h * h);
+        let qd = (x0.q * d0 + x1.q * d3) / h
+            + x0.qd * d1
+            + self.a0 * (d2 * h)
+            + x1.qd * d4
+            + self.a1 * (d5 * h);
+        // Cubic Hermite of the work.
+        let c0 = 2.0 * s3 - 3.0 * s2 + 1.0;
+        let c1 = (s3 - 2.0 * s2 + s) * h;
+        let c2 = 1.0 - c0;
+        let c3 = (s3 - s2) * h;
+        Continuous {
+            q,
+            qd,
+            work: x0.work * c0 + self.w0 * c1 + x1.work * c2 + self.w1 * c3,
+        }
+    }
+}

@@ -1,0 +1,501 @@
+//! Additive Runge–Kutta (IMEX) steps of paper Eq. (1) in time: the servo's
+//! linear PD part implicit, everything else explicit (ours, SPEC.md §6).
+//!
+//! The flow of [`crate::sim::flow`] is split, at every state, into
+//!
+//! ```text
+//! f_I(t, q, q̇) = ( q̇,  G(q) s(t, q, q̇) )          (implicit: stiff, linear in q̇)
+//! f_E(t, q, q̇) = ( 0,  q̈(t, q, q̇) − G(q) s(t, q, q̇) )  (explicit: the rest)
+//! ```
+//!
+//! with `s = Kp (q_d(t) − q) + Kd (q̇_d − q̇)` the unsaturated servos'
+//! torques (SPEC.md §6) and `G(q)` the constrained inverse of paper Eq. (1)
+//! (q̈ = G(q) τ for a generalized force τ with the closed rows' right-hand
+//! sides zero). The sum is exactly Eq. (1); only the split is ours. The
+//! servo's damping Kd = 1.2 N·m·s/rad on a shank of ~6e-5 kg·m² makes a pole
+//! near −2e4 s⁻¹: the implicit part takes it, so the step follows the
+//! motion, not the servo's time constant.
+//!
+//! An implicit stage `Y = X + hγ f_I(Y)` with `q = Q + hγ q̇` is linear in q̇
+//! once q is known: with `δ = q̇ − V` it is the constrained solve
+//!
+//! ```text
+//! [ M̄(q) + hγ Kd + (hγ)² Kp   Fᵀ ] [ δ ]   [ hγ s(t, Q + hγ V, V) ]
+//! [ T(q)                       0  ] [ −μ ] = [ 0                   ]
+//! ```
+//!
+//! (the matrix the issue names), iterated on q (`q = Q + hγ (V + δ)`) to a
+//! fixed point; it contracts like (hγ)²·∂(G s)/∂q, so two or three solves
+//! suffice.
+//!
+//! The tableaus are Kennedy & Carpenter's (Appl. Numer. Math. 44, 2003):
+//! ARK3(2)4L[2]SA and ARK4(3)6L[2]SA, an ESDIRK (L-stable, stiffly accurate)
+//! paired with an explicit method sharing b, b̂ and c; and the first-order
+//! IMEX Euler (forward–backward) with the explicit Euler as its embedding,
+//! MuJoCo's `implicitfast` idea with the position term implicit too. Since
+//! b is shared, the new state is `q⁺ = q + h Σ bᵢ q̇ᵢ`,
+//! `q̇⁺ = q̇ + h Σ bᵢ q̈ᵢ` with the stages' whole flows, and the work
+//! accumulators take the same quadrature `W⁺ = W + h Σ bᵢ Ẇᵢ`: the energy
+//! balance is consistent with the integrator.
+
+use nalgebra::SVector;
+
+use crate::dynamics::constrained::{SolveError, solve};
+use crate::model::Model;
+use crate::sim::flow::{Continuous, Flow, Modes, System, Work};
+use crate::sim::servo::CommandSchedule;
+
+/// The integration method between events (scenario `integrator.method`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Method {
+    /// Classical explicit Runge–Kutta at a fixed largest step, halved and
+    /// doubled by the energy balance; events bisected by re-integration;
+    /// output times cut the steps.
+    Rk4,
+    /// IMEX Euler: explicit Euler for f_E, implicit Euler for f_I (first
+    /// order; MuJoCo `implicitfast`-like), adaptive.
+    ImexEuler,
+    /// ARK3(2)4L[2]SA (third order, 4 stages), adaptive.
+    Ark324,
+    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive (the default).
+    Ark436,
+}
+
+impl Method {
+    /// The largest step when the scenario gives none, s.
+    pub fn default_step(self) -> f64 {
+        match self {
+            Method::Rk4 => 5e-5,
+            _ => 1e-2,
+        }
+    }
+
+    /// The name used in outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Rk4 => "rk4",
+            Method::ImexEuler => "imex_euler",
+            Method::Ark324 => "ark324",
+            Method::Ark436 => "ark436",
+        }
+    }
+
+    /// The additive tableau of an adaptive method (`None` for RK4).
+    pub fn tableau(self) -> Option<&'static Tableau> {
+        match self {
+            Method::Rk4 => None,
+            Method::ImexEuler => Some(&IMEX_EULER),
+            Method::Ark324 => Some(&ARK324),
+            Method::Ark436 => Some(&ARK436),
+        }
+    }
+}
+
+/// Most stages of a tableau.
+pub const MAX_STAGES: usize = 6;
+
+/// An additive Runge–Kutta pair: explicit `ae`, diagonally implicit `ai`
+/// with `ai[i][i] = gamma` for i ≥ 1 and `ai[0][0] = 0` (ESDIRK); shared
+/// weights `b`, embedded weights `b_hat`, nodes `c`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tableau {
+    pub stages: usize,
+    pub ae: [[f64; MAX_STAGES]; MAX_STAGES],
+    pub ai: [[f64; MAX_STAGES]; MAX_STAGES],
+    pub b: [f64; MAX_STAGES],
+    pub b_hat: [f64; MAX_STAGES],
+    pub c: [f64; MAX_STAGES],
+    pub gamma: f64,
+    /// Order of the method.
+    pub order: u32,
+    /// The local error estimate `h Σ (bᵢ − b̂ᵢ) fᵢ` scales as h^estimate_order.
+    pub estimate_order: u32,
+}
+
+const Z: [f64; MAX_STAGES] = [0.0; MAX_STAGES];
+
+const fn row(v: &[f64]) -> [f64; MAX_STAGES] {
+    let mut r = Z;
+    let mut i = 0;
+    while i < v.len() {
+        r[i] = v[i];
+        i += 1;
+    }
+    r
+}
+
+/// IMEX Euler: stage 2 = explicit Euler on f_E, implicit Euler on f_I.
+pub static IMEX_EULER: Tableau = Tableau {
+    stages: 2,
+    ae: [row(&[]), row(&[1.0]), Z, Z, Z, Z],
+    ai: [row(&[]), row(&[0.0, 1.0]), Z, Z, Z, Z],
+    b: row(&[0.0, 1.0]),
+    b_hat: row(&[1.0, 0.0]),
+    c: row(&[0.0, 1.0]),
+    gamma: 1.0,
+    order: 1,
+    estimate_order: 2,
+};
+
+const G3: f64 = 1767732205903.0 / 4055673282236.0;
+
+/// Kennedy & Carpenter ARK3(2)4L[2]SA.
+pub static ARK324: Tableau = Tableau {
+    stages: 4,
+    ae: [
+        row(&[]),
+        row(&[1767732205903.0 / 2027836641118.0]),
+        row(&[
+            5535828885825.0 / 10492691773637.0,
+            788022342437.0 / 10882634858940.0,
+        ]),
+        row(&[
+            6485989280629.0 / 16251701735622.0,
+            -4246266847089.0 / 9704473918619.0,
+            10755448449292.0 / 10357097424841.0,
+        ]),
+        Z,
+        Z,
+    ],
+    ai: [
+        row(&[]),
+        row(&[G3, G3]),
+        row(&[
+            2746238789719.0 / 10658868560708.0,
+            -640167445237.0 / 6845629431997.0,
+            G3,
+        ]),
+        row(&[
+            1471266399579.0 / 7840856788654.0,
+            -4482444167858.0 / 7529755066697.0,
+            11266239266428.0 / 11593286722821.0,
+            G3,
+        ]),
+        Z,
+        Z,
+    ],
+    b: row(&[
+        1471266399579.0 / 7840856788654.0,
+        -4482444167858.0 / 7529755066697.0,
+        11266239266428.0 / 11593286722821.0,
+        G3,
+    ]),
+    b_hat: row(&[
+        2756255671327.0 / 12835298489170.0,
+        -10771552573575.0 / 22201958757719.0,
+        9247589265047.0 / 10645013368117.0,
+        2193209047091.0 / 5459859503100.0,
+    ]),
+    c: row(&[0.0, 1767732205903.0 / 2027836641118.0, 0.6, 1.0]),
+    gamma: G3,
+    order: 3,
+    estimate_order: 3,
+};
+
+/// Kennedy & Carpenter ARK4(3)6L[2]SA.
+pub static ARK436: Tableau = Tableau {
+    stages: 6,
+    ae: [
+        row(&[]),
+        row(&[0.5]),
+        row(&[13861.0 / 62500.0, 6889.0 / 62500.0]),
+        row(&[
+            -116923316275.0 / 2393684061468.0,
+            -2731218467317.0 / 15368042101831.0,
+            9408046702089.0 / 11113171139209.0,
+        ]),
+        row(&[
+            -451086348788.0 / 2902428689909.0,
+            -2682348792572.0 / 7519795681897.0,
+            12662868775082.0 / 11960479115383.0,
+            3355817975965.0 / 11060851509271.0,
+        ]),
+        row(&[
+            647845179188.0 / 3216320057751.0,
+            73281519250.0 / 8382639484533.0,
+            552539513391.0 / 3454668386233.0,
+            3354512671639.0 / 8306763924573.0,
+            4040.0 / 17871.0,
+        ]),
+    ],
+    ai: [
+        row(&[]),
+        row(&[0.25, 0.25]),
+        row(&[8611.0 / 62500.0, -1743.0 / 31250.0, 0.25]),
+        row(&[
+            5012029.0 / 34652500.0,
+            -654441.0 / 2922500.0,
+            174375.0 / 388108.0,
+            0.25,
+        ]),
+        row(&[
+            15267082809.0 / 155376265600.0,
+            -71443401.0 / 120774400.0,
+            730878875.0 / 902184768.0,
+            2285395.0 / 8070912.0,
+            0.25,
+        ]),
+        row(&[
+            82889.0 / 524892.0,
+            0.0,
+            15625.0 / 83664.0,
+            69875.0 / 102672.0,
+            -2260.0 / 8211.0,
+            0.25,
+        ]),
+    ],
+    b: row(&[
+        82889.0 / 524892.0,
+        0.0,
+        15625.0 / 83664.0,
+        69875.0 / 102672.0,
+        -2260.0 / 8211.0,
+        0.25,
+    ]),
+    b_hat: row(&[
+        4586570599.0 / 29645900160.0,
+        0.0,
+        178811875.0 / 945068544.0,
+        814220225.0 / 1159782912.0,
+        -3700637.0 / 11593932.0,
+        61727.0 / 225920.0,
+    ]),
+    c: row(&[0.0, 0.5, 83.0 / 250.0, 31.0 / 50.0, 17.0 / 20.0, 1.0]),
+    gamma: 0.25,
+    order: 4,
+    estimate_order: 4,
+};
+
+/// The servo part the implicit stages take: per coordinate, the gains of
+/// the servos that act linearly over the step (zero elsewhere), and the
+/// command they track.
+#[derive(Clone, Copy, Debug)]
+pub struct ServoSplit<const N: usize> {
+    pub kp: SVector<f64, N>,
+    pub kd: SVector<f64, N>,
+    /// q̇_d per coordinate (clamped to the motor's speed), rad/s.
+    pub velocity: SVector<f64, N>,
+    /// Whether any coordinate is implicit.
+    pub any: bool,
+}
+
+impl<M: Model<N>, const N: usize> System<'_, M, N> {
+    /// The split for a step starting at `flow`: every powered servo whose
+    /// demanded torque is inside its bounds acts as `Kp (q_d − q) + Kd (q̇_d
+    /// − q̇)` until the next located event (saturation is an event); one at
+    /// its torque–speed envelope acts as the envelope's slope `−T_lim/u_lim`
+    /// on q̇. Saturated servos with a constant bound are explicit.
+    pub fn servo_split(
+        &self,
+        flow: &Flow<N>,
+        x: &Continuous<N>,
+        schedule: &CommandSchedule,
+    ) -> ServoSplit<N> {
+        let mut split = ServoSplit {
+            kp: SVector::zeros(),
+            kd: SVector::zeros(),
+            velocity: SVector::zeros(),
+            any: false,
+        };
+        if !self.powered {
+            return split;
+        }
+        for (j, joint) in self.info.joints.iter().enumerate() {
+            let c = joint.coordinate;
+            let servo = &self.servos[j];
+            let (lo, hi) = servo.torque_bounds(x.qd[c]);
+            let tau = flow.demanded[j];
+            if tau > lo && tau < hi {
+                split.kp[c] = servo.kp;
+                split.kd[c] = servo.kd;
+                split.velocity[c] = schedule
+                    .velocity(j)
+                    .clamp(-servo.max_speed, servo.max_speed);
+                split.any = true;
+            } else if servo.envelope && servo.max_speed.is_finite() {
+                // On the envelope's sloped part the bound is ±T(1 ∓ q̇/u):
+                // a damping T/u about q̇ = 0, the rest is constant.
+                let r = x.qd[c] / servo.max_speed;
+                let sloped = if tau >= hi {
+                    (1.0 - r).abs() < 1.0
+                } else {
+                    (1.0 + r).abs() < 1.0
+                };
+                if sloped {
+                    split.kd[c] = servo.max_torque / servo.max_speed;
+                    split.any = true;
+                }
+            }
+        }
+        split
+    }
+
+    /// s(t, q, q̇) of the split: the implicit part's generalized force.
+    fn split_force(
+        &self,
+        split: &ServoSplit<N>,
+        t: f64,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        schedule: &CommandSchedule,
+    ) -> SVector<f64, N> {
+        let mut s = SVector::zeros();
+        for (j, joint) in self.info.joints.iter().enumerate() {
+            let c = joint.coordinate;
+            if split.kp[c] != 0.0 {
+                s[c] += split.kp[c] * (schedule.reference(j, t) - q[c]);
+            }
+            s[c] += split.kd[c] * (split.velocity[c] - qd[c]);
+        }
+        s
+    }
+
+    /// G(q) s: the constrained response to the generalized force `s`
+    /// (rows' right-hand sides zero), with `extra` added to M̄'s diagonal.
+    fn constrained_response(
+        &self,
+        q: &SVector<f64, N>,
+        extra: &SVector<f64, N>,
+        s: &SVector<f64, N>,
+        modes: &Modes,
+    ) -> Result<SVector<f64, N>, SolveError> {
+        let mut mass = self.model.mass_matrix(q);
+        for c in 0..N {
+            mass[(c, c)] += extra[c];
+        }
+        let rows = self.stage_rows(q, modes);
+        Ok(solve(&mass, s, &rows)?.qdd)
+    }
+}
+
+/// What one additive step computed.
+pub struct ArkStep<const N: usize> {
+    pub x: Continuous<N>,
+    /// The local error estimate on q and q̇.
+    pub error_q: SVector<f64, N>,
+    pub error_qd: SVector<f64, N>,
+    /// Flow evaluations and constrained solves made.
+    pub flows: usize,
+}
+
+/// Fixed-point iterations of an implicit stage before the step is refused.
+const MAX_STAGE_ITERATIONS: usize = 8;
+
+/// Why a step could not be taken (the caller refines it).
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepFailure {
+    Solve(SolveError),
+    /// An implicit stage's fixed point did not converge.
+    NotConverged,
+}
+
+impl From<SolveError> for StepFailure {
+    fn from(e: SolveError) -> Self {
+        StepFailure::Solve(e)
+    }
+}
+
+/// One additive Runge–Kutta step of `h` from `x` at `t` (flow `k1` there)
+/// with frozen modes, schedule and split; an implicit stage's fixed point
+/// is iterated until q moves less than `stage_tolerance`.
+#[allow(clippy::too_many_arguments)]
+pub fn ark_step<M: Model<N>, const N: usize>(
+    system: &System<M, N>,
+    tableau: &Tableau,
+    split: &ServoSplit<N>,
+    t: f64,
+    x: &Continuous<N>,
+    k1: &Flow<N>,
+    h: f64,
+    modes: &Modes,
+    schedule: &CommandSchedule,
+    stage_tolerance: f64,
+) -> Result<ArkStep<N>, StepFailure> {
+    let s = tableau.stages;
+    let hg = h * tableau.gamma;
+    let mut v = [SVector::<f64, N>::zeros(); MAX_STAGES];
+    let mut a = [SVector::<f64, N>::zeros(); MAX_STAGES];
+    let mut fi = [SVector::<f64, N>::zeros(); MAX_STAGES];
+    let mut w = [Work::default(); MAX_STAGES];
+    let mut flows = 0;
+    v[0] = x.qd;
+    a[0] = k1.qdd;
+    w[0] = k1.work_rate;
+    if split.any {
+        let s0 = system.split_force(split, t, &x.q, &x.qd, schedule);
+        fi[0] = system.constrained_response(&x.q, &SVector::zeros(), &s0, modes)?;
+        flows += 1;
+    }
+    // hγ Kd + (hγ)² Kp on M̄'s diagonal.
+    let extra = split.kd * hg + split.kp * (hg * hg);
+    for i in 1..s {
+        let mut q_base = x.q;
+        let mut v_base = x.qd;
+        for j in 0..i {
+            let (ae, ai) = (tableau.ae[i][j] * h, tableau.ai[i][j] * h);
+            q_base += v[j] * ai;
+            v_base += (a[j] - fi[j]) * ae + fi[j] * ai;
+        }
+        let ti = t + tableau.c[i] * h;
+        let mut qi = q_base + v_base * hg;
+        let mut delta = SVector::<f64, N>::zeros();
+        if split.any {
+            // y = hγ s(t, Q + hγ V, V) is fixed; M̄ and the rows follow q.
+            let y = system.split_force(split, ti, &qi, &v_base, schedule) * hg;
+            let mut converged = false;
+            for _ in 0..MAX_STAGE_ITERATIONS {
+                let next = system.constrained_response(&qi, &extra, &y, modes)?;
+                flows += 1;
+                let moved = (next - delta).amax() * hg;
+                delta = next;
+                qi = q_base + (v_base + delta) * hg;
+                if moved <= stage_tolerance {
+                    converged = true;
+                    break;
+                }
+            }
+            if !converged {
+                return Err(StepFailure::NotConverged);
+            }
+            fi[i] = delta / hg;
+        }
+        v[i] = v_base + delta;
+        let stage = Continuous {
+            q: qi,
+            qd: v[i],
+            work: x.work,
+        };
+        let f = system.flow(ti, &stage, modes, schedule)?;
+        flows += 1;
+        a[i] = f.qdd;
+        w[i] = f.work_rate;
+    }
+    let mut out = *x;
+    let mut error_q = SVector::zeros();
+    let mut error_qd = SVector::zeros();
+    for i in 0..s {
+        let (b, d) = (tableau.b[i] * h, (tableau.b[i] - tableau.b_hat[i]) * h);
+        out.q += v[i] * b;
+        out.qd += a[i] * b;
+        out.work = out.work + w[i] * b;
+        error_q += v[i] * d;
+        error_qd += a[i] * d;
+    }
+    if split.any {
+        // The raw estimate carries the stiff components' quasi-static lag,
+        // which the L-stable method damps: filter it through
+        // (I − hγ J_servo)⁻¹ (Hairer & Wanner's estimate for stiff problems),
+        // which leaves the non-stiff components as they are.
+        let y = -(error_qd.component_mul(&extra) + error_q.component_mul(&split.kp) * hg);
+        let delta = system.constrained_response(&out.q, &extra, &y, modes)?;
+        flows += 1;
+        error_qd += delta;
+        error_q += error_qd * hg;
+    }
+    Ok(ArkStep {
+        x: out,
+        error_q,
+        error_qd,
+        flows,
+    })
+}
