@@ -248,7 +248,7 @@ pub struct ControlSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IntegratorSpec {
-    /// `Ark436` (default), `Ark324`, `ImexEuler` or `Rk4` (README,
+    /// `Rk4` (default), `Ark436`, `Ark324` or `ImexEuler` (README,
     /// *Integrator and step study*).
     #[serde(default = "default_method")]
     pub method: Method,

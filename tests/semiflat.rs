@@ -611,7 +611,9 @@ fn observation<'a>(
 fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
     SimConfig {
         duration,
+        method: catland_runtime::sim::simulate::Method::Rk4,
         step,
+        tolerance: 1e-8,
         event_tolerance: 1e-9,
         output_interval: 0.01,
         control_period: H,

@@ -94,6 +94,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let (tau, x, flow) = self.locate_dense(&dense, g0, g1, f1)?;
         self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
         let check = self.energy_check(tau, &x, &flow);
+        // The step ends at the event, not at t1: its share of the drift too.
+        self.balance_drift -= self.energy_check(t1 - t0, &x1, &f1).change;
         if check.error > check.share && tau > MIN_STEP {
             // The interpolated event state misses the balance the step
             // met: take a shorter step instead.
@@ -101,6 +103,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             self.h = (0.5 * (t1 - t0)).max(MIN_STEP);
             return Ok(());
         }
+        self.balance_drift += check.change;
         self.samples_until(&dense, t0 + tau)?;
         self.t = if (t0 + tau - stop).abs() < 1e-12 {
             stop
@@ -180,7 +183,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let mut err: f64 = 0.0;
         for k in 0..N {
             let scale_q = tol * (1.0 + self.x.q[k].abs().max(step.x.q[k].abs()));
-            let scale_qd = tol * std::env::var("VSCALE").map(|v| v.parse::<f64>().unwrap()).unwrap_or(1.0) * (1.0 + self.x.qd[k].abs().max(step.x.qd[k].abs()));
+            let scale_qd = tol * (1.0 + self.x.qd[k].abs().max(step.x.qd[k].abs()));
             err = err
                 .max(step.error_q[k].abs() / scale_q)
                 .max(step.error_qd[k].abs() / scale_qd);
@@ -199,12 +202,20 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         };
         let factor = 0.9 * grow(err, tableau.estimate_order).min(grow(ratio, tableau.order));
-        if std::env::var_os("CATLAND_TRACE").is_some() {
-            let eq: Vec<String> = step.error_q.iter().map(|e| format!("{:.0e}", e)).collect();
-            let ev: Vec<String> = step.error_qd.iter().map(|e| format!("{:.0e}", e)).collect();
-            eprintln!("TRACE {:.9} {:.3e} {:.3e} {:.3e} {} q[{}] v[{}] vel[{}]", self.t, h, err, ratio, step.flows, eq.join(" "), ev.join(" "), step.x.qd.iter().map(|e| format!("{:.2}", e)).collect::<Vec<_>>().join(" "));
-        }
         if err > 1.0 || ratio > 1.0 || !err.is_finite() {
+            // As for RK4 (`Sim::accurate`): a step this short whose only
+            // miss is its energy share crosses a kink the event functions
+            // do not locate; accepted while the run's whole balance keeps
+            // within half its tolerance.
+            let whole = (self.balance_drift + energy.change).abs();
+            if h <= MIN_STEP
+                && err <= 1.0
+                && whole <= 0.5 * self.config.energy_tolerance * self.energy_scale
+            {
+                self.balance_drift += energy.change;
+                self.h = MIN_STEP;
+                return Ok(Some((step.x, flow)));
+            }
             if h <= MIN_STEP {
                 return Err(SimError::Accuracy {
                     t: self.t,
@@ -217,6 +228,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             self.h = (h * factor.clamp(0.1, 0.5)).max(MIN_STEP);
             return Ok(None);
         }
+        self.balance_drift += energy.change;
         self.h = (h * factor.clamp(0.2, 4.0))
             .min(self.config.step)
             .max(MIN_STEP);

@@ -48,7 +48,7 @@ use crate::sim::servo::CommandSchedule;
 /// The integration method between events (scenario `integrator.method`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Method {
-    /// Classical explicit Runge–Kutta at a fixed largest step, halved and
+    /// Classical explicit Runge–Kutta (the default) at a fixed largest step, halved and
     /// doubled by the energy balance; events bisected by re-integration;
     /// output times cut the steps.
     Rk4,
@@ -57,7 +57,7 @@ pub enum Method {
     ImexEuler,
     /// ARK3(2)4L[2]SA (third order, 4 stages), adaptive.
     Ark324,
-    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive (the default).
+    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive.
     Ark436,
 }
 

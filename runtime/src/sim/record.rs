@@ -238,3 +238,29 @@ impl Observer for Discard {
         Ok(())
     }
 }
+
+/// Matches each event of `run` to the nearest unused event of `reference`
+/// of the same kind and subject within 1 ms: (largest time difference,
+/// events of `run` without a counterpart, events of `reference` without
+/// one). The step study and the simulate benchmark compare runs with it.
+pub fn event_difference(run: &[Event], reference: &[Event]) -> (f64, usize, usize) {
+    let mut used = vec![false; reference.len()];
+    let (mut largest, mut unmatched): (f64, usize) = (0.0, 0);
+    for e in run {
+        let nearest = reference
+            .iter()
+            .enumerate()
+            .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
+            .map(|(i, r)| ((r.t - e.t).abs(), i))
+            .filter(|(d, _)| *d < 1e-3)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((d, i)) => {
+                used[i] = true;
+                largest = largest.max(d);
+            }
+            None => unmatched += 1,
+        }
+    }
+    (largest, unmatched, used.iter().filter(|u| !**u).count())
+}

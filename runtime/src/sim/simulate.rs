@@ -99,8 +99,8 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             duration: 1.0,
-            method: Method::Ark436,
-            step: Method::Ark436.default_step(),
+            method: Method::Rk4,
+            step: Method::Rk4.default_step(),
             tolerance: 1e-8,
             energy_tolerance: 1e-6,
             event_tolerance: 1e-9,
@@ -220,6 +220,8 @@ pub(super) struct Sim<'a, M, const N: usize> {
 
 /// A step's energy-balance change and what it may be, J.
 pub(super) struct EnergyCheck {
+    /// b1 − b0 (signed), J.
+    pub(super) change: f64,
     pub(super) error: f64,
     /// `energy_tolerance · E_ref · h / duration` / 2 (at least `rounding`).
     pub(super) share: f64,
@@ -428,6 +430,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         // not the integrator's error: below it a step is always accepted.
         let rounding = 1e-12 * (self.energy_scale + b0.abs() + b1.abs());
         EnergyCheck {
+            change: b1 - b0,
             error: (b1 - b0).abs(),
             share: (0.5 * self.config.energy_tolerance * self.energy_scale * h
                 / self.config.duration)
@@ -446,6 +449,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         flow_end: &Flow<N>,
     ) -> Result<bool, SimError> {
         let EnergyCheck {
+            change,
             error,
             share,
             rounding,
@@ -455,9 +459,9 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             // the event functions do not locate (a switch inside the flow):
             // accepted while the run's whole balance keeps within half its
             // tolerance (the end of the run checks the whole of it).
-            let whole = (self.balance_drift + b1 - b0).abs();
+            let whole = (self.balance_drift + change).abs();
             if h <= MIN_STEP && whole <= 0.5 * self.config.energy_tolerance * self.energy_scale {
-                self.balance_drift += b1 - b0;
+                self.balance_drift += change;
                 return Ok(true);
             }
             if h <= MIN_STEP {
@@ -472,7 +476,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             self.h = (0.5 * h).max(MIN_STEP);
             return Ok(false);
         }
-        self.balance_drift += b1 - b0;
+        self.balance_drift += change;
         // RK4's local error grows as h⁵: doubling keeps it within share
         // when it is below share/32 now.
         if (error < share / 32.0 || error <= rounding) && h >= 0.999 * self.h {

@@ -1,0 +1,120 @@
+//! The step study of the README (*Integrator and step study*): each
+//! scenario with each integrator setting against a reference run (RK4 at
+//! a tenth of the shipped step, 5e-6 s): energy-balance residual relative
+//! to E₀, outcome, largest event-time difference, events without a
+//! counterpart (run/reference), wall time (median of 3).
+//!
+//! ```sh
+//! cargo run --release --example step_study -- [SCENARIO…] [--with METHOD:VALUE…]
+//! ```
+//!
+//! `rk4:STEP` sets RK4's step; `ark436:TOL`, `ark324:TOL`, `imex_euler:TOL`
+//! an adaptive method's tolerance (largest step 1e-2 s). Defaults: every
+//! shipped landing and stand, `rk4:5e-5` and `ark436:1e-8`.
+
+use std::path::Path;
+use std::time::Instant;
+
+use catland::scenario::Scenario;
+use catland_runtime::sim::record::{Discard, Recorder, event_difference};
+use catland_runtime::sim::simulate::Method;
+use rayon::prelude::*;
+
+const SHIPPED: [&str; 10] = [
+    "drop_rigid",
+    "drop_deformable",
+    "paper_rigid",
+    "paper_rigid_rear_first",
+    "paper_deformable",
+    "paper_deformable_rear_first",
+    "stand_rigid_hold",
+    "stand_rigid_nose_down",
+    "stand_rigid_paper_goals",
+    "stand_rigid_semiflat",
+];
+
+fn load(name: &str, method: Method, step: f64, tolerance: Option<f64>) -> Scenario {
+    let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
+    s.config.method = method;
+    s.config.step = step;
+    if let Some(t) = tolerance {
+        s.config.tolerance = t;
+    }
+    s
+}
+
+fn parse(setting: &str) -> (Method, f64, Option<f64>, String) {
+    let (m, v) = setting.split_once(':').expect("METHOD:VALUE");
+    let v: f64 = v.parse().expect("a number");
+    match m {
+        "rk4" => (Method::Rk4, v, None, format!("rk4 h={v:e}")),
+        "ark436" => (Method::Ark436, 1e-2, Some(v), format!("ark436 tol={v:e}")),
+        "ark324" => (Method::Ark324, 1e-2, Some(v), format!("ark324 tol={v:e}")),
+        "imex_euler" => (Method::ImexEuler, 1e-2, Some(v), format!("imex_euler tol={v:e}")),
+        _ => panic!("unknown method {m}"),
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let split = args.iter().position(|a| a == "--with").unwrap_or(args.len());
+    let mut names: Vec<&str> = args[..split].iter().map(String::as_str).collect();
+    if names.is_empty() {
+        names = SHIPPED.to_vec();
+    }
+    let mut settings: Vec<&str> = args[(split + 1).min(args.len())..]
+        .iter()
+        .map(String::as_str)
+        .collect();
+    if settings.is_empty() {
+        settings = vec!["rk4:5e-5", "ark436:1e-8"];
+    }
+    let references: Vec<(Recorder, String)> = names
+        .par_iter()
+        .map(|name| {
+            let mut rec = Recorder::default();
+            let (summary, error) = load(name, Method::Rk4, 5e-6, None).run(&mut rec);
+            let outcome = match error {
+                Some(e) => format!("failed: {e}"),
+                None => summary.outcome.name().to_string(),
+            };
+            (rec, outcome)
+        })
+        .collect();
+    println!(
+        "| scenario | integrator | residual / E₀ | outcome | max event Δt (s) | unmatched | steps | wall (ms) | real-time factor |"
+    );
+    println!("|---|---|---:|---|---:|---:|---:|---:|---:|");
+    for (name, (reference, reference_outcome)) in names.iter().zip(&references) {
+        for setting in &settings {
+            let (method, step, tolerance, label) = parse(setting);
+            let mut rec = Recorder::default();
+            let (summary, error) = load(name, method, step, tolerance).run(&mut rec);
+            let mut walls: Vec<f64> = (0..3)
+                .map(|_| {
+                    let mut s = load(name, method, step, tolerance);
+                    let clock = Instant::now();
+                    s.run(&mut Discard);
+                    clock.elapsed().as_secs_f64()
+                })
+                .collect();
+            walls.sort_by(f64::total_cmp);
+            let wall = walls[1];
+            let (dt, unmatched, missing) = event_difference(&rec.events, &reference.events);
+            let mut outcome = match &error {
+                Some(e) => format!("failed: {e}"),
+                None => summary.outcome.name().to_string(),
+            };
+            if outcome != *reference_outcome {
+                outcome += &format!(" (reference: {reference_outcome})");
+            }
+            println!(
+                "| {name} | {label} | {:.1e} | {outcome} | {dt:.1e} | {unmatched}/{missing} | {} | {:.1} | {:.0} |",
+                summary.energy_balance_residual / summary.energy_start,
+                summary.steps,
+                1e3 * wall,
+                summary.duration / wall,
+            );
+        }
+    }
+}
