@@ -1,7 +1,7 @@
 //! The shipped drops and both paper landings, old RK4 path beside the
 //! adaptive default (README, *Integrator and step study*): wall time per
 //! run under criterion, and before it one table (stderr) per scenario and
-//! method: wall time per simulated second, real-time factor, the
+//! method (a fresh scenario per run): wall time per simulated second, real-time factor, the
 //! controller's share (the semi-flat QP), the energy balance residual
 //! relative to E₀, the outcome, and the largest event-time difference
 //! from a reference run (RK4 at a tenth of the shipped step) with the
@@ -12,9 +12,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use catland::scenario::Scenario;
-use catland_runtime::sim::record::{Discard, Event, Recorder};
+use catland_runtime::sim::record::{Discard, Recorder, event_difference};
 use catland_runtime::sim::simulate::Method;
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 
 const SCENARIOS: [&str; 4] = [
     "drop_rigid",
@@ -38,31 +38,6 @@ fn load(name: &str, method: Method, step: f64) -> Scenario {
     s
 }
 
-/// Matches each event to the nearest unused reference event of the same
-/// kind and subject within 1 ms: (largest time difference, events without
-/// a counterpart in the run, in the reference).
-pub fn event_difference(run: &[Event], reference: &[Event]) -> (f64, usize, usize) {
-    let mut used = vec![false; reference.len()];
-    let (mut largest, mut unmatched): (f64, usize) = (0.0, 0);
-    for e in run {
-        let nearest = reference
-            .iter()
-            .enumerate()
-            .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
-            .map(|(i, r)| ((r.t - e.t).abs(), i))
-            .filter(|(d, _)| *d < 1e-3)
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        match nearest {
-            Some((d, i)) => {
-                used[i] = true;
-                largest = largest.max(d);
-            }
-            None => unmatched += 1,
-        }
-    }
-    (largest, unmatched, used.iter().filter(|u| !**u).count())
-}
-
 fn report() {
     eprintln!(
         "\n{:<17} {:<7} {:>11} {:>8} {:>7} {:>10} {:>12} {:>11} {:>9}",
@@ -77,17 +52,18 @@ fn report() {
         "unmatched"
     );
     for name in SCENARIOS {
-        let mut reference = load(name, Method::Rk4, 5e-6);
         let mut ref_events = Recorder::default();
-        reference.run(&mut ref_events);
+        load(name, Method::Rk4, 5e-6).run(&mut ref_events);
         for (label, method, step) in methods() {
-            let mut s = load(name, method, step);
             let mut rec = Recorder::default();
-            let (summary, _) = s.run(&mut rec);
-            let runs = 5;
+            let (summary, _) = load(name, method, step).run(&mut rec);
+            let runs = 3;
             let mut walls = Vec::new();
             let mut control = 0.0;
             for _ in 0..runs {
+                // A fresh scenario each run: the semi-flat controller
+                // keeps its phase from one run to the next.
+                let mut s = load(name, method, step);
                 let clock = Instant::now();
                 let (summary, _) = s.run(&mut Discard);
                 walls.push(clock.elapsed().as_secs_f64());
@@ -113,8 +89,8 @@ fn report() {
         }
     }
     eprintln!(
-        "(RTF = simulated s / wall s, median of 5; QP = the controller's share; \
-         residual relative to E₀; Δt and unmatched against RK4 at 5e-6 s)\n"
+        "(RTF = simulated s / wall s, median of 3; QP = the controller's share; \
+         residual relative to E₀; Δt and unmatched (run/reference) against RK4 at 5e-6 s)\n"
     );
 }
 
@@ -124,9 +100,12 @@ fn landings(c: &mut Criterion) {
     group.sample_size(10);
     for name in SCENARIOS {
         for (label, method, step) in methods() {
-            let mut s = load(name, method, step);
             group.bench_function(format!("{name}/{label}"), |b| {
-                b.iter(|| s.run(&mut Discard).0)
+                b.iter_batched(
+                    || load(name, method, step),
+                    |mut s| s.run(&mut Discard).0,
+                    BatchSize::PerIteration,
+                )
             });
         }
     }

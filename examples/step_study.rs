@@ -50,14 +50,22 @@ fn parse(setting: &str) -> (Method, f64, Option<f64>, String) {
         "rk4" => (Method::Rk4, v, None, format!("rk4 h={v:e}")),
         "ark436" => (Method::Ark436, 1e-2, Some(v), format!("ark436 tol={v:e}")),
         "ark324" => (Method::Ark324, 1e-2, Some(v), format!("ark324 tol={v:e}")),
-        "imex_euler" => (Method::ImexEuler, 1e-2, Some(v), format!("imex_euler tol={v:e}")),
+        "imex_euler" => (
+            Method::ImexEuler,
+            1e-2,
+            Some(v),
+            format!("imex_euler tol={v:e}"),
+        ),
         _ => panic!("unknown method {m}"),
     }
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let split = args.iter().position(|a| a == "--with").unwrap_or(args.len());
+    let split = args
+        .iter()
+        .position(|a| a == "--with")
+        .unwrap_or(args.len());
     let mut names: Vec<&str> = args[..split].iter().map(String::as_str).collect();
     if names.is_empty() {
         names = SHIPPED.to_vec();

@@ -550,16 +550,26 @@ pub struct Experiment {
 /// Runs the landing scenarios into `out/<scenario>/` and writes the
 /// figures, the animation and the report into `out`.
 pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
+    use rayon::prelude::*;
+    // The scenarios are independent: all at once (each into its own
+    // directory), in their order afterwards.
+    let ran: Vec<Result<_, String>> = scenarios
+        .into_par_iter()
+        .map(|scenario| {
+            let dir = out.join(&scenario.name);
+            let landing = land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let lower = if landing.summary.outcome.is_landed() {
+                None
+            } else {
+                highest_landing(&landing.scenario, out)?
+            };
+            Ok((landing, lower))
+        })
+        .collect();
     let mut landings = Vec::new();
     let mut tried = Vec::new();
-    for scenario in scenarios {
-        let dir = out.join(&scenario.name);
-        let landing = land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let lower = if landing.summary.outcome.is_landed() {
-            None
-        } else {
-            highest_landing(&landing.scenario, out)?
-        };
+    for result in ran {
+        let (landing, lower) = result?;
         landings.push(landing);
         if let Some((found, attempts)) = lower {
             tried.push((found.scenario.name.clone(), attempts));

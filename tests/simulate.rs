@@ -351,3 +351,36 @@ fn outcomes_are_classified_by_the_papers_settle_criterion() {
     t.observe(&spec, 1.2, [0.0, 0.0], [0.0, -9.81], &[false, false], 0.0);
     assert_eq!(t.settled(&spec), Outcome::NotSettled);
 }
+
+/// Issue 11: no silently wrong run. `drop_rigid.ron` with `step: 1.0`
+/// printed a residual of −7.1 J on 8 J and exited 0; with every method the
+/// steps are now refined by the energy balance (or the run fails with the
+/// figure and the advice), never a success beyond the tolerance.
+#[test]
+fn a_huge_step_is_refined_or_fails_never_silently_wrong() {
+    use catland_runtime::sim::simulate::Method;
+    // (ImexEuler, first order, closes too but takes ~2e6 steps: left out.)
+    for method in [Method::Rk4, Method::Ark436, Method::Ark324] {
+        let mut s = shipped("drop_rigid");
+        s.config.method = method;
+        s.config.step = 1.0;
+        let (summary, error) = s.run(&mut catland_runtime::sim::record::Discard);
+        let limit = 1e-6 * summary.energy_start.abs();
+        match error {
+            None => assert!(
+                summary.energy_balance_residual.abs() <= limit,
+                "{method:?}: residual {} J beyond {limit} J and no failure",
+                summary.energy_balance_residual
+            ),
+            Some(e @ SimError::Accuracy { .. }) => {
+                let text = e.to_string();
+                assert!(text.contains("reduce") || text.contains("raise"), "{text}");
+            }
+            Some(e) => panic!("{method:?}: {e}"),
+        }
+        eprintln!(
+            "{method:?}: residual {:.2e} J, {} steps, {} rejected",
+            summary.energy_balance_residual, summary.steps, summary.rejected_steps
+        );
+    }
+}

@@ -152,7 +152,10 @@ impl EventValues {
                 Crossing::Entering(m) if *before > -m => -m,
                 Crossing::Entering(m) => before - m,
             };
-            let (a, b) = (weights.0 * (g_lo - threshold), weights.1 * (g_hi - threshold));
+            let (a, b) = (
+                weights.0 * (g_lo - threshold),
+                weights.1 * (g_hi - threshold),
+            );
             let fraction = if a != b { a / (a - b) } else { 0.5 };
             if fraction.is_finite() {
                 earliest = earliest.min(fraction.clamp(0.0, 1.0));

@@ -21,7 +21,7 @@ use crate::contact::Surface;
 use crate::control::controller::Controller;
 use crate::dynamics::constrained::SolveError;
 use crate::model::Model;
-use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values};
+use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values, event_values_into};
 use crate::sim::flow::{
     ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, Stabilization, System, Work,
     rk4_step,
@@ -374,10 +374,30 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             if !self.accurate(h, &x_end, &flow_end)? {
                 continue;
             }
-            let g0 = self.event_values(&self.x, &self.flow);
-            let g1 = self.event_values(&x_end, &flow_end);
-            let crossed = g0.crossed(&g1);
-            if crossed.is_empty() {
+            // Reused buffers: no allocation on a step without an event.
+            let mut g0 = std::mem::take(&mut self.scratch[0]);
+            let mut g1 = std::mem::take(&mut self.scratch[1]);
+            event_values_into(
+                &self.system,
+                &self.x,
+                &self.modes,
+                &self.flow,
+                self.switches,
+                &mut g0,
+            );
+            event_values_into(
+                &self.system,
+                &x_end,
+                &self.modes,
+                &flow_end,
+                self.switches,
+                &mut g1,
+            );
+            let any = g0.any_crossed(&g1);
+            let crossed = if any { g0.crossed(&g1) } else { Vec::new() };
+            self.scratch[1] = g1;
+            if !any {
+                self.scratch[0] = g0;
                 self.t = t_next;
                 self.x = x_end;
                 self.flow = flow_end;
@@ -385,7 +405,9 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 self.time_events()?;
             } else {
                 let clock = Instant::now();
-                let (dt, x, flow, kinds) = self.locate(h, &g0, x_end, flow_end, crossed)?;
+                let located = self.locate(h, &g0, x_end, flow_end, crossed);
+                self.scratch[0] = g0;
+                let (dt, x, flow, kinds) = located?;
                 self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
                 self.t += dt;
                 self.x = x;
