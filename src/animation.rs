@@ -72,55 +72,128 @@ pub fn write_gif(
         .fold(0.0, f64::max);
     let frames = (end / frame + 1e-9).floor() as usize + 1;
     let width = 480 * clips.len().max(1) as u32;
-    let root = BitMapBackend::gif(path, (width, 420), frame_delay_ms)
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .into_drawing_area();
+    let height = 420u32;
     let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    for k in 0..frames {
+    // Each frame drawn into its own buffer, mapped to a fixed palette and
+    // compressed, all frames at once; then written in order. (plotters'
+    // GIF backend quantizes every frame with NeuQuant, one after another:
+    // 9 s of the 13 s `land` took on 4 clips.)
+    let draw = |k: usize| -> Result<Vec<u8>, String> {
         let t = k as f64 * frame;
-        root.fill(&WHITE).map_err(|e| fail(&e))?;
-        for (clip, area) in clips.iter().zip(root.split_evenly((1, clips.len().max(1)))) {
-            let i = clip.samples.partition_point(|s| s.t <= t + 1e-12).max(1) - 1;
-            let s = &clip.samples[i];
-            let cx = s.com_position[0];
-            let x_range = (cx - 0.35)..(cx + 0.35);
-            let y_range = (clip.level - 0.05)..(clip.level + 0.55);
-            let mut chart = ChartBuilder::on(&area)
-                .caption(
-                    format!("{}  t = {:.3} s", clip.title, s.t),
-                    ("sans-serif", 18),
-                )
-                .margin(6)
-                .build_cartesian_2d(x_range.clone(), y_range)
-                .map_err(|e| fail(&e))?;
-            let ground = [(x_range.start, clip.level), (x_range.end, clip.level)];
-            chart
-                .draw_series(LineSeries::new(ground, BLACK.stroke_width(2)))
-                .map_err(|e| fail(&e))?;
-            for (a, b, protected) in segments(model, &s.q) {
-                let style = if protected {
-                    RGBColor(120, 120, 120).stroke_width(2)
-                } else {
-                    clip.color.stroke_width(4)
-                };
-                chart
-                    .draw_series(LineSeries::new([(a.x, a.y), (b.x, b.y)], style))
+        let mut rgb = vec![0u8; (width * height * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| fail(&e))?;
+            for (clip, area) in clips.iter().zip(root.split_evenly((1, clips.len().max(1)))) {
+                let i = clip.samples.partition_point(|s| s.t <= t + 1e-12).max(1) - 1;
+                let s = &clip.samples[i];
+                let cx = s.com_position[0];
+                let x_range = (cx - 0.35)..(cx + 0.35);
+                let y_range = (clip.level - 0.05)..(clip.level + 0.55);
+                let mut chart = ChartBuilder::on(&area)
+                    .caption(
+                        format!("{}  t = {:.3} s", clip.title, s.t),
+                        ("sans-serif", 18),
+                    )
+                    .margin(6)
+                    .build_cartesian_2d(x_range.clone(), y_range)
                     .map_err(|e| fail(&e))?;
-            }
-            for (f, p) in s.contact_force.iter().zip(&s.tip_position) {
-                if f[0] == 0.0 && f[1] == 0.0 {
-                    continue;
+                let ground = [(x_range.start, clip.level), (x_range.end, clip.level)];
+                chart
+                    .draw_series(LineSeries::new(ground, BLACK.stroke_width(2)))
+                    .map_err(|e| fail(&e))?;
+                for (a, b, protected) in segments(model, &s.q) {
+                    let style = if protected {
+                        RGBColor(120, 120, 120).stroke_width(2)
+                    } else {
+                        clip.color.stroke_width(4)
+                    };
+                    chart
+                        .draw_series(LineSeries::new([(a.x, a.y), (b.x, b.y)], style))
+                        .map_err(|e| fail(&e))?;
                 }
-                let tip = (p[0] + f[0] * force_scale, p[1] + f[1] * force_scale);
-                chart
-                    .draw_series(LineSeries::new([(p[0], p[1]), tip], GREEN.stroke_width(3)))
-                    .map_err(|e| fail(&e))?;
-                chart
-                    .draw_series([Circle::new(tip, 3, GREEN.filled())])
-                    .map_err(|e| fail(&e))?;
+                for (f, p) in s.contact_force.iter().zip(&s.tip_position) {
+                    if f[0] == 0.0 && f[1] == 0.0 {
+                        continue;
+                    }
+                    let tip = (p[0] + f[0] * force_scale, p[1] + f[1] * force_scale);
+                    chart
+                        .draw_series(LineSeries::new([(p[0], p[1]), tip], GREEN.stroke_width(3)))
+                        .map_err(|e| fail(&e))?;
+                    chart
+                        .draw_series([Circle::new(tip, 3, GREEN.filled())])
+                        .map_err(|e| fail(&e))?;
+                }
             }
+            root.present().map_err(|e| fail(&e))?;
         }
-        root.present().map_err(|e| fail(&e))?;
+        let pixels: Vec<u8> = rgb
+            .chunks_exact(3)
+            .map(|c| palette_index(c[0], c[1], c[2]))
+            .collect();
+        let mut f = gif::Frame::from_indexed_pixels(width as u16, height as u16, pixels, None);
+        f.delay = (frame_delay_ms / 10) as u16;
+        f.make_lzw_pre_encoded();
+        Ok(f.buffer.into_owned())
+    };
+    use rayon::prelude::*;
+    let encoded: Vec<Vec<u8>> = (0..frames)
+        .into_par_iter()
+        .map(draw)
+        .collect::<Result<_, String>>()?;
+    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+    let mut encoder = gif::Encoder::new(
+        std::io::BufWriter::new(file),
+        width as u16,
+        height as u16,
+        &PALETTE,
+    )
+    .map_err(|e| fail(&e))?;
+    encoder
+        .set_repeat(gif::Repeat::Infinite)
+        .map_err(|e| fail(&e))?;
+    for buffer in encoded {
+        let mut f = gif::Frame::default();
+        (f.width, f.height) = (width as u16, height as u16);
+        f.delay = (frame_delay_ms / 10) as u16;
+        f.buffer = std::borrow::Cow::Owned(buffer);
+        encoder
+            .write_lzw_pre_encoded_frame(&f)
+            .map_err(|e| fail(&e))?;
     }
     Ok(frames)
+}
+
+/// The animation's palette: the 6×6×6 colour cube (indices 0–215) and 40
+/// greys (216–255), so that the drawing's colours (white, black, grey, the
+/// primaries) and their anti-aliased blends map by arithmetic.
+static PALETTE: [u8; 768] = {
+    let mut p = [0u8; 768];
+    let mut i = 0;
+    while i < 216 {
+        p[3 * i] = (i / 36 * 51) as u8;
+        p[3 * i + 1] = (i / 6 % 6 * 51) as u8;
+        p[3 * i + 2] = (i % 6 * 51) as u8;
+        i += 1;
+    }
+    while i < 256 {
+        let v = ((i - 216) * 255 / 39) as u8;
+        p[3 * i] = v;
+        p[3 * i + 1] = v;
+        p[3 * i + 2] = v;
+        i += 1;
+    }
+    p
+};
+
+/// The nearest entry of [`PALETTE`]: a grey to the grey ramp, any other
+/// colour to the cube.
+fn palette_index(r: u8, g: u8, b: u8) -> u8 {
+    let (hi, lo) = (r.max(g).max(b), r.min(g).min(b));
+    if hi - lo <= 8 {
+        let v = (r as u32 + g as u32 + b as u32) / 3;
+        return (216 + (v * 39 + 127) / 255) as u8;
+    }
+    let q = |c: u8| (c as u32 * 5 + 127) / 255;
+    (36 * q(r) + 6 * q(g) + q(b)) as u8
 }

@@ -348,9 +348,24 @@ pub fn write_products(
     std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
     let mut written = Vec::new();
     let mut pngs = Vec::new();
-    for f in landing_figures(info, &tips, info.weight(), &runs) {
-        let [png, svg] = write_figure(&f, &figures_dir)?;
-        pngs.push((f.title.clone(), png.clone()));
+    let figures = landing_figures(info, &tips, info.weight(), &runs);
+    // The figures and the animation are independent: drawn at once.
+    let gif = out.join("landing.gif");
+    let clips = clips(landings);
+    let model = first.scenario.model.as_ref();
+    let force_scale = 0.2 / info.weight();
+    let (drawn, animated) = rayon::join(
+        || {
+            use rayon::prelude::*;
+            figures
+                .par_iter()
+                .map(|f| write_figure(f, &figures_dir).map(|files| (f.title.clone(), files)))
+                .collect::<Result<Vec<_>, String>>()
+        },
+        || write_gif(&gif, model, &clips, 0.02, 40, force_scale),
+    );
+    for (title, [png, svg]) in drawn? {
+        pngs.push((title, png.clone()));
         written.extend([png, svg]);
     }
     if let Some(p) = landings
@@ -393,28 +408,7 @@ pub fn write_products(
         pngs.push((figure.title.clone(), png.clone()));
         written.extend([png, svg]);
     }
-    let clips: Vec<Clip> = landings
-        .iter()
-        .map(|l| Clip {
-            title: format!("{} ({})", l.scenario.name, l.surface()),
-            samples: &l.samples,
-            level: l.scenario.surface.as_ref().map_or(0.0, |s| s.level()),
-            color: match line_kind(l) {
-                LineKind::Rigid => plotters::style::RED,
-                LineKind::Deformable => plotters::style::BLUE,
-                LineKind::RigidRearFirst => plotters::style::RGBColor(230, 120, 0),
-            },
-        })
-        .collect();
-    let gif = out.join("landing.gif");
-    write_gif(
-        &gif,
-        first.scenario.model.as_ref(),
-        &clips,
-        0.02,
-        40,
-        0.2 / info.weight(),
-    )?;
+    animated?;
     written.push(gif.clone());
     let report = out.join("report.html");
     let figures: Vec<(String, &Path)> =
@@ -429,6 +423,23 @@ pub fn write_products(
     )?;
     written.push(report);
     Ok(written)
+}
+
+/// The animation clips of the landings side by side.
+fn clips<'a>(landings: &[&'a Landing]) -> Vec<Clip<'a>> {
+    landings
+        .iter()
+        .map(|l| Clip {
+            title: format!("{} ({})", l.scenario.name, l.surface()),
+            samples: &l.samples,
+            level: l.scenario.surface.as_ref().map_or(0.0, |s| s.level()),
+            color: match line_kind(l) {
+                LineKind::Rigid => plotters::style::RED,
+                LineKind::Deformable => plotters::style::BLUE,
+                LineKind::RigidRearFirst => plotters::style::RGBColor(230, 120, 0),
+            },
+        })
+        .collect()
 }
 
 /// Which limits acted: saturation, speed-limit and stop events, and the
