@@ -58,7 +58,9 @@ fn updates(c: &mut Criterion) {
         (
             "single_paper_goals",
             &single,
-            resolve(&phase_goals("scenarios/paper_rigid.ron", 0)),
+            // The paper's goal sets: the rear-first landing's two phases
+            // (paper_rigid.ron has one phase for both pairs now).
+            resolve(&phase_goals("scenarios/paper_rigid_rear_first.ron", 0)),
         ),
         (
             "double_feasible",
@@ -68,7 +70,7 @@ fn updates(c: &mut Criterion) {
         (
             "double_paper_goals",
             &double,
-            resolve(&phase_goals("scenarios/paper_rigid.ron", 1)),
+            resolve(&phase_goals("scenarios/paper_rigid_rear_first.ron", 1)),
         ),
     ];
     let config = SemiFlatConfig::default();
