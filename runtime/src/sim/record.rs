@@ -150,6 +150,8 @@ pub struct TimeSplit {
     pub event_handling: f64,
     /// Building samples and passing them to the observer.
     pub output: f64,
+    /// The controller's updates (the semi-flat solve, its QP).
+    pub control: f64,
 }
 
 /// What a simulation did.
@@ -197,6 +199,11 @@ pub struct Summary {
 pub trait Observer {
     fn sample(&mut self, sample: &Sample) -> std::io::Result<()>;
     fn event(&mut self, event: &Event) -> std::io::Result<()>;
+    /// Whether [`Observer::sample`] is to be called (building a sample
+    /// allocates; the outcome is tracked either way).
+    fn wants_samples(&self) -> bool {
+        true
+    }
 }
 
 /// Keeps everything in memory (tests, benchmarks, the planner).
@@ -224,7 +231,36 @@ impl Observer for Discard {
     fn sample(&mut self, _: &Sample) -> std::io::Result<()> {
         Ok(())
     }
+    fn wants_samples(&self) -> bool {
+        false
+    }
     fn event(&mut self, _: &Event) -> std::io::Result<()> {
         Ok(())
     }
+}
+
+/// Matches each event of `run` to the nearest unused event of `reference`
+/// of the same kind and subject within 1 ms: (largest time difference,
+/// events of `run` without a counterpart, events of `reference` without
+/// one). The step study and the simulate benchmark compare runs with it.
+pub fn event_difference(run: &[Event], reference: &[Event]) -> (f64, usize, usize) {
+    let mut used = vec![false; reference.len()];
+    let (mut largest, mut unmatched): (f64, usize) = (0.0, 0);
+    for e in run {
+        let nearest = reference
+            .iter()
+            .enumerate()
+            .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
+            .map(|(i, r)| ((r.t - e.t).abs(), i))
+            .filter(|(d, _)| *d < 1e-3)
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        match nearest {
+            Some((d, i)) => {
+                used[i] = true;
+                largest = largest.max(d);
+            }
+            None => unmatched += 1,
+        }
+    }
+    (largest, unmatched, used.iter().filter(|u| !**u).count())
 }
