@@ -409,10 +409,14 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
                 self.time_events()?;
             } else {
                 let clock = Instant::now();
+                let trial_end = self.balance(&x_end, &flow_end);
                 let located = self.locate(h, &g0, x_end, flow_end, crossed);
                 self.scratch[0] = g0;
                 let (dt, x, flow, kinds) = located?;
                 self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
+                // The step taken ends at the event: its share of the drift
+                // replaces the trial step's.
+                self.balance_drift += self.balance(&x, &flow) - trial_end;
                 self.t += dt;
                 self.x = x;
                 self.flow = flow;
