@@ -4,6 +4,7 @@
 
 mod active_set;
 mod adaptive;
+pub mod config;
 pub mod dense;
 pub mod events;
 pub mod flow;

@@ -19,168 +19,17 @@ use nalgebra::SVector;
 
 use crate::contact::Surface;
 use crate::control::controller::Controller;
-use crate::dynamics::constrained::SolveError;
 use crate::model::Model;
 use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values, event_values_into};
 use crate::sim::flow::{
-    ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, Stabilization, System, Work,
-    rk4_step,
+    ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, System, Work, rk4_step,
 };
 pub use crate::sim::integrator::Method;
-use crate::sim::outcome::{Outcome, OutcomeSpec, OutcomeTracker};
+use crate::sim::outcome::{Outcome, OutcomeTracker};
 use crate::sim::record::{Dissipation, Observer, Summary};
 use crate::sim::servo::{CommandSchedule, Servo};
 
-/// How motor speed limits act (SPEC.md §5).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SpeedLimit {
-    /// A switching constraint q̈_j = 0 at the limit, and commands clamped.
-    Constraint,
-    /// Only the servo's commands are clamped.
-    ServoOnly,
-    /// The motor's torque–speed envelope (ours): no constraint row; the
-    /// torque available in the direction of motion falls linearly from
-    /// T_lim at rest to 0 at u_lim ([`Servo::envelope`]), commands clamped.
-    Envelope,
-    /// No speed limit at all.
-    Off,
-}
-
-/// The numbers of a run that are not in the model.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SimConfig {
-    /// Simulated time, s.
-    pub duration: f64,
-    /// How the flow is integrated between events ([`Method`]).
-    pub method: Method,
-    /// Largest step, s (RK4: the step it starts with and returns to).
-    pub step: f64,
-    /// Local error tolerance of the adaptive methods: each step's embedded
-    /// error estimate must stay within `tolerance · (1 + |y|)` on every
-    /// coordinate and speed (m, rad, m/s, rad/s). Unused by RK4.
-    pub tolerance: f64,
-    /// The energy balance's tolerance, relative to the run's energy scale
-    /// E_ref = max(|E₀|, m g · 0.01 m): each step's share of it is
-    /// `energy_tolerance · E_ref · h / duration`; a step that misses its
-    /// share is halved and taken again, and a run whose final residual
-    /// misses the whole tolerance fails (never a silently wrong success).
-    pub energy_tolerance: f64,
-    /// Width of the bracket an event is located in, s.
-    pub event_tolerance: f64,
-    /// Time between output samples, s (events add samples).
-    pub output_interval: f64,
-    /// Time between control updates, s.
-    pub control_period: f64,
-    /// Control delay h, s.
-    pub control_delay: f64,
-    pub joint_stops: bool,
-    /// A joint resting at its stop that a neighbour's impact would move
-    /// off it slower than this stays (rad/s; ends Zeno sequences between
-    /// stops, as the surface's bounce threshold does between contacts).
-    pub stop_resting_speed: f64,
-    pub speed_limit: SpeedLimit,
-    /// Locate the instants a servo enters or leaves torque saturation.
-    pub locate_saturation: bool,
-    pub stabilization: Stabilization,
-    /// Point indices of the tips that may touch the ground.
-    pub tips: Vec<usize>,
-    /// What counts as landed (feet, settle thresholds).
-    pub outcome: OutcomeSpec,
-    /// Stop after this many events.
-    pub max_events: usize,
-    /// Stop when more than `chatter_events` events fall within `chatter_window` s.
-    pub chatter_events: usize,
-    pub chatter_window: f64,
-}
-
-impl Default for SimConfig {
-    /// The scenario file's defaults (README, *Scenario format*), one
-    /// simulated second, no contact tips.
-    fn default() -> Self {
-        SimConfig {
-            duration: 1.0,
-            method: Method::Rk4,
-            step: Method::Rk4.default_step(),
-            tolerance: 1e-8,
-            energy_tolerance: 1e-6,
-            event_tolerance: 1e-9,
-            output_interval: 1e-3,
-            control_period: 0.01,
-            control_delay: 0.01,
-            joint_stops: true,
-            stop_resting_speed: 0.05,
-            speed_limit: SpeedLimit::Constraint,
-            locate_saturation: true,
-            stabilization: Stabilization {
-                velocity_gain: 20.0,
-                position_gain: 100.0,
-            },
-            tips: Vec::new(),
-            outcome: OutcomeSpec {
-                feet: Vec::new(),
-                speed: 0.05,
-                acceleration: 0.1,
-                upright_angle: std::f64::consts::FRAC_PI_2,
-            },
-            max_events: 100_000,
-            chatter_events: 200,
-            chatter_window: 1e-3,
-        }
-    }
-}
-
-/// Why a run stopped before its end.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum SimError {
-    #[error("at t = {t:.6} s: {source}")]
-    Solve { t: f64, source: SolveError },
-    #[error("at t = {t:.6} s: the state is not finite ({what})")]
-    NonFinite { t: f64, what: String },
-    #[error(
-        "crash at t = {t:.6} s: protected point `{point}` reached the ground at {speed:.3} m/s"
-    )]
-    Crash { t: f64, point: String, speed: f64 },
-    #[error("at t = {t:.6} s: the impact problem has no consistent solution: {message}")]
-    ImpactInconsistent { t: f64, message: String },
-    #[error("at t = 0: `{point}` starts {depth:.3e} m below the ground")]
-    InitialPenetration { point: String, depth: f64 },
-    #[error(
-        "chattering at t = {t:.6} s: {events} events within {window} s (limit `chatter_events`)"
-    )]
-    Chatter { t: f64, events: usize, window: f64 },
-    #[error("stopped at t = {t:.6} s after {0} events (limit `max_events`)", .events)]
-    TooManyEvents { t: f64, events: usize },
-    #[error(
-        "at t = {t:.6} s: no consistent contact and limit set after {rounds} rounds (rows {rows}; relative violation {violation:.3e})"
-    )]
-    ActiveSet {
-        t: f64,
-        rounds: usize,
-        rows: String,
-        violation: f64,
-    },
-    #[error("at t = {t:.6} s: the controller failed: {source}")]
-    Controller {
-        t: f64,
-        #[source]
-        source: crate::control::controller::ControllerError,
-    },
-    #[error("model `{0}` can only be simulated as generated code (rebuild with it in models/)")]
-    Unsupported(String),
-    #[error("writing output: {0}")]
-    Output(String),
-    #[error("{0} contact tips; at most {max} are supported", max = MAX_TIPS)]
-    TooManyTips(usize),
-    #[error(
-        "at t = {t:.6} s: the energy balance residual {residual:.3e} J exceeds the tolerance {limit:.3e} J (`integrator.energy_tolerance`); {advice}"
-    )]
-    Accuracy {
-        t: f64,
-        residual: f64,
-        limit: f64,
-        advice: &'static str,
-    },
-}
+pub use crate::sim::config::{SimConfig, SimError, SpeedLimit};
 
 /// Limits below which a state counts as "at" a surface or limit.
 pub(super) const POSITION_TOLERANCE: f64 = 1e-9;
