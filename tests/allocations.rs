@@ -69,9 +69,6 @@ fn steps_and_flow_evaluations_do_not_allocate() {
                 .t;
             let (a1, f1) = count(name, method, step, 0.4 * touchdown);
             let (a2, f2) = count(name, method, step, 0.8 * touchdown);
-            eprintln!(
-                "{name} {method:?}: {a1} → {a2} allocations for {f1} → {f2} flow evaluations"
-            );
             assert!(f2 - f1 >= least, "{f1} → {f2}");
             // Output samples and control updates allocate their records
             // (one of each a millisecond, ~7 allocations per ms here); steps

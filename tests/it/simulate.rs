@@ -378,9 +378,5 @@ fn a_huge_step_is_refined_or_fails_never_silently_wrong() {
             }
             Some(e) => panic!("{method:?}: {e}"),
         }
-        eprintln!(
-            "{method:?}: residual {:.2e} J, {} steps, {} rejected",
-            summary.energy_balance_residual, summary.steps, summary.rejected_steps
-        );
     }
 }
