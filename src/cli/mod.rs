@@ -260,6 +260,8 @@ enum CliError {
     #[error("{0}")]
     Products(String),
     #[error("{0}")]
+    Product(#[from] crate::experiment::error::ProductError),
+    #[error("{0}")]
     Contact(#[from] crate::cli::contact::ContactError),
     #[error("`land impact` needs at least one of --contacts and --stops")]
     NothingHits,
@@ -336,7 +338,7 @@ fn drops(heights: &[f64], speed_limit: SpeedLimitArg, out: &Path) -> Result<(), 
         .collect();
     let start = std::time::Instant::now();
     let results = crate::experiment::drops::run_all(&cases);
-    crate::experiment::drops::write(&results, out).map_err(CliError::Products)?;
+    crate::experiment::drops::write(&results, out)?;
     let failed: Vec<_> = results.iter().filter(|r| !r.acceptable()).collect();
     let mut text =
         crate::experiment::drops::table(&failed.iter().map(|r| (*r).clone()).collect::<Vec<_>>());
@@ -379,9 +381,8 @@ fn sweep(heights: &[f64], paths: &[PathBuf], out: &Path) -> Result<(), CliError>
         .unwrap_or(Path::new("scenarios"));
     let start = std::time::Instant::now();
     let points =
-        crate::experiment::sweep::sweep(&specs, heights, base, std::io::stderr().is_terminal())
-            .map_err(CliError::Products)?;
-    crate::experiment::sweep::write(&points, out).map_err(CliError::Products)?;
+        crate::experiment::sweep::sweep(&specs, heights, base, std::io::stderr().is_terminal())?;
+    crate::experiment::sweep::write(&points, out)?;
     let mut text = format!(
         "{:<24} {:<11} {:<12} {:>6} {:<12} {:>10} {:>9} {:>10} {:>10}  detail\n",
         "scenario",
@@ -457,7 +458,7 @@ fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
     }
     .map_err(|e| CliError::Scenario(Box::new(e)))?;
     let start = std::time::Instant::now();
-    let report = experiment::run(scenarios, &args.out).map_err(CliError::Products)?;
+    let report = experiment::run(scenarios, &args.out)?;
     let text = format!(
         "{}\nwrote {} figure, animation and report files ({}) in {:.2} s\n",
         report.text,

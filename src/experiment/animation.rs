@@ -11,6 +11,7 @@ use catland_runtime::sim::record::Sample;
 use nalgebra::{Rotation2, Vector2};
 use plotters::prelude::*;
 
+use crate::experiment::error::{ProductError, image};
 use crate::experiment::figures::register_font;
 
 /// One landing to animate.
@@ -64,7 +65,7 @@ pub fn write_gif(
     frame: f64,
     frame_delay_ms: u32,
     force_scale: f64,
-) -> Result<usize, String> {
+) -> Result<usize, ProductError> {
     register_font();
     let end = clips
         .iter()
@@ -73,12 +74,12 @@ pub fn write_gif(
     let frames = (end / frame + 1e-9).floor() as usize + 1;
     let width = 480 * clips.len().max(1) as u32;
     let height = 420u32;
-    let fail = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+    let fail = |e: &dyn std::fmt::Display| image(path)(e);
     // Each frame drawn into its own buffer, mapped to a fixed palette and
     // compressed, all frames at once; then written in order. (plotters'
     // GIF backend quantizes every frame with NeuQuant, one after another:
     // 9 s of the 13 s `land` took on 4 clips.)
-    let draw = |k: usize| -> Result<Vec<u8>, String> {
+    let draw = |k: usize| -> Result<Vec<u8>, ProductError> {
         let t = k as f64 * frame;
         let mut rgb = vec![0u8; (width * height * 3) as usize];
         {
@@ -140,8 +141,8 @@ pub fn write_gif(
     let encoded: Vec<Vec<u8>> = (0..frames)
         .into_par_iter()
         .map(draw)
-        .collect::<Result<_, String>>()?;
-    let file = std::fs::File::create(path).map_err(|e| fail(&e))?;
+        .collect::<Result<_, ProductError>>()?;
+    let file = std::fs::File::create(path).map_err(crate::experiment::error::file(path))?;
     let mut encoder = gif::Encoder::new(
         std::io::BufWriter::new(file),
         width as u16,

@@ -11,6 +11,7 @@ use std::path::Path;
 use catland_runtime::sim::record::{Event, Observer, Sample};
 use rayon::prelude::*;
 
+use crate::experiment::error::{ProductError, file};
 use crate::scenario::Scenario;
 
 /// One run of the matrix.
@@ -274,11 +275,10 @@ pub fn totals(results: &[DropResult]) -> String {
 }
 
 /// Writes `drops.txt` (the table and totals) and `drops.json` into `dir`.
-pub fn write(results: &[DropResult], dir: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write(results: &[DropResult], dir: &Path) -> Result<(), ProductError> {
+    std::fs::create_dir_all(dir).map_err(file(dir))?;
     let w = |name: &str, text: String| {
-        std::fs::write(dir.join(name), text)
-            .map_err(|e| format!("{}: {e}", dir.join(name).display()))
+        std::fs::write(dir.join(name), text).map_err(file(&dir.join(name)))
     };
     w("drops.txt", table(results) + "\n" + &totals(results) + "\n")?;
     w(

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
+use crate::experiment::error::{ProductError, image};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -160,15 +161,13 @@ where
 }
 
 /// Writes `<dir>/<name>.png` and `<dir>/<name>.svg`; returns both paths.
-pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], String> {
+pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], ProductError> {
     register_font();
     let size = figure_size(figure.panels.len());
     let png = dir.join(format!("{}.png", figure.name));
     let svg = dir.join(format!("{}.svg", figure.name));
-    draw(BitMapBackend::new(&png, size).into_drawing_area(), figure)
-        .map_err(|e| format!("{}: {e}", png.display()))?;
-    draw(SVGBackend::new(&svg, size).into_drawing_area(), figure)
-        .map_err(|e| format!("{}: {e}", svg.display()))?;
+    draw(BitMapBackend::new(&png, size).into_drawing_area(), figure).map_err(image(&png))?;
+    draw(SVGBackend::new(&svg, size).into_drawing_area(), figure).map_err(image(&svg))?;
     Ok([png, svg])
 }
 

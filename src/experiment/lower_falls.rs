@@ -6,6 +6,7 @@ use std::path::Path;
 
 use catland_runtime::sim::outcome::Outcome;
 
+use crate::experiment::error::{ProductError, file};
 use crate::experiment::{Landing, land};
 use crate::scenario::Scenario;
 
@@ -58,7 +59,7 @@ pub fn highest_landing(
     scenario: &Scenario,
     outcome: &Outcome,
     out: &Path,
-) -> Result<Option<(Landing, String)>, String> {
+) -> Result<Option<(Landing, String)>, ProductError> {
     let gravity = scenario.model.info().gravity;
     remove_earlier_attempts(&scenario.name, out)?;
     let own =
@@ -70,10 +71,16 @@ pub fn highest_landing(
     for &h in &scenario.spec.highest_landing {
         let name = format!("{}_{}m", scenario.name, metres(h));
         let spec = crate::experiment::sweep::at_height(&scenario.spec, h, gravity);
-        let attempt = Scenario::from_spec(spec, &name, &scenario.base)
-            .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
+        let attempt =
+            Scenario::from_spec(spec, &name, &scenario.base).map_err(|(field, message)| {
+                ProductError::Scenario {
+                    name: name.clone(),
+                    field,
+                    message,
+                }
+            })?;
         let dir = out.join(&name);
-        let landing = land(attempt, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let landing = land(attempt, &dir).map_err(file(&dir))?;
         if landing.summary.outcome.is_landed() {
             return Ok(Some((landing, attempts.join(", "))));
         }
@@ -82,7 +89,7 @@ pub fn highest_landing(
             metres(h),
             crate::scenario::run::outcome_text(&landing.summary.outcome)
         ));
-        std::fs::remove_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::remove_dir_all(&dir).map_err(file(&dir))?;
     }
     Ok(None)
 }
@@ -108,20 +115,19 @@ fn metres(h: f64) -> String {
 
 /// Removes `out/<name>_<H>m/` folders an earlier `land` left (another
 /// height may land this time).
-fn remove_earlier_attempts(name: &str, out: &Path) -> Result<(), String> {
+fn remove_earlier_attempts(name: &str, out: &Path) -> Result<(), ProductError> {
     let Ok(entries) = std::fs::read_dir(out) else {
         return Ok(());
     };
     let prefix = format!("{name}_");
     for entry in entries.flatten() {
-        let file = entry.file_name().to_string_lossy().into_owned();
-        let earlier = file
+        let entry_name = entry.file_name().to_string_lossy().into_owned();
+        let earlier = entry_name
             .strip_prefix(&prefix)
             .and_then(|rest| rest.strip_suffix('m'))
             .is_some_and(|h| h.parse::<f64>().is_ok());
         if earlier && entry.path().is_dir() {
-            std::fs::remove_dir_all(entry.path())
-                .map_err(|e| format!("{}: {e}", entry.path().display()))?;
+            std::fs::remove_dir_all(entry.path()).map_err(file(&entry.path()))?;
         }
     }
     Ok(())

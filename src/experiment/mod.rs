@@ -4,6 +4,7 @@
 
 pub mod animation;
 pub mod drops;
+pub mod error;
 pub mod figures;
 pub mod lower_falls;
 pub mod report_html;
@@ -15,6 +16,7 @@ use std::path::{Path, PathBuf};
 use catland_runtime::sim::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::experiment::animation::{Clip, write_gif};
+use crate::experiment::error::{ProductError, file};
 use crate::experiment::figures::{
     Figure, Line, LineKind, Panel, Run, landing_figures, write_figure,
 };
@@ -345,8 +347,10 @@ pub fn write_products(
     landings: &[&Landing],
     rows: &[Row],
     notes: &[(String, String)],
-) -> Result<Vec<PathBuf>, String> {
-    let first = landings.first().ok_or("no landing to report")?;
+) -> Result<Vec<PathBuf>, ProductError> {
+    let first = landings
+        .first()
+        .ok_or(ProductError::Nothing("no landing to report"))?;
     let info = first.scenario.model.info();
     let tips = first.scenario.tip_names();
     let kind = |l: &Landing| line_kind(l);
@@ -358,7 +362,7 @@ pub fn write_products(
         })
         .collect();
     let figures_dir = out.join("figures");
-    std::fs::create_dir_all(&figures_dir).map_err(|e| format!("{}: {e}", figures_dir.display()))?;
+    std::fs::create_dir_all(&figures_dir).map_err(file(&figures_dir))?;
     let mut written = Vec::new();
     let mut pngs = Vec::new();
     let figures = landing_figures(info, &tips, info.weight(), &runs);
@@ -373,7 +377,7 @@ pub fn write_products(
             figures
                 .par_iter()
                 .map(|f| write_figure(f, &figures_dir).map(|files| (f.title.clone(), files)))
-                .collect::<Result<Vec<_>, String>>()
+                .collect::<Result<Vec<_>, ProductError>>()
         },
         || write_gif(&gif, model, &clips, 0.02, 40, force_scale),
     );
@@ -500,15 +504,15 @@ pub struct Experiment {
 
 /// Runs the landing scenarios into `out/<scenario>/` and writes the
 /// figures, the animation and the report into `out`.
-pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
+pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, ProductError> {
     use rayon::prelude::*;
     // The scenarios are independent: all at once (each into its own
     // directory), in their order afterwards.
-    let ran: Vec<Result<_, String>> = scenarios
+    let ran: Vec<Result<_, ProductError>> = scenarios
         .into_par_iter()
         .map(|scenario| {
             let dir = out.join(&scenario.name);
-            let landing = land(scenario, &dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            let landing = land(scenario, &dir).map_err(file(&dir))?;
             let lower = if landing.summary.outcome.is_landed() {
                 None
             } else {
@@ -527,7 +531,9 @@ pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, String> {
             landings.push(found);
         }
     }
-    let first = landings.first().ok_or("no scenario to run")?;
+    let first = landings
+        .first()
+        .ok_or(ProductError::Nothing("no scenario to run"))?;
     let info = first.scenario.model.info();
     let tips = first.scenario.tip_names();
     let weight = info.weight();

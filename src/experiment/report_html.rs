@@ -5,6 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use crate::experiment::error::{ProductError, file};
 use base64::Engine as _;
 use base64::engine::general_purpose::STANDARD;
 
@@ -25,8 +26,8 @@ pub fn escape(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
-fn data_uri(path: &Path) -> Result<String, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+fn data_uri(path: &Path) -> Result<String, ProductError> {
+    let bytes = std::fs::read(path).map_err(file(path))?;
     let mime = match path.extension().and_then(|e| e.to_str()) {
         Some("png") => "image/png",
         Some("gif") => "image/gif",
@@ -45,7 +46,7 @@ pub fn write_report(
     sections: &[(String, String)],
     figures: &[(String, &Path)],
     animation: Option<&Path>,
-) -> Result<(), String> {
+) -> Result<(), ProductError> {
     let mut html = String::new();
     let _ = write!(
         html,
@@ -93,5 +94,5 @@ pub fn write_report(
         );
     }
     html.push_str("</body>\n</html>\n");
-    std::fs::write(path, html).map_err(|e| format!("{}: {e}", path.display()))
+    std::fs::write(path, html).map_err(file(path))
 }

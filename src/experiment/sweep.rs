@@ -9,6 +9,7 @@ use catland_runtime::sim::record::Recorder;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
+use crate::experiment::error::{ProductError, file};
 use crate::experiment::figures::{Figure, Line, LineKind, Panel, write_figure};
 use crate::experiment::{Landing, measure};
 use crate::scenario::{InitialSpec, Scenario, ScenarioSpec};
@@ -140,11 +141,16 @@ pub fn sweep(
     heights: &[f64],
     base: &Path,
     progress: bool,
-) -> Result<Vec<SweepPoint>, String> {
+) -> Result<Vec<SweepPoint>, ProductError> {
     let mut jobs = Vec::new();
     for (name, spec) in specs {
-        let probe = Scenario::from_spec(spec.clone(), name, base)
-            .map_err(|(field, message)| format!("{name}: `{field}`: {message}"))?;
+        let probe = Scenario::from_spec(spec.clone(), name, base).map_err(|(field, message)| {
+            ProductError::Scenario {
+                name: name.clone(),
+                field,
+                message,
+            }
+        })?;
         let gravity = probe.model.info().gravity;
         // Both semi-flat solves side by side.
         let variants = std::iter::once(spec.clone()).chain(with_paper_solver(spec));
@@ -161,14 +167,19 @@ pub fn sweep(
     };
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} landings {elapsed}")
-            .map_err(|e| e.to_string())?,
+            .expect("a valid template"),
     );
-    let points: Result<Vec<SweepPoint>, String> = jobs
+    let points: Result<Vec<SweepPoint>, ProductError> = jobs
         .into_par_iter()
         .map(|(name, spec, h)| {
             let solver = solver_name(&spec);
-            let scenario = Scenario::from_spec(spec, &name, base)
-                .map_err(|(field, message)| format!("{name} at H = {h} m: `{field}`: {message}"))?;
+            let scenario = Scenario::from_spec(spec, &name, base).map_err(|(field, message)| {
+                ProductError::Scenario {
+                    name: format!("{name} at H = {h} m"),
+                    field,
+                    message,
+                }
+            })?;
             let point = simulate(scenario, h, solver);
             bar.inc(1);
             Ok(point)
@@ -264,11 +275,10 @@ pub fn figure(points: &[SweepPoint]) -> Figure {
 }
 
 /// Writes `sweep.csv`, `sweep.json`, `sweep.png` and `sweep.svg` into `dir`.
-pub fn write(points: &[SweepPoint], dir: &Path) -> Result<(), String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+pub fn write(points: &[SweepPoint], dir: &Path) -> Result<(), ProductError> {
+    std::fs::create_dir_all(dir).map_err(file(dir))?;
     let w = |name: &str, text: String| {
-        std::fs::write(dir.join(name), text)
-            .map_err(|e| format!("{}: {e}", dir.join(name).display()))
+        std::fs::write(dir.join(name), text).map_err(file(&dir.join(name)))
     };
     w("sweep.csv", csv(points))?;
     w(
