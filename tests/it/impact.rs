@@ -8,7 +8,9 @@ use catland::models::cat7;
 use catland_runtime::Model as _;
 use catland_runtime::dynamics::complementarity::Friction;
 use catland_runtime::dynamics::constrained::solve_dyn;
-use catland_runtime::dynamics::impact::{ImpactConstraint, ImpactResult, solve_impact};
+use catland_runtime::dynamics::impact::{
+    ConstraintId, ImpactConstraint, ImpactResult, solve_impact,
+};
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2};
 
 type V8 = SVector<f64, 8>;
@@ -37,10 +39,11 @@ fn tip(name: &str) -> usize {
 /// A contact with the same restitution on both rows (E = e·I).
 fn contact(name: &str, q: &V8, e: f64) -> ImpactConstraint {
     ImpactConstraint::contact(name, &cat7::Model.point_jacobian(tip(name), q), e, e)
+        .at_point(tip(name))
 }
 
 fn impulse(r: &ImpactResult<8>, name: &str) -> Vector2<f64> {
-    r.impulse(name)
+    r.impulse_of(ConstraintId::Point(tip(name)))
         .map_or(Vector2::zeros(), |p| Vector2::new(p[0], p[1]))
 }
 
@@ -100,7 +103,7 @@ fn a_joint_stop_is_a_plastic_row() {
     let c = [ImpactConstraint::joint_stop("qft", 4, true)];
     let r = solve_impact(&mm, &qd, &c).unwrap();
     assert!(r.qd_plus[4].abs() < 1e-12, "stopped: {}", r.qd_plus[4]);
-    let rho = r.impulse("qft").unwrap()[0];
+    let rho = r.impulse_of(ConstraintId::Stop(4)).unwrap()[0];
     assert!(rho < 0.0, "an upper stop pushes the joint back: {rho}");
     // Linear momentum is unchanged by an internal (joint) impulse.
     let p = |qd: &V8| m.linear_momentum_rows(&q) * qd;
@@ -246,7 +249,9 @@ fn random_impacts_satisfy_every_complementarity_condition() {
         }
         for &(coordinate, upper) in &c.stops {
             let name = cat7::INFO.coordinates[coordinate];
-            let p = r.impulse(name).map_or(0.0, |p| p[0]);
+            let p = r
+                .impulse_of(ConstraintId::Stop(coordinate))
+                .map_or(0.0, |p| p[0]);
             let outward = if upper { 1.0 } else { -1.0 };
             // P_s ≥ 0 ⟂ q̇⁺ ≥ 0 in the stop's direction (plastic).
             assert!(-outward * p >= -1e-10, "case {k} {name}: pulls {p}");

@@ -27,10 +27,23 @@ use crate::dynamics::complementarity::{
     ContactRows, ContactStatus, Friction, Guess, Inconsistent, LimitRow, Problem, Tangential,
 };
 
+/// Which row of the model a constraint is, for finding its impulse
+/// without matching names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConstraintId {
+    /// The contact of model point `i` ([`ImpactConstraint::at_point`]).
+    Point(usize),
+    /// The stop of coordinate `c` (every [`ImpactConstraint::joint_stop`]).
+    Stop(usize),
+}
+
 /// One constraint taking part in an impact.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ImpactConstraint {
+    /// Shown in records and errors.
     pub name: String,
+    /// `None` for a contact not tied to a model point.
+    pub id: Option<ConstraintId>,
     pub kind: ImpactKind,
 }
 
@@ -77,6 +90,7 @@ impl ImpactConstraint {
     ) -> Self {
         ImpactConstraint {
             name: name.to_string(),
+            id: None,
             kind: ImpactKind::Contact {
                 jacobian: j.clone(),
                 restitution: (tangential_restitution, normal_restitution),
@@ -84,6 +98,13 @@ impl ImpactConstraint {
                 held: false,
             },
         }
+    }
+
+    /// The same contact, tied to model point `point` (its impulse is then
+    /// [`ImpactOutcome::impulse_of`] `ConstraintId::Point(point)`).
+    pub fn at_point(mut self, point: usize) -> Self {
+        self.id = Some(ConstraintId::Point(point));
+        self
     }
 
     /// The same contact with Coulomb friction `friction`.
@@ -109,6 +130,7 @@ impl ImpactConstraint {
     pub fn joint_stop(name: &str, coordinate: usize, upper: bool) -> Self {
         ImpactConstraint {
             name: name.to_string(),
+            id: Some(ConstraintId::Stop(coordinate)),
             kind: ImpactKind::Stop {
                 coordinate,
                 upper,
@@ -122,6 +144,7 @@ impl ImpactConstraint {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ConstraintImpulse {
     pub name: String,
+    pub id: Option<ConstraintId>,
     /// A contact: [ρx, ρy] on the robot, N·s; a stop: [generalized impulse].
     pub impulse: DVector<f64>,
     /// A contact on the friction cone's edge (sliding after the impact).
@@ -144,11 +167,11 @@ pub struct ImpactOutcome<V> {
 }
 
 impl<V> ImpactOutcome<V> {
-    /// The impulse of the named constraint, if it took one.
-    pub fn impulse(&self, name: &str) -> Option<&DVector<f64>> {
+    /// The impulse of constraint `id`, if it took one.
+    pub fn impulse_of(&self, id: ConstraintId) -> Option<&DVector<f64>> {
         self.impulses
             .iter()
-            .find(|c| c.name == name)
+            .find(|c| c.id == Some(id))
             .map(|c| &c.impulse)
     }
 
@@ -246,6 +269,7 @@ fn solve_rows(
                 } else {
                     impulses.push(ConstraintImpulse {
                         name: c.name.clone(),
+                        id: c.id,
                         impulse: DVector::from_vec(vec![o.tangent, o.normal]),
                         sliding: matches!(o.status, ContactStatus::Slide(_)),
                     });
@@ -264,6 +288,7 @@ fn solve_rows(
                     let outward = if *upper { 1.0 } else { -1.0 };
                     impulses.push(ConstraintImpulse {
                         name: c.name.clone(),
+                        id: c.id,
                         impulse: DVector::from_vec(vec![-outward * force]),
                         sliding: false,
                     });

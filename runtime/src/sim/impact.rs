@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{SVector, Vector2};
 
-use crate::dynamics::impact::{ImpactConstraint, solve_impact};
+use crate::dynamics::impact::{ConstraintId, ImpactConstraint, solve_impact};
 use crate::dynamics::in_joint::in_joint_impulses;
 use crate::model::Model;
 use crate::sim::active_set::ImpactCandidates;
@@ -43,8 +43,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 self.emit("touchdown", name.clone(), values, None)?;
             }
             let jac = model.point_jacobian(self.system.tips[i], &q);
-            constraints
-                .push(ImpactConstraint::contact(&name, &jac, e_n, e_t).with_friction(friction));
+            constraints.push(
+                ImpactConstraint::contact(&name, &jac, e_n, e_t)
+                    .at_point(self.system.tips[i])
+                    .with_friction(friction),
+            );
             restitution.push((name, [e_t, e_n]));
         }
         for &(j, upper, _) in &candidates.stops {
@@ -126,7 +129,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let mut on_points = Vec::new();
         for &(i, ..) in &candidates.tips {
             let name = self.tip_name(i);
-            if let Some(r) = result.impulse(&name) {
+            if let Some(r) = result.impulse_of(ConstraintId::Point(self.system.tips[i])) {
                 record.contact_impulses.push((name.clone(), [r[0], r[1]]));
                 on_points.push((self.system.tips[i], Vector2::new(r[0], r[1])));
                 if self.tip_velocity(i).y > VELOCITY_TOLERANCE {
@@ -137,7 +140,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let mut on_stops = Vec::new();
         for &(j, ..) in &candidates.stops {
             let joint = &info.joints[j];
-            if let Some(r) = result.impulse(&format!("{}_stop", joint.name)) {
+            if let Some(r) = result.impulse_of(ConstraintId::Stop(joint.coordinate)) {
                 record.stop_impulses.push((joint.name.to_string(), r[0]));
                 on_stops.push((joint.coordinate, r[0]));
             }

@@ -4,7 +4,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector2};
 
-use crate::dynamics::impact::{ImpactConstraint, ImpactResult, solve_impact};
+use crate::dynamics::impact::{ConstraintId, ImpactConstraint, ImpactResult, solve_impact};
 use crate::dynamics::in_joint::{JointType, in_joint_impulses};
 use crate::model::{Model, PointRole};
 use crate::plan::search::{Candidate, Point, Searcher, TouchdownOrder};
@@ -34,7 +34,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         let info = model.info();
         let mut on_stops = Vec::new();
         for j in info.joints {
-            if let Some(p) = r.impulse(j.name) {
+            if let Some(p) = r.impulse_of(ConstraintId::Stop(j.coordinate)) {
                 on_stops.push((j.coordinate, p[0]));
             }
         }
@@ -148,6 +148,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         let (e_t, e_n) = self.fall.restitution;
         let mut constraints = vec![
             ImpactConstraint::contact(info.points[a].name, &model.point_jacobian(a, q), e_n, e_t)
+                .at_point(a)
                 .with_friction(self.fall.friction),
         ];
         if self.both() {
@@ -158,6 +159,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
                     e_n,
                     e_t,
                 )
+                .at_point(b)
                 .with_friction(self.fall.friction),
             );
         }
@@ -188,7 +190,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         for &f in &feet {
             let name = info.points[f].name;
             let p = r
-                .impulse(name)
+                .impulse_of(ConstraintId::Point(f))
                 .map_or(Vector2::zeros(), |p| Vector2::new(p[0], p[1]));
             impulses.push((name.to_string(), [p.x, p.y]));
             on_points.push((f, p));
