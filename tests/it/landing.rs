@@ -118,22 +118,77 @@ fn turned(s: &Scenario, degrees: f64) -> Scenario {
         .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
 }
 
-/// Issue 10's robustness requirement, not met yet: turned 10° about the
-/// COM, one pair touches first and the "still" goals cannot stop the
-/// pitch; most runs crash on the nose or rump within 0.45 s, and the
-/// 0.1 m, −10° run stops with an energy-balance failure in a diverging
-/// slide (README, "How the cat lands", robustness). Run it with
-/// `cargo test --release --test it landing:: -- --ignored`.
+/// The scenario from fall height `h` with the chest at `theta` (rad) and
+/// the posture searched again there, the feet levelled by the spine or
+/// the rear thigh (`levelling: ByJoint`): what a cat that measures its
+/// chest inclination in flight and re-levels its legs lands in.
+fn relevelled(h: f64, theta: f64) -> Scenario {
+    scenario(
+        move |t| {
+            replaced(
+                &height(h)(t),
+                "touchdown: BothAtOnce,",
+                &format!(
+                    "touchdown: BothAtOnce, levelling: ByJoint(joints: [\"qw\", \"qbt\"], inclination: Rad({theta})),"
+                ),
+            )
+        },
+        "paper_rigid",
+    )
+}
+
+/// The searched chest inclination at fall height `h`, rad.
+fn searched_inclination(h: f64) -> f64 {
+    scenario(height(h), "paper_rigid").q0[2]
+}
+
+/// The chest 10° off the searched inclination, the legs re-levelled for
+/// it: lands from every height up to 0.5 m, chest nose up or down.
 #[test]
-#[ignore = "issue 10 open: the chest 10° off the optimum does not land yet"]
+fn with_the_chest_10_degrees_off_the_relevelled_legs_land_up_to_half_a_metre() {
+    for h in [0.05, 0.1, 0.25, 0.5] {
+        let free = searched_inclination(h);
+        for degrees in [-10.0, 10.0] {
+            let theta = free + f64::to_radians(degrees);
+            let s = relevelled(h, theta);
+            assert!((s.q0[2] - theta).abs() < 1e-12, "the given inclination");
+            let outcome = outcome(s);
+            assert!(
+                matches!(outcome, Outcome::Landed { .. }),
+                "H = {h} m, {degrees}°: {outcome:?}"
+            );
+        }
+    }
+}
+
+/// Issue 10's robustness requirement, not met yet (README, "How the cat
+/// lands", robustness):
+/// - with the legs re-levelled, 1 m at −10° crashes on the rump at
+///   0.62 s: after the impact only the front foot stays down and the
+///   body goals balance on it until the waist reaches its stop;
+/// - with the whole searched contact state turned 10° about the COM (one
+///   pair touches first, nothing re-levelled), −10° crashes on the nose
+///   at every height and +10° at some.
+///
+/// Run it with `cargo test --release --test it landing:: -- --ignored`.
+#[test]
+#[ignore = "issue 10 open: 1 m with the chest 10° off, and the unlevelled touchdown, do not land yet"]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
+    let free = searched_inclination(1.0);
+    for degrees in [-10.0, 10.0] {
+        let outcome = outcome(relevelled(1.0, free + f64::to_radians(degrees)));
+        assert!(
+            matches!(outcome, Outcome::Landed { .. }),
+            "re-levelled, H = 1 m, {degrees}°: {outcome:?}"
+        );
+    }
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
         let s = scenario(height(h), "paper_rigid");
         for degrees in [-10.0, 10.0] {
             let outcome = outcome(turned(&s, degrees));
             assert!(
                 matches!(outcome, Outcome::Landed { .. }),
-                "H = {h} m, {degrees}°: {outcome:?}"
+                "turned, H = {h} m, {degrees}°: {outcome:?}"
             );
         }
     }

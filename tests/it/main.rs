@@ -26,5 +26,6 @@ mod search;
 mod semiflat;
 mod servo;
 mod simulate;
+mod stance;
 mod surface;
 mod sweep;

@@ -6,8 +6,9 @@ use catland::models::cat7;
 use catland_runtime::Model as _;
 use catland_runtime::contact::{Friction, RigidGround};
 use catland_runtime::control::controller::HoldPosture;
+use catland_runtime::numerics::Angle;
 use catland_runtime::plan::prelanding::{PreLandingSpec, Search, optimise};
-use catland_runtime::plan::search::{PostureSearch, TouchdownOrder};
+use catland_runtime::plan::search::{Levelling, PostureSearch, TouchdownOrder};
 use catland_runtime::sim::record::Discard;
 use catland_runtime::sim::simulate::{SimConfig, simulate};
 use nalgebra::SVector;
@@ -36,11 +37,11 @@ fn config() -> SimConfig {
 fn spec(touchdown: TouchdownOrder) -> PreLandingSpec {
     PreLandingSpec {
         contact_tip: Some("rear_tip".into()),
-        search: Search::Posture(PostureSearch {
+        search: Search::Posture(Box::new(PostureSearch {
             touchdown,
             feet: Some(("rear_tip".into(), "front_tip".into())),
             ..PostureSearch::default()
-        }),
+        })),
         ..PreLandingSpec::paper_cat7()
     }
 }
@@ -156,4 +157,62 @@ fn first_foot_touches_only_the_rear_foot() {
         report.history.windows(2).all(|w| w[1] < w[0]),
         "accepted moves lower the cost"
     );
+}
+
+/// `levelling: ByJoint`: at a given chest inclination 10° off the free
+/// search's, a levelling joint puts both feet on the ground; the
+/// inclination stays the given one; the cheapest of the joints wins.
+#[test]
+fn a_levelling_joint_puts_both_feet_down_at_a_given_inclination() {
+    let m = cat7::Model;
+    let free = optimise(
+        &m,
+        &spec(TouchdownOrder::BothAtOnce),
+        Some(&GROUND),
+        &config(),
+    )
+    .unwrap();
+    let with = |joints: &[&str], inclination: f64| {
+        let mut s = spec(TouchdownOrder::BothAtOnce);
+        let Search::Posture(p) = &mut s.search else {
+            unreachable!()
+        };
+        p.levelling = Levelling::ByJoint {
+            joints: joints.iter().map(|j| j.to_string()).collect(),
+            inclination: Angle::Rad(inclination),
+        };
+        optimise(&m, &s, Some(&GROUND), &config())
+    };
+    for offset in [-10f64, 10.0] {
+        let theta = free.optimum.inclination + offset.to_radians();
+        let mut costs = Vec::new();
+        for joints in [&["qw"][..], &["qbt"], &["qw", "qbt"]] {
+            // A single joint may not reach level feet from the starts
+            // (at +10° the spine alone cannot, at 5 m).
+            let Ok(r) = with(joints, theta) else {
+                assert_eq!(joints.len(), 1, "the combined search finds one");
+                continue;
+            };
+            let q = V8::from_column_slice(&r.optimum.q);
+            assert!((q[2] - theta).abs() < 1e-12, "the given inclination");
+            let y = |p: &str| m.point_position(cat7::INFO.point_index(p).unwrap(), &q).y;
+            assert!(y("rear_tip").abs() < 1e-9 && y("front_tip").abs() < 1e-9);
+            let cost = *r.search.as_ref().unwrap().history.last().unwrap();
+            costs.push((joints.len(), cost));
+        }
+        let best_single = costs
+            .iter()
+            .filter(|c| c.0 == 1)
+            .map(|c| c.1)
+            .fold(f64::INFINITY, f64::min);
+        let both = costs.iter().find(|c| c.0 == 2).unwrap().1;
+        assert!(
+            (both - best_single).abs() <= 1e-12 * best_single,
+            "{costs:?}"
+        );
+    }
+    match with(&["tail"], 0.0) {
+        Err(e) => assert!(e.to_string().contains("`tail`"), "{e}"),
+        Ok(_) => panic!("an unknown levelling joint is an error"),
+    }
 }

@@ -15,7 +15,7 @@ use crate::plan::prelanding::{
     ContactSolution, CostTerms, CurvePoint, PostureReport, PreLandingError, PreLandingResult,
     PreLandingSpec, Search,
 };
-use crate::plan::search::{self, Fall, PostureSearch};
+use crate::plan::search::{self, Fall, Levelling, PostureSearch};
 use crate::sim::simulate::SimConfig;
 
 /// The 1-D search over the inclination: grid scan, then golden-section
@@ -116,7 +116,11 @@ fn posture<M: Model<N>, const N: usize>(
         spec.inclination_range.0.radians(),
         spec.inclination_range.1.radians(),
     );
-    let theta = 0.0_f64.clamp(lo, hi);
+    // The starts' absolute angles at the given inclination when one is.
+    let theta = match &search.levelling {
+        Levelling::ByJoint { inclination, .. } => inclination.radians(),
+        Levelling::ByInclination => 0.0_f64.clamp(lo, hi),
+    };
     let (q, _, _) = configuration(model, r, theta);
     let joints = |q: &SVector<f64, N>| info.joints.iter().map(|j| q[j.coordinate]).collect();
     let starts = vec![(theta, joints(&q)), (theta, vec![0.0; info.joints.len()])];
@@ -192,6 +196,7 @@ fn posture<M: Model<N>, const N: usize>(
             kinetic_energy_before: c.kinetic_energy_before,
             kinetic_energy_after: c.kinetic_energy_after,
             dissipated_fraction: 1.0 - c.kinetic_energy_after / c.kinetic_energy_before.max(1e-300),
+            stance_load: c.stance_load,
             evaluations: found.evaluations,
             simulations: found.simulations,
             history: found.history,

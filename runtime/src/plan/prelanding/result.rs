@@ -112,6 +112,9 @@ pub struct PostureReport {
     pub kinetic_energy_after: f64,
     /// 1 − KE⁺/KE⁻.
     pub dissipated_fraction: f64,
+    /// The landing posture's stance load on both feet (`BothAtOnce`):
+    /// the least max |τ_j| / T_lim,j that holds it at rest.
+    pub stance_load: Option<f64>,
     pub evaluations: usize,
     pub simulations: usize,
     /// Cost after each accepted move.

@@ -219,12 +219,12 @@ pub enum Search {
     Paper,
     /// Ours: posture, pre-impact joint speeds (and the inclination for a
     /// first-foot touchdown) searched.
-    Posture(PostureSearch),
+    Posture(Box<PostureSearch>),
 }
 
 impl Default for Search {
     fn default() -> Self {
-        Search::Posture(PostureSearch::default())
+        Search::Posture(Box::default())
     }
 }
 

@@ -6,6 +6,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::dynamics::impact::{ConstraintId, ImpactConstraint, ImpactResult, solve_impact};
 use crate::dynamics::in_joint::{JointType, in_joint_impulses};
+use crate::dynamics::stance::stance_load;
 use crate::model::{Model, PointRole};
 use crate::plan::search::{Candidate, Point, Searcher, TouchdownOrder};
 
@@ -25,7 +26,17 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         self.evaluations += 1;
         let model = self.model;
         let q = self.configuration(x)?;
-        let infeasible = self.touching(&q);
+        let mut infeasible = self.touching(&q);
+        let stance_load = self
+            .both()
+            .then(|| stance_load(model, &q, self.feet, self.fall.friction));
+        if let (Some(limit), Some(load)) = (self.spec.stance_load, stance_load)
+            && load > limit
+        {
+            infeasible.push(format!(
+                "the servos cannot hold the landing posture (stance load {load:.2} > {limit})"
+            ));
+        }
         let qd = self.fall_velocity(x, &q)?;
         let r = self.impact(&q, &qd)?;
         let ke0 = model.kinetic_energy(&q, &qd);
@@ -49,11 +60,12 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             .unwrap_or(f64::INFINITY);
         let stability = self.stability(&q);
         let w = &self.spec.weights;
-        let deviation: f64 = x
+        // From q: a levelling joint's angle is set there, not in x.
+        let deviation: f64 = info
             .joints
             .iter()
             .zip(&self.reference)
-            .map(|(a, b)| (a - b).powi(2))
+            .map(|(j, b)| (q[j.coordinate] - b).powi(2))
             .sum::<f64>()
             + q[2].powi(2);
         let com_after = (model.com_jacobian(&q) * r.qd_plus).norm();
@@ -74,6 +86,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             harmful_impulse: harmful,
             kinetic_energy_before: ke0,
             kinetic_energy_after: ke1,
+            stance_load,
             cost: if infeasible.is_empty() {
                 cost
             } else {

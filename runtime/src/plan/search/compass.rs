@@ -5,6 +5,8 @@ use nalgebra::SVector;
 
 use crate::control::controller::HoldPosture;
 use crate::model::Model;
+#[cfg(doc)]
+use crate::plan::search::Levelling;
 use crate::plan::search::{Candidate, Coordinate, Point, Searcher, TouchdownOrder};
 use crate::sim::record::Discard;
 use crate::sim::simulate::{SimConfig, simulate};
@@ -40,7 +42,12 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             if first_foot {
                 coordinates.push(Coordinate::Inclination);
             }
-            coordinates.extend((0..joints).map(Coordinate::Angle));
+            let levelled = self.levelling.map(|(j, _)| j);
+            coordinates.extend(
+                (0..joints)
+                    .filter(|&j| Some(j) != levelled)
+                    .map(Coordinate::Angle),
+            );
             if self.spec.speeds {
                 coordinates.extend((0..joints).map(Coordinate::Speed));
             }
@@ -86,7 +93,8 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     }
 
     /// q at a candidate with the first foot at the origin; `None` when
-    /// the feet cannot be levelled (both at once) in the inclination range.
+    /// the feet cannot be levelled (both at once) in the inclination range
+    /// or, [`Levelling::ByJoint`], within the levelling joint's limits.
     pub(super) fn configuration(&self, x: &Point) -> Option<SVector<f64, N>> {
         let info = self.model.info();
         let mut q = SVector::<f64, N>::zeros();
@@ -100,6 +108,12 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         };
         q[2] = match self.spec.touchdown {
             TouchdownOrder::FirstFoot => x.inclination,
+            TouchdownOrder::BothAtOnce if self.levelling.is_some() => {
+                let (j, theta) = self.levelling?;
+                q[2] = theta;
+                self.level_with_joint(j, &mut q)?;
+                theta
+            }
             TouchdownOrder::BothAtOnce => {
                 let (mut lo, mut hi) = self.fall.inclination;
                 let (flo, fhi) = (height_difference(lo, &mut q), height_difference(hi, &mut q));
@@ -121,6 +135,31 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         q[0] -= p.x;
         q[1] -= p.y;
         Some(q)
+    }
+
+    /// Newton's iteration on joint `j`'s angle (from its value in `q`,
+    /// kept within its limits) until both feet are level; `None` when it
+    /// does not converge there.
+    fn level_with_joint(&self, j: usize, q: &mut SVector<f64, N>) -> Option<()> {
+        let joint = &self.model.info().joints[j];
+        let c = joint.coordinate;
+        let m = self.spec.limit_margin.radians();
+        let (lo, hi) = (joint.lower + m, (joint.upper - m).max(joint.lower + m));
+        let (a, b) = self.feet;
+        for _ in 0..30 {
+            let gap = self.model.point_position(a, q).y - self.model.point_position(b, q).y;
+            if gap.abs() < 1e-13 {
+                return Some(());
+            }
+            let slope =
+                self.model.point_jacobian(a, q)[(1, c)] - self.model.point_jacobian(b, q)[(1, c)];
+            if slope.abs() < 1e-9 {
+                return None;
+            }
+            q[c] = (q[c] - gap / slope).clamp(lo, hi);
+        }
+        let gap = self.model.point_position(a, q).y - self.model.point_position(b, q).y;
+        (gap.abs() < 1e-10).then_some(())
     }
 
     /// The candidate with the horizon simulated: infeasible if a protected

@@ -50,6 +50,22 @@ pub enum TouchdownOrder {
     BothAtOnce,
 }
 
+/// How the feet are levelled when both touch at once (ours).
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+pub enum Levelling {
+    /// By the chest inclination (the default): the posture decides it.
+    #[default]
+    ByInclination,
+    /// The chest inclination at contact is given (measured in flight, or
+    /// off the optimum) and one of `joints` levels the feet: the search
+    /// runs once per joint (that joint no longer one of its coordinates)
+    /// and keeps the cheapest result.
+    ByJoint {
+        joints: Vec<String>,
+        inclination: Angle,
+    },
+}
+
 /// Weights of the search's cost.
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -114,6 +130,9 @@ impl Default for SearchWeights {
 pub struct PostureSearch {
     #[serde(default)]
     pub touchdown: TouchdownOrder,
+    /// `BothAtOnce`: what levels the feet ([`Levelling`]).
+    #[serde(default)]
+    pub levelling: Levelling,
     /// The feet: the first touches first (`FirstFoot`); both are level
     /// (`BothAtOnce`). Default: the model's first two tips.
     #[serde(default)]
@@ -125,6 +144,12 @@ pub struct PostureSearch {
     /// may reach the ground, s.
     #[serde(default = "default_horizon")]
     pub horizon: f64,
+    /// `BothAtOnce`: the landing posture's stance load
+    /// ([`crate::dynamics::stance`]: the least max |τ_j| / T_lim,j that
+    /// holds it at rest on both feet) must not exceed this; `None`: not
+    /// checked. 1 is the servos' torque limits.
+    #[serde(default)]
+    pub stance_load: Option<f64>,
     /// Joint angles stay this far inside their limits.
     #[serde(default = "default_margin")]
     pub limit_margin: Angle,
@@ -169,9 +194,11 @@ impl Default for PostureSearch {
     fn default() -> Self {
         PostureSearch {
             touchdown: TouchdownOrder::default(),
+            levelling: Levelling::default(),
             feet: None,
             speeds: true,
             horizon: default_horizon(),
+            stance_load: None,
             limit_margin: default_margin(),
             weights: SearchWeights::default(),
             first_step: default_first_step(),
@@ -208,6 +235,8 @@ pub struct Candidate {
     pub harmful_impulse: f64,
     pub kinetic_energy_before: f64,
     pub kinetic_energy_after: f64,
+    /// The stance load on both feet (`BothAtOnce`; [`crate::dynamics::stance`]).
+    pub stance_load: Option<f64>,
     pub cost: f64,
     /// Empty when feasible (so far: the horizon is simulated lazily).
     pub infeasible: Vec<String>,
@@ -228,6 +257,12 @@ pub struct SearchResult {
 pub enum SearchError {
     #[error("`feet`: `{0}` is not a tip of the model")]
     UnknownFoot(String),
+    #[error("`levelling`: `{0}` is not a joint of the model")]
+    UnknownJoint(String),
+    #[error("`levelling`: `joints` is empty; name at least one joint")]
+    NoLevellingJoint,
+    #[error("`levelling`: the inclination {0} rad is not a finite angle")]
+    BadInclination(f64),
     #[error("the model needs two tips as feet")]
     NoFeet,
     #[error("no feasible start: {0}")]
@@ -258,6 +293,9 @@ struct Searcher<'a, M, const N: usize> {
     spec: &'a PostureSearch,
     fall: Fall,
     feet: (usize, usize),
+    /// `Levelling::ByJoint`: the levelling joint's index and the given
+    /// root angle, rad.
+    levelling: Option<(usize, f64)>,
     surface: Option<&'a dyn Surface>,
     config: &'a SimConfig,
     evaluations: usize,
@@ -266,6 +304,52 @@ struct Searcher<'a, M, const N: usize> {
     check_horizon: bool,
     /// The spec's posture (joint angles) the posture term measures from.
     reference: Vec<f64>,
+}
+
+/// A descent's end: its point, candidate and cost history.
+type Best = (Point, Candidate, Vec<f64>);
+
+impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
+    /// Descends from each start (with the current levelling), keeping the
+    /// cheapest end in `best`; `feasible_starts`: a start must pass the
+    /// horizon check (else only its cost must be finite).
+    fn descend_from(
+        &mut self,
+        starts: &[(f64, Vec<f64>)],
+        feasible_starts: bool,
+        best: &mut Option<Best>,
+        reasons: &mut Vec<String>,
+    ) {
+        let joints = self.model.info().joints.len();
+        for (inclination, angles) in starts {
+            let start = Point {
+                inclination: *inclination,
+                joints: self.clamp_joints(angles),
+                speeds: vec![0.0; joints],
+            };
+            let Some(c) = self.evaluate(&start) else {
+                reasons.push("a start posture cannot touch with its feet".to_string());
+                continue;
+            };
+            let c = if feasible_starts {
+                let c = self.feasible(c);
+                if !c.infeasible.is_empty() {
+                    reasons.push(c.infeasible.join("; "));
+                    continue;
+                }
+                c
+            } else if c.cost.is_finite() {
+                c
+            } else {
+                continue;
+            };
+            let mut history = vec![c.cost];
+            let (p, c) = self.descend(start, c, &mut history);
+            if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
+                *best = Some((p, c, history));
+            }
+        }
+    }
 }
 
 /// Searches from each start posture (joint angles, rad, per joint; the
@@ -292,11 +376,37 @@ pub fn search<M: Model<N>, const N: usize>(
         None if tips.len() >= 2 => (tips[0], tips[1]),
         None => return Err(SearchError::NoFeet),
     };
+    // One pass per levelling joint (one pass when the inclination levels).
+    let passes: Vec<Option<(usize, f64)>> = match &spec.levelling {
+        Levelling::ByInclination => vec![None],
+        Levelling::ByJoint {
+            joints,
+            inclination,
+        } => joints
+            .iter()
+            .map(|name| {
+                info.joints
+                    .iter()
+                    .position(|j| j.name == name.as_str())
+                    .map(|j| Some((j, inclination.radians())))
+                    .ok_or_else(|| SearchError::UnknownJoint(name.clone()))
+            })
+            .collect::<Result<_, _>>()?,
+    };
+    if let Levelling::ByJoint { inclination, .. } = &spec.levelling
+        && !inclination.radians().is_finite()
+    {
+        return Err(SearchError::BadInclination(inclination.radians()));
+    }
+    if passes.is_empty() {
+        return Err(SearchError::NoLevellingJoint);
+    }
     let mut s = Searcher {
         model,
         spec,
         fall,
         feet,
+        levelling: None,
         surface,
         config,
         evaluations: 0,
@@ -304,56 +414,28 @@ pub fn search<M: Model<N>, const N: usize>(
         check_horizon: true,
         reference: starts.first().map(|s| s.1.clone()).unwrap_or_default(),
     };
-    let mut best: Option<(Point, Candidate, Vec<f64>)> = None;
+    let mut best: Option<Best> = None;
     let mut reasons = Vec::new();
-    for (inclination, joints) in starts {
-        let start = Point {
-            inclination: *inclination,
-            joints: s.clamp_joints(joints),
-            speeds: vec![0.0; info.joints.len()],
-        };
-        let Some(c) = s.evaluate(&start) else {
-            reasons.push("a start posture cannot touch with its feet".to_string());
-            continue;
-        };
-        let c = s.feasible(c);
-        if !c.infeasible.is_empty() {
-            reasons.push(c.infeasible.join("; "));
-            continue;
-        }
-        let mut history = vec![c.cost];
-        let (p, c) = s.descend(start, c, &mut history);
-        if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
-            best = Some((p, c, history));
-        }
+    for &pass in &passes {
+        s.levelling = pass;
+        s.descend_from(starts, true, &mut best, &mut reasons);
     }
     if best.is_none() {
         // Nothing survives the horizon (a fall no posture lands, e.g. on
         // soft ground from high up): the best posture by cost alone, its
         // failure recorded, so that the run shows what happens.
         s.check_horizon = false;
-        for (inclination, joints) in starts {
-            let start = Point {
-                inclination: *inclination,
-                joints: s.clamp_joints(joints),
-                speeds: vec![0.0; info.joints.len()],
-            };
-            let Some(c) = s.evaluate(&start) else {
-                continue;
-            };
-            if c.cost.is_finite() {
-                let mut history = vec![c.cost];
-                let (p, c) = s.descend(start, c, &mut history);
-                if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
-                    best = Some((p, c, history));
-                }
-            }
+        for &pass in &passes {
+            s.levelling = pass;
+            s.descend_from(starts, false, &mut best, &mut reasons);
         }
         s.check_horizon = true;
         if let Some((p, c, h)) = best.take() {
             best = Some((p, s.feasible(c), h));
         }
     }
+    reasons.sort();
+    reasons.dedup();
     let (_, best, history) = best.ok_or_else(|| SearchError::NoStart(reasons.join(" | ")))?;
     Ok(SearchResult {
         best,
