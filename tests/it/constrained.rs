@@ -3,7 +3,9 @@
 
 use catland::models::cat7;
 use catland_runtime::Model as _;
-use catland_runtime::dynamics::constrained::{ConstraintRows, SolveError, solve};
+use catland_runtime::dynamics::constrained::{
+    ConstrainedFactor, ConstraintRows, SolveError, solve,
+};
 use nalgebra::{SVector, Vector2};
 
 type V8 = SVector<f64, 8>;
@@ -107,4 +109,59 @@ fn repeated_rows_and_more_rows_than_coordinates_are_dependent() {
         solve(&mm, &d, &all),
         Err(SolveError::DependentConstraints(9))
     ));
+}
+
+/// The factorisation the implicit stages reuse ([`ConstrainedFactor`]) gives
+/// [`solve`]'s q̈ for zero right-hand sides: without rows, with two pivots
+/// (F = T, Cholesky), with a sliding row whose force is tilted by friction
+/// and a held joint (F ≠ T, LU), and with M̄ shifted on its diagonal; the
+/// held rows do not move. Dependent rows are the same error.
+#[test]
+fn the_reused_factorisation_matches_solve() {
+    let m = cat7::Model;
+    for k in 0..5 {
+        let (q, qd) = state(k);
+        let (mut mm, _) = m.mass_matrix_and_d_eom(&q, &qd);
+        if k % 2 == 1 {
+            for c in 3..8 {
+                mm[(c, c)] += 1e-3 * c as f64;
+            }
+        }
+        let (rear, front) = (tip("rear_tip"), tip("front_tip"));
+        let mut pivots = ConstraintRows::empty();
+        pivots.push(&m.point_jacobian(rear, &q), &Vector2::zeros());
+        pivots.push(&m.point_jacobian(front, &q), &Vector2::zeros());
+        let mut sliding = ConstraintRows::empty();
+        let jac = m.point_jacobian(front, &q);
+        let normal = jac.row(1).into_owned();
+        sliding.push_with_force(&normal, &(normal - jac.row(0) * 0.4), 0.0);
+        let mut held = nalgebra::SMatrix::<f64, 1, 8>::zeros();
+        held[5] = 1.0;
+        sliding.push_row(&held, 0.0);
+        for rows in [ConstraintRows::empty(), pivots, sliding] {
+            let factor = ConstrainedFactor::new(&mm, &rows).unwrap();
+            for f in [
+                V8::from([0.0, 0.0, 0.0, 0.3, -0.5, 0.2, 0.7, -1.0]),
+                V8::from([1.0, -2.0, 0.5, 0.0, 0.1, 0.0, -0.2, 0.4]),
+            ] {
+                let x = factor.response(&f);
+                let reference = solve(&mm, &f, &rows).unwrap().qdd;
+                assert!(
+                    (x - reference).amax() < 1e-9 * (1.0 + reference.amax()),
+                    "{} rows: {x} vs {reference}",
+                    rows.len()
+                );
+                let moved = rows.jacobian * x;
+                assert!(moved.amax() < 1e-9 * (1.0 + x.amax()), "{moved}");
+            }
+        }
+        let mut twice = ConstraintRows::empty();
+        for _ in 0..2 {
+            twice.push(&m.point_jacobian(rear, &q), &Vector2::zeros());
+        }
+        assert!(matches!(
+            ConstrainedFactor::new(&mm, &twice),
+            Err(SolveError::DependentConstraints(4))
+        ));
+    }
 }

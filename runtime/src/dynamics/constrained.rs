@@ -103,7 +103,7 @@ pub struct ConstrainedAcceleration<const N: usize> {
 /// Allocation-free: the k ≤ N rows are padded to an N × N block (padding
 /// rows get an identity in the Schur complement and a zero multiplier).
 /// With F = T the Schur complement T M̄⁻¹ Tᵀ is factored by Cholesky,
-/// otherwise by LU with full pivoting. More than N rows are always dependent.
+/// otherwise by LU with partial pivoting. More than N rows are always dependent.
 pub fn solve<const N: usize>(
     mass_matrix: &SMatrix<f64, N, N>,
     forces: &SVector<f64, N>,
@@ -125,13 +125,30 @@ pub fn solve<const N: usize>(
     let t = &constraints.jacobian;
     // M̄⁻¹ Fᵀ and the Schur complement T M̄⁻¹ Fᵀ, identity on the padding.
     let m_inv_ft = chol.solve(&constraints.forces.transpose());
-    let mut schur = t * m_inv_ft;
+    let rhs = constraints.rhs - t * free;
+    let lambda = schur_solve(t * m_inv_ft, rhs, constraints)?;
+    Ok(ConstrainedAcceleration {
+        qdd: free + m_inv_ft * lambda,
+        lambda,
+        rows: k,
+    })
+}
+
+/// Solves `(T M̄⁻¹ Fᵀ) λ = rhs` for the 1 ≤ k ≤ N rows of `constraints`
+/// (`schur` is T M̄⁻¹ Fᵀ, its padding zero): identity on the padding, whose
+/// λ rows are zero; Cholesky when F = T, otherwise LU with partial pivoting.
+/// A pivot below 1e-12 of the diagonal's scale is a dependent row.
+fn schur_solve<const N: usize, const C: usize>(
+    mut schur: SMatrix<f64, N, N>,
+    rhs: SMatrix<f64, N, C>,
+    constraints: &ConstraintRows<N>,
+) -> Result<SMatrix<f64, N, C>, SolveError> {
+    let k = constraints.len();
     for i in k..N {
         schur[(i, i)] = 1.0;
     }
-    let rhs = constraints.rhs - t * free;
     let scale = (0..k).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
-    let lambda = if constraints.symmetric {
+    let mut lambda = if constraints.symmetric {
         schur
             .cholesky()
             .filter(|c| {
@@ -144,24 +161,69 @@ pub fn solve<const N: usize>(
         lu_solve(schur, rhs, 1e-12 * scale)
     }
     .ok_or(SolveError::DependentConstraints(k))?;
-    let mut lambda = lambda;
     for i in k..N {
-        lambda[i] = 0.0;
+        lambda.row_mut(i).fill(0.0);
     }
-    Ok(ConstrainedAcceleration {
-        qdd: free + m_inv_ft * lambda,
-        lambda,
-        rows: k,
-    })
+    Ok(lambda)
 }
 
-/// Solves `a x = b` by Gaussian elimination with partial pivoting (fixed
-/// size, in place); `None` when a pivot is not above `tolerance`.
-fn lu_solve<const N: usize>(
+/// The constrained inverse of paper Eq. (1)'s matrix, formed once for
+/// many right-hand sides (the implicit stages of one additive Runge–Kutta
+/// step, [`crate::sim::integrator`]): `x = G f` solves
+///
+/// ```text
+/// [ M̄  Fᵀ ] [  x ]   [ f ]
+/// [ T   0  ] [ −λ ] = [ 0 ]          G = M̄⁻¹ − M̄⁻¹ Fᵀ (T M̄⁻¹ Fᵀ)⁻¹ T M̄⁻¹
+/// ```
+///
+/// by [`solve`]'s range-space method with the rows' right-hand sides zero
+/// (`M̄` here is any symmetric positive definite matrix, e.g. M̄ plus the
+/// implicit servo terms). G is kept as one N × N matrix: a response is a
+/// matrix–vector product. Fixed-size, no allocation.
+#[derive(Clone, Copy, Debug)]
+pub struct ConstrainedFactor<const N: usize> {
+    inverse: SMatrix<f64, N, N>,
+}
+
+impl<const N: usize> ConstrainedFactor<N> {
+    /// Factors `mass_matrix` with the rows of `constraints` (their `rhs`
+    /// is ignored); the same failures as [`solve`].
+    pub fn new(
+        mass_matrix: &SMatrix<f64, N, N>,
+        constraints: &ConstraintRows<N>,
+    ) -> Result<Self, SolveError> {
+        let chol = mass_matrix.cholesky().ok_or(SolveError::MassMatrix)?;
+        let m_inv = chol.inverse();
+        let k = constraints.len();
+        if k == 0 {
+            return Ok(ConstrainedFactor { inverse: m_inv });
+        }
+        if k > N {
+            return Err(SolveError::DependentConstraints(k));
+        }
+        let t = &constraints.jacobian;
+        let m_inv_ft = m_inv * constraints.forces.transpose();
+        let t_m_inv = t * m_inv;
+        let y = schur_solve(t * m_inv_ft, t_m_inv, constraints)?;
+        Ok(ConstrainedFactor {
+            inverse: m_inv - m_inv_ft * y,
+        })
+    }
+
+    /// `G force`: the response with the rows held (`T x = 0`).
+    pub fn response(&self, force: &SVector<f64, N>) -> SVector<f64, N> {
+        self.inverse * force
+    }
+}
+
+/// Solves `a x = b` (C right-hand sides) by Gaussian elimination with
+/// partial pivoting (fixed size, in place); `None` when a pivot is not
+/// above `tolerance`.
+fn lu_solve<const N: usize, const C: usize>(
     mut a: SMatrix<f64, N, N>,
-    mut b: SVector<f64, N>,
+    mut b: SMatrix<f64, N, C>,
     tolerance: f64,
-) -> Option<SVector<f64, N>> {
+) -> Option<SMatrix<f64, N, C>> {
     for col in 0..N {
         let pivot = (col..N).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs()))?;
         if a[(pivot, col)].abs() <= tolerance {
@@ -175,16 +237,20 @@ fn lu_solve<const N: usize>(
                 for c in col..N {
                     a[(row, c)] -= f * a[(col, c)];
                 }
-                b[row] -= f * b[col];
+                for c in 0..C {
+                    b[(row, c)] -= f * b[(col, c)];
+                }
             }
         }
     }
-    for row in (0..N).rev() {
-        let mut v = b[row];
-        for c in row + 1..N {
-            v -= a[(row, c)] * b[c];
+    for c in 0..C {
+        for row in (0..N).rev() {
+            let mut v = b[(row, c)];
+            for i in row + 1..N {
+                v -= a[(row, i)] * b[(i, c)];
+            }
+            b[(row, c)] = v / a[(row, row)];
         }
-        b[row] = v / a[(row, row)];
     }
     Some(b)
 }

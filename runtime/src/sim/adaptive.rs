@@ -16,14 +16,28 @@
 
 use std::time::Instant;
 
+use crate::dynamics::constrained::SolveError;
 use crate::model::Model;
 use crate::sim::dense::Dense;
 use crate::sim::events::{EventValues, event_values_into};
 use crate::sim::flow::{Continuous, Flow};
-use crate::sim::integrator::{ServoSplit, StepFailure, Tableau, ark_step};
+use crate::sim::integrator::{ServoSplit, Tableau, ark_step};
 use crate::sim::simulate::{MIN_STEP, SimError};
 
 use super::simulate::Sim;
+
+/// Why a step could not be taken (the caller refines it).
+enum StepFailure {
+    Solve(SolveError),
+    /// The step's end state or its flow is not finite.
+    NonFinite,
+}
+
+impl From<SolveError> for StepFailure {
+    fn from(e: SolveError) -> Self {
+        StepFailure::Solve(e)
+    }
+}
 
 /// Which end of the bracket a trial replaced.
 #[derive(Clone, Copy, PartialEq)]
@@ -146,17 +160,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             h,
             &self.modes,
             &self.schedule,
-            1e-3 * self.config.tolerance,
         );
         self.summary.steps += 1;
-        let ended = step.and_then(|s| {
+        let ended = step.map_err(StepFailure::from).and_then(|s| {
             self.summary.flow_evaluations += s.flows + 1;
             let finite = s.x.q.iter().chain(s.x.qd.iter()).all(|v| v.is_finite());
             let flow = self.system.flow(t1, &s.x, &self.modes, &self.schedule)?;
             if finite && flow.qdd.iter().all(|v| v.is_finite()) {
                 Ok((s, flow))
             } else {
-                Err(StepFailure::NotConverged)
+                Err(StepFailure::NonFinite)
             }
         });
         self.summary.time_split.integration += clock.elapsed().as_secs_f64();
@@ -165,9 +178,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             Err(failure) if h <= MIN_STEP => {
                 return Err(match failure {
                     StepFailure::Solve(source) => SimError::Solve { t: t1, source },
-                    StepFailure::NotConverged => SimError::NonFinite {
+                    StepFailure::NonFinite => SimError::NonFinite {
                         t: t1,
-                        what: "an implicit stage did not converge".into(),
+                        what: "the step's end state or q̈ there".into(),
                     },
                 });
             }

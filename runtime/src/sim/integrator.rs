@@ -1,32 +1,42 @@
 //! Additive Runge–Kutta (IMEX) steps of paper Eq. (1) in time: the servo's
 //! linear PD part implicit, everything else explicit (ours, SPEC.md §6).
 //!
-//! The flow of [`crate::sim::flow`] is split, at every state, into
+//! The flow of [`crate::sim::flow`] is split, over one step from (t0, q0),
+//! into
 //!
 //! ```text
-//! f_I(t, q, q̇) = ( q̇,  G(q) s(t, q, q̇) )          (implicit: stiff, linear in q̇)
-//! f_E(t, q, q̇) = ( 0,  q̈(t, q, q̇) − G(q) s(t, q, q̇) )  (explicit: the rest)
+//! f_I(t, q, q̇) = ( q̇,  G0 s(t, q, q̇) )              (implicit: stiff, linear)
+//! f_E(t, q, q̇) = ( 0,  q̈(t, q, q̇) − G0 s(t, q, q̇) )  (explicit: the rest)
 //! ```
 //!
 //! with `s = Kp (q_d(t) − q) + Kd (q̇_d − q̇)` the unsaturated servos'
-//! torques (SPEC.md §6) and `G(q)` the constrained inverse of paper Eq. (1)
-//! (q̈ = G(q) τ for a generalized force τ with the closed rows' right-hand
-//! sides zero). The sum is exactly Eq. (1); only the split is ours. The
-//! servo's damping Kd = 1.2 N·m·s/rad on a shank of ~6e-5 kg·m² makes a pole
-//! near −2e4 s⁻¹: the implicit part takes it, so the step follows the
-//! motion, not the servo's time constant.
+//! torques (SPEC.md §6) and `G0 = G(q0)` the constrained inverse of paper
+//! Eq. (1) at the step's start (q̈ = G(q) τ for a generalized force τ with
+//! the closed rows' right-hand sides zero; M̄(q0) and the rows T(q0), F(q0)
+//! of the step's frozen modes). The sum is exactly Eq. (1) at every state,
+//! whatever G0 is; only the split is ours. The servo's damping
+//! Kd = 1.2 N·m·s/rad on a shank of ~6e-5 kg·m² makes a pole near
+//! −2e4 s⁻¹: the implicit part takes it, so the step follows the motion,
+//! not the servo's time constant.
 //!
-//! An implicit stage `Y = X + hγ f_I(Y)` with `q = Q + hγ q̇` is linear in q̇
-//! once q is known: with `δ = q̇ − V` it is the constrained solve
+//! G is frozen per step, not followed along the stages, for the cost: since
+//! G0 is a constant of the step, the split stays an exact additive one
+//! (f_E takes `(G(q) − G0) s`, small over a step) and the pair's additive
+//! order conditions hold as they do for any split, while f_I becomes
+//! linear in (q, q̇). An implicit stage `Y = X + hγ f_I(Y)` with
+//! `q = Q + hγ q̇` and `δ = q̇ − V` is then one constrained solve
 //!
 //! ```text
-//! [ M̄(q) + hγ Kd + (hγ)² Kp   Fᵀ ] [ δ ]   [ hγ s(t, Q + hγ V, V) ]
-//! [ T(q)                       0  ] [ −μ ] = [ 0                   ]
+//! [ M̄(q0) + hγ Kd + (hγ)² Kp   Fᵀ(q0) ] [ δ ]   [ hγ s(t, Q + hγ V, V) ]
+//! [ T(q0)                       0      ] [ −μ ] = [ 0                   ]
 //! ```
 //!
-//! (the matrix the issue names), iterated on q (`q = Q + hγ (V + δ)`) to a
-//! fixed point; it contracts like (hγ)²·∂(G s)/∂q, so two or three solves
-//! suffice.
+//! (the matrix the issue names; s is affine, `s(t, Q + hγ (V + δ), V + δ)
+//! = s(t, Q + hγ V, V) − (Kd + hγ Kp) δ`), whose matrix is the same for
+//! every stage of the step (ESDIRK: one γ). It is factored once per step
+//! ([`ConstrainedFactor`]); each stage, and the error filter, is one
+//! product with that factorisation, and since `δ = hγ G0 s(t, q, q̇)` at
+//! the stage's own (q, q̇), the stage's f_I is `δ / hγ` exactly.
 //!
 //! The tableaus are Kennedy & Carpenter's (Appl. Numer. Math. 44, 2003):
 //! ARK3(2)4L[2]SA and ARK4(3)6L[2]SA, an ESDIRK (L-stable, stiffly accurate)
@@ -38,9 +48,9 @@
 //! accumulators take the same quadrature `W⁺ = W + h Σ bᵢ Ẇᵢ`: the energy
 //! balance is consistent with the integrator.
 
-use nalgebra::SVector;
+use nalgebra::{SMatrix, SVector};
 
-use crate::dynamics::constrained::{SolveError, solve};
+use crate::dynamics::constrained::{ConstrainedFactor, ConstraintRows, SolveError, solve};
 use crate::model::Model;
 use crate::sim::flow::{Continuous, Flow, Modes, System, Work};
 use crate::sim::servo::CommandSchedule;
@@ -350,21 +360,14 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
         s
     }
 
-    /// G(q) s: the constrained response to the generalized force `s`
-    /// (rows' right-hand sides zero), with `extra` added to M̄'s diagonal.
-    fn constrained_response(
+    /// The implicit part's matrices at the step's start `q`: M̄(q) and
+    /// the closed rows of `modes` (right-hand sides zero).
+    fn implicit_matrices(
         &self,
         q: &SVector<f64, N>,
-        extra: &SVector<f64, N>,
-        s: &SVector<f64, N>,
         modes: &Modes,
-    ) -> Result<SVector<f64, N>, SolveError> {
-        let mut mass = self.model.mass_matrix(q);
-        for c in 0..N {
-            mass[(c, c)] += extra[c];
-        }
-        let rows = self.stage_rows(q, modes);
-        Ok(solve(&mass, s, &rows)?.qdd)
+    ) -> (SMatrix<f64, N, N>, ConstraintRows<N>) {
+        (self.model.mass_matrix(q), self.stage_rows(q, modes))
     }
 }
 
@@ -374,30 +377,13 @@ pub struct ArkStep<const N: usize> {
     /// The local error estimate on q and q̇.
     pub error_q: SVector<f64, N>,
     pub error_qd: SVector<f64, N>,
-    /// Flow evaluations and constrained solves made.
+    /// Flow evaluations, constrained solves and factorisations made (a
+    /// stage's product with the step's factorisation is not counted).
     pub flows: usize,
 }
 
-/// Fixed-point iterations of an implicit stage before the step is refused.
-const MAX_STAGE_ITERATIONS: usize = 8;
-
-/// Why a step could not be taken (the caller refines it).
-#[derive(Clone, Debug, PartialEq)]
-pub enum StepFailure {
-    Solve(SolveError),
-    /// An implicit stage's fixed point did not converge.
-    NotConverged,
-}
-
-impl From<SolveError> for StepFailure {
-    fn from(e: SolveError) -> Self {
-        StepFailure::Solve(e)
-    }
-}
-
 /// One additive Runge–Kutta step of `h` from `x` at `t` (flow `k1` there)
-/// with frozen modes, schedule and split; an implicit stage's fixed point
-/// is iterated until q moves less than `stage_tolerance`.
+/// with frozen modes, schedule and split, G0 frozen at `x.q` (module doc).
 #[allow(clippy::too_many_arguments)]
 pub fn ark_step<M: Model<N>, const N: usize>(
     system: &System<M, N>,
@@ -409,8 +395,7 @@ pub fn ark_step<M: Model<N>, const N: usize>(
     h: f64,
     modes: &Modes,
     schedule: &CommandSchedule,
-    stage_tolerance: f64,
-) -> Result<ArkStep<N>, StepFailure> {
+) -> Result<ArkStep<N>, SolveError> {
     let s = tableau.stages;
     let hg = h * tableau.gamma;
     let mut v = [SVector::<f64, N>::zeros(); MAX_STAGES];
@@ -421,13 +406,21 @@ pub fn ark_step<M: Model<N>, const N: usize>(
     v[0] = x.qd;
     a[0] = k1.qdd;
     w[0] = k1.work_rate;
-    if split.any {
-        let s0 = system.split_force(split, t, &x.q, &x.qd, schedule);
-        fi[0] = system.constrained_response(&x.q, &SVector::zeros(), &s0, modes)?;
-        flows += 1;
-    }
     // hγ Kd + (hγ)² Kp on M̄'s diagonal.
     let extra = split.kd * hg + split.kp * (hg * hg);
+    let stiff = if split.any {
+        let (mut mass, rows) = system.implicit_matrices(&x.q, modes);
+        // Stage 0 is explicit (ESDIRK): f_I there is G0 s itself.
+        let s0 = system.split_force(split, t, &x.q, &x.qd, schedule);
+        fi[0] = solve(&mass, &s0, &rows)?.qdd;
+        for c in 0..N {
+            mass[(c, c)] += extra[c];
+        }
+        flows += 2;
+        Some(ConstrainedFactor::new(&mass, &rows)?)
+    } else {
+        None
+    };
     for i in 1..s {
         let mut q_base = x.q;
         let mut v_base = x.qd;
@@ -437,31 +430,17 @@ pub fn ark_step<M: Model<N>, const N: usize>(
             v_base += (a[j] - fi[j]) * ae + fi[j] * ai;
         }
         let ti = t + tableau.c[i] * h;
-        let mut qi = q_base + v_base * hg;
         let mut delta = SVector::<f64, N>::zeros();
-        if split.any {
-            // y = hγ s(t, Q + hγ V, V) is fixed; M̄ and the rows follow q.
-            let y = system.split_force(split, ti, &qi, &v_base, schedule) * hg;
-            let mut converged = false;
-            for _ in 0..MAX_STAGE_ITERATIONS {
-                let next = system.constrained_response(&qi, &extra, &y, modes)?;
-                flows += 1;
-                let moved = (next - delta).amax() * hg;
-                delta = next;
-                qi = q_base + (v_base + delta) * hg;
-                if moved <= stage_tolerance {
-                    converged = true;
-                    break;
-                }
-            }
-            if !converged {
-                return Err(StepFailure::NotConverged);
-            }
+        if let Some(stiff) = &stiff {
+            // s is affine in (q, q̇): s(t, Q + hγ (V + δ), V + δ) =
+            // s(t, Q + hγ V, V) − (Kd + hγ Kp) δ, whence the one solve.
+            let y = system.split_force(split, ti, &(q_base + v_base * hg), &v_base, schedule) * hg;
+            delta = stiff.response(&y);
             fi[i] = delta / hg;
         }
         v[i] = v_base + delta;
         let stage = Continuous {
-            q: qi,
+            q: q_base + v[i] * hg,
             qd: v[i],
             work: x.work,
         };
@@ -481,15 +460,14 @@ pub fn ark_step<M: Model<N>, const N: usize>(
         error_q += v[i] * d;
         error_qd += a[i] * d;
     }
-    if split.any {
+    if let Some(stiff) = &stiff {
         // The raw estimate carries the stiff components' quasi-static lag,
         // which the L-stable method damps: filter it through
-        // (I − hγ J_servo)⁻¹ (Hairer & Wanner's estimate for stiff problems),
-        // which leaves the non-stiff components as they are.
+        // (I − hγ J_I)⁻¹ with J_I = ∂f_I/∂(q, q̇) (Hairer & Wanner's estimate
+        // for stiff problems), the stages' matrix again; it leaves the
+        // non-stiff components as they are.
         let y = -(error_qd.component_mul(&extra) + error_q.component_mul(&split.kp) * hg);
-        let delta = system.constrained_response(&out.q, &extra, &y, modes)?;
-        flows += 1;
-        error_qd += delta;
+        error_qd += stiff.response(&y);
         error_q += error_qd * hg;
     }
     Ok(ArkStep {
