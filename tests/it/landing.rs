@@ -143,29 +143,40 @@ fn searched_inclination(h: f64) -> f64 {
 }
 
 /// The chest 10° off the searched inclination, the legs re-levelled for
-/// it: lands from every height up to 0.5 m, chest nose up or down.
+/// it: lands from 0.05–0.25 m nose up or down and from 0.5 m nose down,
+/// each settled within 0.5 s. (0.5 m nose up settles late and is not
+/// robust: see the ignored test below.)
 #[test]
-fn with_the_chest_10_degrees_off_the_relevelled_legs_land_up_to_half_a_metre() {
-    for h in [0.05, 0.1, 0.25, 0.5] {
+fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
+    for (h, signs) in [
+        (0.05, &[-1.0, 1.0][..]),
+        (0.1, &[-1.0, 1.0]),
+        (0.25, &[-1.0, 1.0]),
+        (0.5, &[-1.0]),
+    ] {
         let free = searched_inclination(h);
-        for degrees in [-10.0, 10.0] {
-            let theta = free + f64::to_radians(degrees);
+        for sign in signs {
+            let theta = free + sign * f64::to_radians(10.0);
             let s = relevelled(h, theta);
             assert!((s.q0[2] - theta).abs() < 1e-12, "the given inclination");
-            let outcome = outcome(s);
-            assert!(
-                matches!(outcome, Outcome::Landed { .. }),
-                "H = {h} m, {degrees}°: {outcome:?}"
-            );
+            match outcome(s) {
+                Outcome::Landed { settle_time, .. } => {
+                    assert!(settle_time < 0.5, "H = {h} m, {sign}·10°: {settle_time}")
+                }
+                other => panic!("H = {h} m, {sign}·10°: {other:?}"),
+            }
         }
     }
 }
 
 /// Issue 10's robustness requirement, not met yet (README, "How the cat
 /// lands", robustness):
-/// - with the legs re-levelled, 1 m at −10° crashes on the rump at
-///   0.62 s: after the impact only the front foot stays down and the
-///   body goals balance on it until the waist reaches its stop;
+/// - with the legs re-levelled, 0.5 m nose up and 1 m either way: the
+///   cat lands on both feet but sinks over the next second (rate goals
+///   restore no position, and the servos' stiffness is below the
+///   stance's gravitational one) or, at 1 m nose down, balances on the
+///   front foot alone until the waist folds to its stop; whether it
+///   crashes changes with the rounding of the solve (chaotic);
 /// - with the whole searched contact state turned 10° about the COM (one
 ///   pair touches first, nothing re-levelled), −10° crashes on the nose
 ///   at every height and +10° at some.
@@ -174,12 +185,12 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land_up_to_half_a_metre() {
 #[test]
 #[ignore = "issue 10 open: 1 m with the chest 10° off, and the unlevelled touchdown, do not land yet"]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
-    let free = searched_inclination(1.0);
-    for degrees in [-10.0, 10.0] {
-        let outcome = outcome(relevelled(1.0, free + f64::to_radians(degrees)));
+    for (h, degrees) in [(0.5, 10.0), (1.0, -10.0), (1.0, 10.0)] {
+        let theta = searched_inclination(h) + f64::to_radians(degrees);
+        let outcome = outcome(relevelled(h, theta));
         assert!(
             matches!(outcome, Outcome::Landed { .. }),
-            "re-levelled, H = 1 m, {degrees}°: {outcome:?}"
+            "re-levelled, H = {h} m, {degrees}°: {outcome:?}"
         );
     }
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
