@@ -105,5 +105,64 @@ fn point_jacobians(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, mass_matrix_and_d_eom, point_jacobians);
+/// The six `sin_cos` calls of cat7's `mass_matrix_and_d_eom` (one per
+/// absolute angle) alone, beside the whole function: the share a
+/// vectorised sine and cosine could at most save (issue 11).
+fn trigonometry(c: &mut Criterion) {
+    let (q, qd) = state();
+    let mut g = c.benchmark_group("cat7 trigonometry");
+    g.bench_function("six_sin_cos", |b| {
+        b.iter(|| {
+            let q = black_box(&q);
+            // The absolute angles as the generated code forms them.
+            let waist = q[2] + q[3];
+            let angles = [
+                q[2],
+                waist,
+                q[2] + q[4],
+                q[2] + q[4] + q[5],
+                waist + q[6],
+                waist + q[6] + q[7],
+            ];
+            angles.map(f64::sin_cos)
+        })
+    });
+    #[cfg(target_os = "linux")]
+    g.bench_function("six_sincos_glibc", |b| {
+        // glibc's fused sincos (one range reduction per angle), for
+        // comparison only: the generated code keeps Rust's `sin_cos`.
+        unsafe extern "C" {
+            fn sincos(x: f64, s: *mut f64, c: *mut f64);
+        }
+        b.iter(|| {
+            let q = black_box(&q);
+            let waist = q[2] + q[3];
+            let angles = [
+                q[2],
+                waist,
+                q[2] + q[4],
+                q[2] + q[4] + q[5],
+                waist + q[6],
+                waist + q[6] + q[7],
+            ];
+            angles.map(|a| {
+                let (mut s, mut c) = (0.0, 0.0);
+                // SAFETY: glibc's sincos writes one f64 through each pointer.
+                unsafe { sincos(a, &mut s, &mut c) };
+                (s, c)
+            })
+        })
+    });
+    g.bench_function("mass_matrix_and_d_eom", |b| {
+        b.iter(|| cat7::mass_matrix_and_d_eom(black_box(&q), black_box(&qd)))
+    });
+    g.finish();
+}
+
+criterion_group!(
+    benches,
+    mass_matrix_and_d_eom,
+    point_jacobians,
+    trigonometry
+);
 criterion_main!(benches);
