@@ -169,9 +169,15 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             return c;
         }
         self.simulations += 1;
+        let (method, step) = match self.spec.horizon_method {
+            Some(m) if m != self.config.method => (m, m.default_step()),
+            _ => (self.config.method, self.config.step),
+        };
         let config = SimConfig {
             duration: self.spec.horizon,
             output_interval: self.spec.horizon,
+            method,
+            step,
             ..self.config.clone()
         };
         let q = SVector::<f64, N>::from_column_slice(&c.q);

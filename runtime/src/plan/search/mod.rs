@@ -38,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::contact::{Friction, Surface};
 use crate::model::{Model, PointRole};
 use crate::numerics::Angle;
+use crate::sim::integrator::Method;
 use crate::sim::simulate::SimConfig;
 
 /// Which feet touch first.
@@ -144,6 +145,11 @@ pub struct PostureSearch {
     /// may reach the ground, s.
     #[serde(default = "default_horizon")]
     pub horizon: f64,
+    /// How the horizon is integrated (ours): the adaptive `Ark436` by
+    /// default at its own default step and the run's tolerances; the
+    /// run's method when `None`.
+    #[serde(default = "default_horizon_method")]
+    pub horizon_method: Option<Method>,
     /// `BothAtOnce`: the landing posture's stance load
     /// ([`crate::dynamics::stance`]: the least max |τ_j| / T_lim,j that
     /// holds it at rest on both feet) must not exceed this; `None`: not
@@ -174,6 +180,9 @@ fn yes() -> bool {
 fn default_horizon() -> f64 {
     0.05
 }
+fn default_horizon_method() -> Option<Method> {
+    Some(Method::Ark436)
+}
 fn default_margin() -> Angle {
     Angle::Deg(0.0)
 }
@@ -198,6 +207,7 @@ impl Default for PostureSearch {
             feet: None,
             speeds: true,
             horizon: default_horizon(),
+            horizon_method: default_horizon_method(),
             stance_load: None,
             limit_margin: default_margin(),
             weights: SearchWeights::default(),
