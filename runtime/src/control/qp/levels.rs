@@ -32,7 +32,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         if let Some(mut set) = base.take() {
             apply_level(p, &fixed, &active, k, &mut set, s);
             let x = regularised(p, set.clone(), s);
-            if met(&x, &fixed) {
+            if met(&x, &fixed) || least_squares_optimal(p, &fixed, k, &x, s) {
                 fixed.push(excesses(&p.levels[k], &x));
                 current = Some(x);
                 base = Some(set);
@@ -115,6 +115,31 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
         }
     }
     Ok(outcome(p, x, solves, false, warnings, s))
+}
+
+/// Whether the exact candidate `x` of level `k`, built while nothing is
+/// held (no interior-point solve yet), is that level's optimum although it
+/// does not meet it: it satisfies every hard row and keeps the levels
+/// above, and none of level k's inequality rows is violated. `x` minimises
+/// the level's equality rows in the least-squares sense over the hard
+/// equalities and the optima of the levels above, a set that contains
+/// every admissible point (up to the levels' `band`), and the inequality
+/// rows add nothing at `x`, so no admissible point does better. (At rest,
+/// the joint-rate goals below the body goals are one row more than the
+/// freedom left and consistent only to rounding: without this each update
+/// took one interior-point solve per level.)
+fn least_squares_optimal(
+    p: &Program,
+    fixed: &[Vec<f64>],
+    k: usize,
+    x: &DVector<f64>,
+    s: &Settings,
+) -> bool {
+    admissible(p, fixed, x, s)
+        && p.levels[k]
+            .iter()
+            .filter(|r| !r.is_equality())
+            .all(|r| r.excess(x).abs() <= s.feasibility)
 }
 
 /// How many times an exact candidate that breaks an inequality is rebuilt
@@ -320,5 +345,90 @@ pub(super) fn active_set(
                     .collect()
             })
             .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn settings() -> Settings {
+        Settings {
+            tolerance: 1e-8,
+            band: 1e-8,
+            active: 1e-6,
+            rank: 1e-10,
+            feasibility: 1e-8,
+            verify: 1e-4,
+            polish: true,
+            max_iterations: 100,
+            level_regularization: 1e-8,
+        }
+    }
+
+    fn unit(n: usize, terms: &[(usize, f64)]) -> DVector<f64> {
+        let mut a = DVector::zeros(n);
+        for &(i, v) in terms {
+            a[i] = v;
+        }
+        a
+    }
+
+    /// x0 + x1 + x2 = 1 (hard), x2 ≤ 10 (hard, slack); level 0: x0 = 0.2;
+    /// level 1: `second` rows on x1; level 2: x2 = x0 (no freedom left).
+    fn program(second: Vec<Row>) -> Program {
+        let n = 3;
+        Program {
+            n,
+            hard: vec![
+                Row::equal("sum", unit(n, &[(0, 1.0), (1, 1.0), (2, 1.0)]), 1.0),
+                Row::between("x2 below 10", unit(n, &[(2, 1.0)]), f64::NEG_INFINITY, 10.0),
+            ],
+            levels: vec![
+                vec![Row::equal("x0", unit(n, &[(0, 1.0)]), 0.2)],
+                second,
+                vec![Row::equal("x2 = x0", unit(n, &[(2, 1.0), (0, -1.0)]), 0.0)],
+            ],
+            weights: DVector::from_element(n, 1e-3),
+        }
+    }
+
+    /// Two equality rows of one level that disagree by 1e-6 (as the rate
+    /// goals at rest do, to rounding): their least-squares solution is the
+    /// level's optimum, found without an interior-point solve.
+    #[test]
+    fn an_unmet_level_of_equalities_is_solved_exactly() {
+        let n = 3;
+        let p = program(vec![
+            Row::equal("x1", unit(n, &[(1, 1.0)]), 0.5),
+            Row::equal("x1 again", unit(n, &[(1, 1.0)]), 0.5 + 1e-6),
+        ]);
+        let o = solve(&p, &settings()).unwrap();
+        assert_eq!(o.interior_point_solves, 0);
+        assert!(o.exact);
+        let x1 = 0.5 + 0.5e-6;
+        assert!((o.x[0] - 0.2).abs() < 1e-14 && (o.x[1] - x1).abs() < 1e-14);
+        assert!((o.x[2] - (1.0 - 0.2 - x1)).abs() < 1e-14);
+        assert!((o.violation[1] - 1e-6 / 2f64.sqrt()).abs() < 1e-14);
+    }
+
+    /// The same level with an inequality the least-squares point breaks
+    /// (x1 ≤ 0.4 against x1 = 0.5): not accepted exactly; the optimum
+    /// splits the difference, x1 = 0.45.
+    #[test]
+    fn a_level_whose_inequality_binds_is_not_taken_from_least_squares() {
+        let n = 3;
+        let p = program(vec![
+            Row::equal("x1", unit(n, &[(1, 1.0)]), 0.5),
+            Row::between(
+                "x1 at most 0.4",
+                unit(n, &[(1, 1.0)]),
+                f64::NEG_INFINITY,
+                0.4,
+            ),
+        ]);
+        let o = solve(&p, &settings()).unwrap();
+        assert!((o.x[1] - 0.45).abs() < 1e-6, "{}", o.x[1]);
+        assert!((o.x[0] - 0.2).abs() < 1e-6);
     }
 }

@@ -29,7 +29,11 @@
 //! such a candidate is built on the active set known so far, going on from
 //! the levels met before it; if it satisfies every row and meets the level
 //! exactly it is that level's optimum and the solve is skipped — a
-//! feasible goal set takes no interior-point solve at all. A candidate that
+//! feasible goal set takes no interior-point solve at all. So it is, before
+//! any interior-point solve, when it satisfies every hard row and the
+//! level's inequalities but not its equality rows: it is their
+//! least-squares optimum over a set holding every admissible point (rows
+//! consistent only to rounding, as rate goals at rest are). A candidate that
 //! breaks an inequality is rebuilt with the one it breaks most held, a few
 //! times ([`REPAIRS`]).
 //!
