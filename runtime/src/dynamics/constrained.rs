@@ -200,7 +200,7 @@ fn cholesky_solve<const N: usize, const C: usize>(
     // L in the lower triangle of `a`.
     for j in 0..k {
         let d = a[(j, j)] - (0..j).map(|p| a[(j, p)] * a[(j, p)]).sum::<f64>();
-        if d.is_nan() || d <= tolerance {
+        if !(d > tolerance) {
             return false;
         }
         let l = d.sqrt();
@@ -286,8 +286,7 @@ fn lu_solve<const N: usize, const C: usize>(
         else {
             return false;
         };
-        let p = a[(pivot, col)].abs();
-        if p.is_nan() || p <= tolerance {
+        if !(a[(pivot, col)].abs() > tolerance) {
             return false;
         }
         a.swap_rows(col, pivot);
