@@ -117,7 +117,7 @@ fn landings(c: &mut Criterion) {
 fn flow_parts(c: &mut Criterion) {
     use catland::models::cat7;
     use catland_runtime::Model;
-    use catland_runtime::dynamics::constrained::{ConstrainedFactor, ConstraintRows, solve};
+    use catland_runtime::dynamics::constrained::{ConstraintRows, solve};
     use nalgebra::{SMatrix, SVector};
     let m = cat7::Model;
     let q = SVector::<f64, 8>::from([0.0, 0.2, 0.1, 0.3, 0.2, -0.2, -0.1, 0.2]);
@@ -146,14 +146,6 @@ fn flow_parts(c: &mut Criterion) {
     }
     group.bench_function("solve_4_rows", |b| {
         b.iter(|| solve(std::hint::black_box(&mass), &d, &rows).unwrap())
-    });
-    // The adaptive step's one factorisation, then one stage's response.
-    group.bench_function("factor_4_rows", |b| {
-        b.iter(|| ConstrainedFactor::new(std::hint::black_box(&mass), &rows).unwrap())
-    });
-    let factor = ConstrainedFactor::new(&mass, &rows).unwrap();
-    group.bench_function("factor_response", |b| {
-        b.iter(|| factor.response(std::hint::black_box(&d)))
     });
     group.finish();
 }

@@ -100,11 +100,10 @@ pub struct ConstrainedAcceleration<const N: usize> {
 /// Solves paper Eq. (1) for q̈ and λ: `M̄ q̈ = forces + Fᵀ λ`, `T q̈ = rhs`.
 /// `forces` is d_EOM + Q_nc.
 ///
-/// Allocation-free: the k ≤ N rows sit in fixed N × N storage, and only
-/// their k columns of M̄⁻¹ Fᵀ and the k × k Schur complement are formed
-/// (the padding's multipliers are zero). With F = T the Schur complement
-/// T M̄⁻¹ Tᵀ is factored by Cholesky, otherwise by LU with partial
-/// pivoting. More than N rows are always dependent.
+/// Allocation-free: the k ≤ N rows are padded to an N × N block (padding
+/// rows get an identity in the Schur complement and a zero multiplier).
+/// With F = T the Schur complement T M̄⁻¹ Tᵀ is factored by Cholesky,
+/// otherwise by LU with partial pivoting. More than N rows are always dependent.
 pub fn solve<const N: usize>(
     mass_matrix: &SMatrix<f64, N, N>,
     forces: &SVector<f64, N>,
@@ -124,103 +123,48 @@ pub fn solve<const N: usize>(
         return Err(SolveError::DependentConstraints(k));
     }
     let t = &constraints.jacobian;
-    // M̄⁻¹ Fᵀ in its first k columns.
-    let mut m_inv_ft = SMatrix::<f64, N, N>::zeros();
-    for r in 0..k {
-        let mut column = constraints.forces.row(r).transpose();
-        chol.solve_mut(&mut column);
-        m_inv_ft.set_column(r, &column);
-    }
-    let mut rhs = SVector::<f64, N>::zeros();
-    for i in 0..k {
-        rhs[i] = constraints.rhs[i] - (0..N).map(|c| t[(i, c)] * free[c]).sum::<f64>();
-    }
-    let lambda = schur_solve(&schur(t, &m_inv_ft, k), rhs, constraints)?;
-    let mut qdd = free;
-    for r in 0..k {
-        qdd += m_inv_ft.column(r) * lambda[r];
-    }
+    // M̄⁻¹ Fᵀ and the Schur complement T M̄⁻¹ Fᵀ, identity on the padding.
+    let m_inv_ft = chol.solve(&constraints.forces.transpose());
+    let rhs = constraints.rhs - t * free;
+    let lambda = schur_solve(t * m_inv_ft, rhs, constraints)?;
     Ok(ConstrainedAcceleration {
-        qdd,
+        qdd: free + m_inv_ft * lambda,
         lambda,
         rows: k,
     })
 }
 
-/// The k × k Schur complement `T (M̄⁻¹ Fᵀ)` in the top left of N × N.
-fn schur<const N: usize>(
-    t: &SMatrix<f64, N, N>,
-    m_inv_ft: &SMatrix<f64, N, N>,
-    k: usize,
-) -> SMatrix<f64, N, N> {
-    let mut schur = SMatrix::<f64, N, N>::zeros();
-    for j in 0..k {
-        for i in 0..k {
-            schur[(i, j)] = (0..N).map(|c| t[(i, c)] * m_inv_ft[(c, j)]).sum();
-        }
-    }
-    schur
-}
-
-/// Solves `S λ = rhs` (C right-hand sides) on the top-left k × k block of
-/// the Schur complement `S = T M̄⁻¹ Fᵀ` of the 1 ≤ k ≤ N rows of
-/// `constraints`; the λ rows of the padding are zero. Cholesky when F = T,
-/// otherwise LU with partial pivoting; a pivot below 1e-12 of the
-/// diagonal's scale is a dependent row.
+/// Solves `(T M̄⁻¹ Fᵀ) λ = rhs` for the 1 ≤ k ≤ N rows of `constraints`
+/// (`schur` is T M̄⁻¹ Fᵀ, its padding zero): identity on the padding, whose
+/// λ rows are zero; Cholesky when F = T, otherwise LU with partial pivoting.
+/// A pivot below 1e-12 of the diagonal's scale is a dependent row.
 fn schur_solve<const N: usize, const C: usize>(
-    schur: &SMatrix<f64, N, N>,
-    mut rhs: SMatrix<f64, N, C>,
+    mut schur: SMatrix<f64, N, N>,
+    rhs: SMatrix<f64, N, C>,
     constraints: &ConstraintRows<N>,
 ) -> Result<SMatrix<f64, N, C>, SolveError> {
     let k = constraints.len();
-    let scale = (0..k).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
-    let solved = if constraints.symmetric {
-        cholesky_solve(*schur, &mut rhs, k, 1e-12 * scale)
-    } else {
-        lu_solve(*schur, &mut rhs, k, 1e-12 * scale)
-    };
-    if !solved {
-        return Err(SolveError::DependentConstraints(k));
-    }
     for i in k..N {
-        rhs.row_mut(i).fill(0.0);
+        schur[(i, i)] = 1.0;
     }
-    Ok(rhs)
-}
-
-/// Solves `a x = b` on the top-left k × k block of the symmetric `a` by
-/// Cholesky (in place, `b` becomes x); `false` when a pivot `l_ii²` is not
-/// above `tolerance` (not positive definite, or a dependent row).
-fn cholesky_solve<const N: usize, const C: usize>(
-    mut a: SMatrix<f64, N, N>,
-    b: &mut SMatrix<f64, N, C>,
-    k: usize,
-    tolerance: f64,
-) -> bool {
-    // L in the lower triangle of `a`.
-    for j in 0..k {
-        let d = a[(j, j)] - (0..j).map(|p| a[(j, p)] * a[(j, p)]).sum::<f64>();
-        if !(d > tolerance) {
-            return false;
-        }
-        let l = d.sqrt();
-        a[(j, j)] = l;
-        for i in j + 1..k {
-            let v = a[(i, j)] - (0..j).map(|p| a[(i, p)] * a[(j, p)]).sum::<f64>();
-            a[(i, j)] = v / l;
-        }
+    let scale = (0..k).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
+    let mut lambda = if constraints.symmetric {
+        schur
+            .cholesky()
+            .filter(|c| {
+                // A pivot far below the matrix's scale is a dependent row.
+                let l = c.l_dirty();
+                (0..k).all(|i| l[(i, i)] * l[(i, i)] > 1e-12 * scale)
+            })
+            .map(|c| c.solve(&rhs))
+    } else {
+        lu_solve(schur, rhs, 1e-12 * scale)
     }
-    for c in 0..C {
-        for i in 0..k {
-            let v = b[(i, c)] - (0..i).map(|p| a[(i, p)] * b[(p, c)]).sum::<f64>();
-            b[(i, c)] = v / a[(i, i)];
-        }
-        for i in (0..k).rev() {
-            let v = b[(i, c)] - (i + 1..k).map(|p| a[(p, i)] * b[(p, c)]).sum::<f64>();
-            b[(i, c)] = v / a[(i, i)];
-        }
+    .ok_or(SolveError::DependentConstraints(k))?;
+    for i in k..N {
+        lambda.row_mut(i).fill(0.0);
     }
-    true
+    Ok(lambda)
 }
 
 /// The constrained inverse of paper Eq. (1)'s matrix, formed once for
@@ -258,9 +202,9 @@ impl<const N: usize> ConstrainedFactor<N> {
             return Err(SolveError::DependentConstraints(k));
         }
         let t = &constraints.jacobian;
-        // The padding rows of T and F are zero, so are M̄⁻¹ Fᵀ's columns.
         let m_inv_ft = m_inv * constraints.forces.transpose();
-        let y = schur_solve(&schur(t, &m_inv_ft, k), t * m_inv, constraints)?;
+        let t_m_inv = t * m_inv;
+        let y = schur_solve(t * m_inv_ft, t_m_inv, constraints)?;
         Ok(ConstrainedFactor {
             inverse: m_inv - m_inv_ft * y,
         })
@@ -272,29 +216,25 @@ impl<const N: usize> ConstrainedFactor<N> {
     }
 }
 
-/// Solves `a x = b` on the top-left k × k block of `a` by Gaussian
-/// elimination with partial pivoting (in place, `b` becomes x); `false`
-/// when a pivot is not above `tolerance`.
+/// Solves `a x = b` (C right-hand sides) by Gaussian elimination with
+/// partial pivoting (fixed size, in place); `None` when a pivot is not
+/// above `tolerance`.
 fn lu_solve<const N: usize, const C: usize>(
     mut a: SMatrix<f64, N, N>,
-    b: &mut SMatrix<f64, N, C>,
-    k: usize,
+    mut b: SMatrix<f64, N, C>,
     tolerance: f64,
-) -> bool {
-    for col in 0..k {
-        let Some(pivot) = (col..k).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs()))
-        else {
-            return false;
-        };
-        if !(a[(pivot, col)].abs() > tolerance) {
-            return false;
+) -> Option<SMatrix<f64, N, C>> {
+    for col in 0..N {
+        let pivot = (col..N).max_by(|&i, &j| a[(i, col)].abs().total_cmp(&a[(j, col)].abs()))?;
+        if a[(pivot, col)].abs() <= tolerance {
+            return None;
         }
         a.swap_rows(col, pivot);
         b.swap_rows(col, pivot);
-        for row in col + 1..k {
+        for row in col + 1..N {
             let f = a[(row, col)] / a[(col, col)];
             if f != 0.0 {
-                for c in col..k {
+                for c in col..N {
                     a[(row, c)] -= f * a[(col, c)];
                 }
                 for c in 0..C {
@@ -304,15 +244,15 @@ fn lu_solve<const N: usize, const C: usize>(
         }
     }
     for c in 0..C {
-        for row in (0..k).rev() {
+        for row in (0..N).rev() {
             let mut v = b[(row, c)];
-            for i in row + 1..k {
+            for i in row + 1..N {
                 v -= a[(row, i)] * b[(i, c)];
             }
             b[(row, c)] = v / a[(row, row)];
         }
     }
-    true
+    Some(b)
 }
 
 /// [`solve`] with run-time sizes, for size-erased models (tools, the CLI):
