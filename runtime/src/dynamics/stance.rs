@@ -13,7 +13,7 @@
 //! base rows. The joint rows then give τ(α) = τ_p + α τ_n. Over the α that
 //! keep both feet pressing (λ_y ≥ 0) inside their friction cones
 //! (|λ_x| ≤ μ λ_y), the load `max_j |τ_j(α)| / T_lim,j` is convex and
-//! piecewise linear in α; its minimum is the stance load: below 1 the
+//! piecewise linear in α; its minimum (golden-section search) is the stance load: below 1 the
 //! servos can hold the posture, above 1 no choice of foot forces lets
 //! them (the robot sinks at its torque limits, however it is controlled).
 
@@ -21,6 +21,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3, Vector4};
 
 use crate::dynamics::complementarity::Friction;
 use crate::model::Model;
+use crate::numerics::golden::golden_section;
 
 /// The stance load of posture `q` on feet `a` and `b` (point indices) on
 /// level ground with `friction`; infinite when no foot forces hold the
@@ -54,7 +55,8 @@ pub fn stance_load<M: Model<N>, const N: usize>(
             .map(|j| generalized[j.coordinate].abs() / j.max_torque)
             .fold(0.0, f64::max)
     };
-    minimum(load, lo, hi)
+    let [(_, a), (_, b)] = golden_section((lo, hi), 0.0, 80, &load, |v| *v);
+    a.min(b).min(load(lo)).min(load(hi))
 }
 
 /// λ_p = Aᵀ (A Aᵀ)⁻¹ b and the unit null vector of A (3 × 4): its
@@ -101,25 +103,4 @@ fn admissible(p: &Vector4<f64>, n: &Vector4<f64>, mu: f64) -> Option<(f64, f64)>
         }
     }
     (ok && lo <= hi).then_some((lo, hi))
-}
-
-/// The minimum of a convex function on [lo, hi] by golden-section search.
-fn minimum(f: impl Fn(f64) -> f64, mut lo: f64, mut hi: f64) -> f64 {
-    let r = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut x1, mut x2) = (hi - r * (hi - lo), lo + r * (hi - lo));
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    for _ in 0..80 {
-        if f1 <= f2 {
-            hi = x2;
-            (x2, f2) = (x1, f1);
-            x1 = hi - r * (hi - lo);
-            f1 = f(x1);
-        } else {
-            lo = x1;
-            (x1, f1) = (x2, f2);
-            x2 = lo + r * (hi - lo);
-            f2 = f(x2);
-        }
-    }
-    f1.min(f2).min(f(lo)).min(f(hi))
 }

@@ -1,10 +1,12 @@
 //! Shared numerics, below every layer that solves something: the planar
 //! [`Axis`] and the scenario-file [`Angle`], the orthonormal complements
 //! ([`complement`]) and the two prioritized (lexicographic) least-squares
-//! solves of paper Eq. 7 and 9 ([`priority`]). The controller
+//! solves of paper Eq. 7 and 9 ([`priority`]), golden-section search
+//! ([`golden`]). The controller
 //! ([`crate::control`]) and the pre-landing ([`crate::plan`]) both use them.
 
 pub mod complement;
+pub mod golden;
 pub mod priority;
 
 use serde::{Deserialize, Serialize};

@@ -8,6 +8,7 @@ use nalgebra::{SVector, Vector2};
 use crate::contact::{Friction, Surface};
 use crate::dynamics::in_joint::in_joint_impulses;
 use crate::model::Model;
+use crate::numerics::golden::golden_section;
 use crate::plan::prelanding::cost::revolute_summaries;
 use crate::plan::prelanding::eq7::solve_resolved;
 use crate::plan::prelanding::resolve::{Resolved, configuration, resolve};
@@ -65,29 +66,13 @@ pub fn optimise<M: Model<N>, const N: usize>(
         return Err(PreLandingError::NoFeasibleInclination(reason));
     };
     // Golden section on [θ_{i−1}, θ_{i+1}].
-    let (mut a, mut b) = (grid[i.saturating_sub(1)], grid[(i + 1).min(n - 1)]);
-    let phi = 0.5 * (5f64.sqrt() - 1.0);
-    let mut x1 = b - phi * (b - a);
-    let mut x2 = a + phi * (b - a);
-    let mut s1 = eval(x1, true, &mut curve);
-    let mut s2 = eval(x2, true, &mut curve);
-    let mut iterations = 0;
-    while b - a > spec.refine_tolerance && iterations < 200 {
-        iterations += 1;
-        if s1.terms.cost <= s2.terms.cost {
-            b = x2;
-            x2 = x1;
-            s2 = s1;
-            x1 = b - phi * (b - a);
-            s1 = eval(x1, true, &mut curve);
-        } else {
-            a = x1;
-            x1 = x2;
-            s1 = s2;
-            x2 = a + phi * (b - a);
-            s2 = eval(x2, true, &mut curve);
-        }
-    }
+    let [(_, s1), (_, s2)] = golden_section(
+        (grid[i.saturating_sub(1)], grid[(i + 1).min(n - 1)]),
+        spec.refine_tolerance,
+        200,
+        |theta| eval(theta, true, &mut curve),
+        |s| s.terms.cost,
+    );
     for s in [s1, s2] {
         if s.feasible && s.terms.cost < best.terms.cost {
             best = s;
