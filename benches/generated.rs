@@ -105,6 +105,14 @@ fn point_jacobians(c: &mut Criterion) {
     g.finish();
 }
 
+/// cat7's six absolute angles, formed as its generated code forms them.
+fn absolute_angles(q: &SVector<f64, 8>) -> [f64; 6] {
+    let waist = q[2] + q[3];
+    let front = q[2] + q[4];
+    let back = waist + q[6];
+    [q[2], waist, front, front + q[5], back, back + q[7]]
+}
+
 /// The six `sin_cos` calls of cat7's `mass_matrix_and_d_eom` (one per
 /// absolute angle) alone, beside the whole function: the share a
 /// vectorised sine and cosine could at most save (issue 11).
@@ -112,20 +120,7 @@ fn trigonometry(c: &mut Criterion) {
     let (q, qd) = state();
     let mut g = c.benchmark_group("cat7 trigonometry");
     g.bench_function("six_sin_cos", |b| {
-        b.iter(|| {
-            let q = black_box(&q);
-            // The absolute angles as the generated code forms them.
-            let waist = q[2] + q[3];
-            let angles = [
-                q[2],
-                waist,
-                q[2] + q[4],
-                q[2] + q[4] + q[5],
-                waist + q[6],
-                waist + q[6] + q[7],
-            ];
-            angles.map(f64::sin_cos)
-        })
+        b.iter(|| absolute_angles(black_box(&q)).map(f64::sin_cos))
     });
     #[cfg(target_os = "linux")]
     g.bench_function("six_sincos_glibc", |b| {
@@ -135,17 +130,7 @@ fn trigonometry(c: &mut Criterion) {
             fn sincos(x: f64, s: *mut f64, c: *mut f64);
         }
         b.iter(|| {
-            let q = black_box(&q);
-            let waist = q[2] + q[3];
-            let angles = [
-                q[2],
-                waist,
-                q[2] + q[4],
-                q[2] + q[4] + q[5],
-                waist + q[6],
-                waist + q[6] + q[7],
-            ];
-            angles.map(|a| {
+            absolute_angles(black_box(&q)).map(|a| {
                 let (mut s, mut c) = (0.0, 0.0);
                 // SAFETY: glibc's sincos writes one f64 through each pointer.
                 unsafe { sincos(a, &mut s, &mut c) };
