@@ -65,7 +65,7 @@ pub use phases::{SemiFlatController, tip_contact};
 pub(crate) use record::goal_outcome;
 pub use record::{Clamp, GoalOutcome, GoalStatus, QpRecord, Records, UpdateRecord};
 pub(crate) use rows::{
-    ContactColumns, Layout, as_x_row, closure_rows, contact_force, dynamics_rows,
+    ContactColumns, Layout, as_x_row, closure_rows, dynamics_rows, solution_record,
 };
 pub use rows::{Problem, SemiFlatError, Solution};
 pub use spec::{HoldSpec, PhaseSpec, PhaseStart, PlannedGround, SemiFlatConfig, Solver};

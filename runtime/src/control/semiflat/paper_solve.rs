@@ -7,7 +7,7 @@ use crate::control::controller::Command;
 use crate::control::goals::GoalContext;
 use crate::control::semiflat::record::{Clamp, GoalStatus, UpdateRecord, goal_outcome};
 use crate::control::semiflat::rows::{
-    Layout, Problem, SemiFlatError, Solution, as_x_row, contact_force, hard_rows,
+    Layout, Problem, SemiFlatError, Solution, as_x_row, hard_rows, solution_record,
 };
 use crate::control::semiflat::spec::SemiFlatConfig;
 use crate::model::Model;
@@ -270,15 +270,6 @@ fn finish<M: Model<N>, const N: usize>(
         contacts: problem.contacts,
     };
     let mut record = UpdateRecord {
-        t: problem.t,
-        phase: String::new(),
-        active: Vec::new(),
-        redundant: Vec::new(),
-        conflicting: Vec::new(),
-        dropped: Vec::new(),
-        not_applicable: Vec::new(),
-        unmet: Vec::new(),
-        goals: Vec::new(),
         clamped: clamps
             .into_iter()
             .zip(&solved.status)
@@ -287,33 +278,10 @@ fn finish<M: Model<N>, const N: usize>(
                 ..c
             })
             .collect(),
-        held: problem
-            .held
-            .iter()
-            .map(|&j| info.joints[j].name.to_string())
-            .collect(),
-        solver: "paper",
-        solve_time: 0.0,
         solves,
         dynamics_residual,
         hard_rank_deficiency: solved.hard_deficiency,
-        qdd: qdd.as_slice().to_vec(),
-        lambda: layout
-            .lambda
-            .iter()
-            .map(|l| contact_force(info, problem, l, x))
-            .collect(),
-        tau: x
-            .rows(layout.tau, info.joints.len())
-            .iter()
-            .copied()
-            .collect(),
-        command: Vec::new(),
-        feedforward: Vec::new(),
-        stopped: false,
-        posture_held: false,
-        predicted: false,
-        qp: None,
+        ..solution_record(info, problem, layout, x, &qdd, "paper")
     };
     for (g, goal) in problem.goals.iter().enumerate() {
         let row = goal.row(model, problem.q, problem.qd, &ctx);

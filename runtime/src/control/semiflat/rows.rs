@@ -54,7 +54,7 @@ pub struct Solution<const N: usize> {
 }
 
 /// (point name, [Fx, Fy]) of a closed rigid contact from x.
-pub(crate) fn contact_force<const N: usize>(
+fn contact_force<const N: usize>(
     info: &crate::ModelInfo,
     problem: &Problem<N>,
     l: &ContactColumns,
@@ -67,6 +67,58 @@ pub(crate) fn contact_force<const N: usize>(
         [l.tangent * x[l.col], x[l.col]]
     };
     (name, f)
+}
+
+/// The record of one solve's solution x = [q̈, λ, …, τ] (its q̈, contact
+/// forces and torques, the held joints), every other field empty or zero:
+/// each solver fills in its own.
+pub(crate) fn solution_record<const N: usize>(
+    info: &crate::ModelInfo,
+    problem: &Problem<N>,
+    layout: &Layout,
+    x: &DVector<f64>,
+    qdd: &SVector<f64, N>,
+    solver: &'static str,
+) -> UpdateRecord {
+    UpdateRecord {
+        t: problem.t,
+        phase: String::new(),
+        active: Vec::new(),
+        redundant: Vec::new(),
+        conflicting: Vec::new(),
+        dropped: Vec::new(),
+        not_applicable: Vec::new(),
+        unmet: Vec::new(),
+        goals: Vec::new(),
+        clamped: Vec::new(),
+        held: problem
+            .held
+            .iter()
+            .map(|&j| info.joints[j].name.to_string())
+            .collect(),
+        solver,
+        solve_time: 0.0,
+        solves: 0,
+        dynamics_residual: 0.0,
+        hard_rank_deficiency: 0,
+        qdd: qdd.as_slice().to_vec(),
+        lambda: layout
+            .lambda
+            .iter()
+            .map(|l| contact_force(info, problem, l, x))
+            .collect(),
+        tau: x
+            .rows(layout.tau, info.joints.len())
+            .iter()
+            .copied()
+            .collect(),
+        command: Vec::new(),
+        feedforward: Vec::new(),
+        stopped: false,
+        posture_held: false,
+        predicted: false,
+        qp: None,
+    }
 }
 
 /// The λ columns of one closed rigid contact.

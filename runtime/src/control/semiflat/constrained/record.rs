@@ -9,7 +9,7 @@ use crate::control::semiflat::constrained::ConstrainedConfig;
 use crate::control::semiflat::constrained::rows::GoalRows;
 use crate::control::semiflat::{
     Clamp, GoalStatus, Layout, Problem, QpRecord, SemiFlatConfig, Solution, UpdateRecord,
-    contact_force, goal_outcome,
+    goal_outcome, solution_record,
 };
 use crate::model::ModelInfo;
 
@@ -82,43 +82,10 @@ pub(super) fn update_record<const N: usize>(
     options: &ConstrainedConfig,
 ) -> UpdateRecord {
     let mut record = UpdateRecord {
-        t: problem.t,
-        phase: String::new(),
-        active: Vec::new(),
-        redundant: Vec::new(),
-        conflicting: Vec::new(),
-        dropped: Vec::new(),
-        not_applicable: Vec::new(),
-        unmet: Vec::new(),
-        goals: Vec::new(),
-        clamped: Vec::new(),
-        held: problem
-            .held
-            .iter()
-            .map(|&j| info.joints[j].name.to_string())
-            .collect(),
-        solver: "constrained",
-        solve_time: 0.0,
         solves: solved.interior_point_solves,
         dynamics_residual: (dyn_a * x - dyn_b).amax(),
-        hard_rank_deficiency: 0,
-        qdd: qdd.as_slice().to_vec(),
-        lambda: layout
-            .lambda
-            .iter()
-            .map(|l| contact_force(info, problem, l, x))
-            .collect(),
-        tau: x
-            .rows(layout.tau, info.joints.len())
-            .iter()
-            .copied()
-            .collect(),
-        command: Vec::new(),
-        feedforward: Vec::new(),
-        stopped: false,
-        posture_held: false,
-        predicted: false,
         qp: Some(qp_record),
+        ..solution_record(info, problem, layout, x, qdd, "constrained")
     };
     for (goal, ((row, x_row), level)) in problem.goals.iter().zip(rows.iter().zip(level_of)) {
         let (status, residual) = match (x_row, level) {
