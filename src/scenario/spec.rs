@@ -136,6 +136,10 @@ pub enum GroundSpec {
         /// `Coulomb(μ)` or `NoSlip` (the paper's pivot); default Coulomb(0.8).
         #[serde(default = "default_friction")]
         friction: Friction,
+        /// Normal force of a sliding contact, body weights, beyond which it
+        /// is jammed and gets a tangential impact (ours; default 50).
+        #[serde(default = "default_jam_force")]
+        jam_force: f64,
     },
     Deformable {
         #[serde(default)]
@@ -265,6 +269,10 @@ fn default_method() -> Method {
 
 fn default_tolerance() -> f64 {
     SimConfig::default().tolerance
+}
+
+fn default_jam_force() -> f64 {
+    50.0
 }
 
 fn default_energy_tolerance() -> f64 {

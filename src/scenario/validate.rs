@@ -205,6 +205,7 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
             tangential_restitution,
             bounce_threshold,
             friction,
+            jam_force,
         } => {
             let normal = fraction(g("restitution"), restitution)?;
             let tangential = match tangential_restitution {
@@ -217,6 +218,7 @@ fn ground(spec: &GroundSpec) -> Result<Option<Box<dyn Surface>>, Fail> {
                 tangential_restitution: tangential,
                 bounce_threshold: non_negative(g("bounce_threshold"), bounce_threshold)?,
                 friction: friction_of(g("friction"), friction)?,
+                jam_force: positive(g("jam_force"), jam_force)?,
             }))
         }
         GroundSpec::Deformable {

@@ -503,7 +503,7 @@ fn goal_specs_deserialize_from_ron() {
 /// the quantity has when the phase starts.
 #[test]
 fn goals_apply_on_the_ground_or_in_the_air_and_anchor_relative_targets() {
-    use catland_runtime::control::goals::{TipContact, When};
+    use catland_runtime::control::goals::{Applies, TipContact, When};
     let model = pendulum2::Model;
     let info = model.info();
     let tip = info.point_index("tip").unwrap();
@@ -536,6 +536,21 @@ fn goals_apply_on_the_ground_or_in_the_air_and_anchor_relative_targets() {
     assert!(applies(When::Always, &[]) && applies(When::Always, &touching));
     assert!(applies(When::InAir, &[]) && !applies(When::InAir, &touching));
     assert!(!applies(When::OnGround, &[]) && applies(When::OnGround, &touching));
+    // `Contacts`: every `closed` tip down and every `open` one up.
+    let named = |closed: &[&str]| When::Contacts {
+        closed: closed.iter().map(|s| s.to_string()).collect(),
+        open: Vec::new(),
+    };
+    assert!(applies(named(&["tip"]), &touching) && !applies(named(&["tip"]), &[]));
+    let contacts = |closed: Vec<usize>, open: Vec<usize>| Applies::Contacts { closed, open };
+    let (a, b) = (3, 7);
+    let both = [(a, TipContact::Pivot), (b, TipContact::Slide)];
+    let a_only = [(a, TipContact::Slide), (b, TipContact::Open)];
+    assert!(contacts(vec![a, b], vec![]).holds(&both));
+    assert!(!contacts(vec![a, b], vec![]).holds(&a_only));
+    assert!(contacts(vec![a], vec![b]).holds(&a_only));
+    assert!(!contacts(vec![a], vec![b]).holds(&both));
+    assert!(!contacts(vec![a], vec![]).holds(&[]));
     let mut goal = spec(When::Always, true).resolve(info).unwrap();
     goal.anchor(&model, &q, &qd);
     assert!((goal.target - (0.3 + 0.1)).abs() < 1e-15, "{}", goal.target);

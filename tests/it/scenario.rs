@@ -92,6 +92,29 @@ fn bad_scenarios_say_where_and_what() {
         ),
         (
             GOOD.replace(
+                "bounce_threshold: 0.05)",
+                "bounce_threshold: 0.05, jam_force: -1.0)",
+            ),
+            "`ground.jam_force`: expected a positive number, found -1",
+        ),
+        (
+            GOOD.replace(
+                "controller: Hold",
+                "controller: SemiFlat(phases: [(name: \"a\", goals: [(when: Contacts(closed: [\"nose\"]), \
+                 quantity: Joint(joint: \"qw\"), target: 0.0, law: Rate())])])",
+            ),
+            "`nose` is not a contact tip",
+        ),
+        (
+            GOOD.replace(
+                "controller: Hold",
+                "controller: SemiFlat(phases: [(name: \"a\", goals: [(when: Contacts(), \
+                 quantity: Joint(joint: \"qw\"), target: 0.0, law: Rate())])])",
+            ),
+            "`when: Contacts` names no tip",
+        ),
+        (
+            GOOD.replace(
                 "duration: 0.5",
                 "duration: 0.5, highest_landing: [1.0, -0.5]",
             ),

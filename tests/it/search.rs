@@ -21,6 +21,7 @@ const GROUND: RigidGround = RigidGround {
     tangential_restitution: 0.05,
     bounce_threshold: 0.05,
     friction: Friction::Coulomb(0.8),
+    jam_force: 50.0,
 };
 
 fn config() -> SimConfig {

@@ -92,6 +92,7 @@ fn rigid_touchdown_is_plastic_below_the_threshold() {
         tangential_restitution: 0.02,
         bounce_threshold: 0.1,
         friction: Friction::NoSlip,
+        jam_force: 50.0,
     };
     assert_eq!(
         g.touchdown(0.5),

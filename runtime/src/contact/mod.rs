@@ -63,6 +63,12 @@ pub trait Surface: Send + Sync {
     fn resting_speed(&self) -> f64 {
         0.0
     }
+    /// The normal force, in body weights, beyond which a sliding rigid
+    /// contact counts as jammed (see [`crate::contact::rigid`]); ∞ for
+    /// surfaces that do not impulse.
+    fn jam_force(&self) -> f64 {
+        f64::INFINITY
+    }
     /// The spring-damper force on a tip anchored at `anchor`, at `position`
     /// moving with `velocity`. Only deformable surfaces anchor tips; the
     /// default is no force.

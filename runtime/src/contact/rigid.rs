@@ -11,6 +11,13 @@
 //! Ours: Coulomb friction with μ (`friction`); with a finite μ a contact
 //! sticks inside the cone and slides on its edge, decided together with
 //! every other contact and limit (see [`crate::dynamics::complementarity`]).
+//!
+//! Ours: a sliding contact's normal force can grow without bound as the
+//! state nears a Painlevé configuration (the friction couples the slip
+//! back into the normal direction until the contact's effective normal
+//! mass vanishes). Past `jam_force` body weights the contact is jammed:
+//! it gets a tangential impact (an impact without collision, Génot &
+//! Brogliato 1999) and the modes are decided again.
 
 use super::{Friction, Surface, Touchdown};
 
@@ -28,6 +35,9 @@ pub struct RigidGround {
     /// Coulomb friction of the contacts (ours, default 0.8); `NoSlip` is
     /// the paper's pivot.
     pub friction: Friction,
+    /// Normal force of a sliding contact, in body weights, beyond which it
+    /// is jammed (ours, default 50; ∞: never).
+    pub jam_force: f64,
 }
 
 impl Surface for RigidGround {
@@ -45,6 +55,10 @@ impl Surface for RigidGround {
 
     fn resting_speed(&self) -> f64 {
         self.bounce_threshold
+    }
+
+    fn jam_force(&self) -> f64 {
+        self.jam_force
     }
 
     fn touchdown(&self, normal_speed: f64) -> Touchdown {

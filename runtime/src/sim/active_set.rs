@@ -79,6 +79,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         }
         let mut at_rest = Vec::new();
+        let mut jammed = Vec::new();
         for &kind in kinds {
             match kind {
                 EventKind::Saturation(j) => {
@@ -96,12 +97,19 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     self.anchored_friction(i, matches!(kind, EventKind::Slip(_)))?
                 }
                 EventKind::Stick(i) => at_rest.push(i),
+                EventKind::Jam(i) => {
+                    let mut values = BTreeMap::new();
+                    values.insert("normal_force", self.flow.tips[i].normal);
+                    values.insert("tangential_speed", self.tip_velocity(i).x);
+                    self.emit(kind.name(), self.tip_name(i), values, None)?;
+                    jammed.push(i);
+                }
                 // Rigid contacts, stops and speed limits: settling decides.
                 _ => {}
             }
         }
         self.refresh()?;
-        self.settle(&at_rest)
+        self.settle(&at_rest, &jammed)
     }
 
     pub(super) fn rigid(&self) -> bool {
@@ -152,13 +160,19 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
 
     /// Makes the modes consistent with the state: impacts, then one
     /// acceleration-level complementarity problem (see the module doc).
-    /// `at_rest`: tips whose tangential speed has just crossed zero.
-    pub(super) fn settle(&mut self, at_rest: &[usize]) -> Result<(), SimError> {
+    /// `at_rest`: tips whose tangential speed has just crossed zero;
+    /// `jammed`: sliding tips that get a tangential impact in the first
+    /// round ([`EventKind::Jam`]).
+    pub(super) fn settle(&mut self, at_rest: &[usize], jammed: &[usize]) -> Result<(), SimError> {
         let before = self.modes.clone();
         let mut announced = vec![false; self.modes.contacts.len()];
         let mut failure = None;
         for round in 0..MAX_ROUNDS {
-            let candidates = self.impact_candidates(round > 0);
+            let candidates = if round == 0 {
+                self.impact_candidates(|i| jammed.contains(&i))
+            } else {
+                self.impact_candidates(|_| true)
+            };
             if candidates.arriving() {
                 for &(i, .., arriving) in &candidates.tips {
                     announced[i] |= arriving && before.contacts[i] == ContactMode::Open;
@@ -194,9 +208,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     }
 
     /// Tips on the rigid ground and joints at their stops that an impact
-    /// at this instant involves. With `tangential`, touching tips that
-    /// slide count as arriving (the tangential impact of a Painlevé case).
-    pub(super) fn impact_candidates(&self, tangential: bool) -> ImpactCandidates {
+    /// at this instant involves. Touching tips that slide and that
+    /// `tangential` names count as arriving (the tangential impact of a
+    /// Painlevé case).
+    pub(super) fn impact_candidates(&self, tangential: impl Fn(usize) -> bool) -> ImpactCandidates {
         let mut tips = Vec::new();
         if let Some(surface) = self.system.surface.filter(|_| self.rigid()) {
             for (i, mode) in self.modes.contacts.iter().enumerate() {
@@ -214,7 +229,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                     };
                     tips.push((i, e_t, e_n, true));
                 } else if closed || v.y <= VELOCITY_TOLERANCE {
-                    let sliding = tangential && v.x.abs() > TANGENTIAL_REST;
+                    let sliding = tangential(i) && v.x.abs() > TANGENTIAL_REST;
                     tips.push((i, 0.0, 0.0, sliding));
                 }
             }

@@ -213,6 +213,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         };
         let factor = 0.9 * grow(err, tableau.estimate_order).min(grow(ratio, tableau.order));
+        if (err > 1.0 || ratio > 1.0) && self.jams(&flow) {
+            // Not refined: the event location ends the step at the jam.
+            self.balance_drift += energy.change;
+            return Ok(Some((step.x, flow)));
+        }
         if err > 1.0 || ratio > 1.0 || !err.is_finite() {
             // As for RK4 (`Sim::accurate`): a step this short whose only
             // miss is its energy share crosses a kink the event functions

@@ -21,6 +21,9 @@ pub enum EventKind {
     Stick(usize),
     /// A sticking tip's tangential force reaches the friction limit μ F_n.
     Slip(usize),
+    /// A sliding rigid tip's normal force reaches the surface's jam force
+    /// (a Painlevé configuration ahead: [`crate::contact::rigid`]).
+    Jam(usize),
     /// An anchored tip comes back above the surface.
     Leave(usize),
     /// A protected point reaches the surface (index into the points).
@@ -45,6 +48,7 @@ impl EventKind {
             EventKind::Liftoff(_) => "liftoff",
             EventKind::Stick(_) => "stick",
             EventKind::Slip(_) => "slip",
+            EventKind::Jam(_) => "jam",
             EventKind::Leave(_) => "leave",
             EventKind::Crash(_) => "crash",
             EventKind::StopReached(..) => "stop_reached",
@@ -84,6 +88,42 @@ fn triggered(crossing: Crossing, before: f64, after: f64) -> bool {
         Crossing::Either => (before > 0.0) != (after > 0.0),
         Crossing::Entering(m) => after <= -m && (before > -m || after < before - m),
     }
+}
+
+/// Margin of the (dimensionless) jam function.
+const JAM_MARGIN: f64 = 1e-9;
+
+/// The jam event's function of a sliding tip's normal force λ_n:
+/// `jam/|λ_n| − 1`. It is zero at λ_n = `jam`, continuous through the
+/// pole where λ_n passes from +∞ to −∞ (a step that jumps over a Painlevé
+/// point still sees it cross, and bisection finds λ_n = `jam` before it),
+/// and never crosses at a liftoff (λ_n through 0 keeps it at +∞).
+fn jam_function(jam: f64, normal: f64) -> f64 {
+    if normal == 0.0 {
+        f64::INFINITY
+    } else {
+        jam / normal.abs() - 1.0
+    }
+}
+
+/// Whether a sliding tip's jam function crosses between two flows at the
+/// same modes: a step that misses its energy share because it crosses a
+/// Painlevé point is not refined but located.
+pub fn jam_crossed<const N: usize>(
+    jam: f64,
+    modes: &Modes,
+    before: &Flow<N>,
+    after: &Flow<N>,
+) -> bool {
+    jam.is_finite()
+        && modes.contacts.iter().enumerate().any(|(i, mode)| {
+            matches!(mode, ContactMode::Slide { .. })
+                && triggered(
+                    Crossing::Falling(JAM_MARGIN),
+                    jam_function(jam, before.tips[i].normal),
+                    jam_function(jam, after.tips[i].normal),
+                )
+        })
 }
 
 /// Hysteresis margins of the event functions (see [`Crossing`]).
@@ -210,6 +250,7 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
     if let Some(surface) = system.surface {
         let level = surface.level();
         let limited = system.friction().is_finite();
+        let jam = surface.jam_force() * system.info.weight();
         for (i, mode) in modes.contacts.iter().enumerate() {
             let tip = &flow.tips[i];
             match *mode {
@@ -246,6 +287,13 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
                         direction * tip.velocity.x,
                         Crossing::Falling(m.speed),
                     );
+                    if jam.is_finite() {
+                        push(
+                            EventKind::Jam(i),
+                            jam_function(jam, tip.normal),
+                            Crossing::Falling(JAM_MARGIN),
+                        );
+                    }
                 }
                 ContactMode::Anchored { sliding, .. } => {
                     push(
@@ -335,5 +383,31 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
                 Crossing::Either,
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The jam function crosses once at λ_n = jam, keeps crossing when a
+    /// step jumps over the pole (λ_n from +large to −large), and never at
+    /// a liftoff (λ_n through 0).
+    #[test]
+    fn the_jam_function_crosses_at_the_jam_force_and_through_the_pole() {
+        let jam = 100.0;
+        let crosses = |a: f64, b: f64| {
+            triggered(
+                Crossing::Falling(JAM_MARGIN),
+                jam_function(jam, a),
+                jam_function(jam, b),
+            )
+        };
+        assert_eq!(jam_function(jam, jam), 0.0);
+        assert!(crosses(50.0, 150.0));
+        assert!(!crosses(50.0, 99.0) && !crosses(150.0, 1e6));
+        assert!(crosses(50.0, -1e6), "over the pole");
+        assert!(!crosses(1e-3, -1e-3) && !crosses(1e-3, 0.0), "liftoff");
+        assert!(!crosses(150.0, 50.0), "falling back is no jam");
     }
 }

@@ -20,7 +20,9 @@ use nalgebra::SVector;
 use crate::contact::Surface;
 use crate::control::controller::Controller;
 use crate::model::Model;
-use crate::sim::events::{EventKind, EventSwitches, EventValues, event_values, event_values_into};
+use crate::sim::events::{
+    EventKind, EventSwitches, EventValues, event_values, event_values_into, jam_crossed,
+};
 use crate::sim::flow::{
     ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, System, Work, rk4_step,
 };
@@ -204,7 +206,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
 impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     fn run(&mut self) -> Result<(), SimError> {
         self.check_initial()?;
-        self.settle(&[])?;
+        self.settle(&[], &[])?;
         self.time_events()?;
         match self.config.method.tableau() {
             None => self.run_rk4(),
@@ -318,6 +320,16 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         }
     }
 
+    /// Whether a step to `flow_end` crosses a sliding tip's jam
+    /// ([`EventKind::Jam`]).
+    pub(super) fn jams(&self, flow_end: &Flow<N>) -> bool {
+        let jam = self
+            .system
+            .surface
+            .map_or(f64::INFINITY, |s| s.jam_force() * self.system.info.weight());
+        jam_crossed(jam, &self.modes, &self.flow, flow_end)
+    }
+
     /// Whether a step of `h` to `x_end` met its share of the energy
     /// tolerance; if not, the next step is halved (and `false` returned:
     /// take it again). A step well inside its share lets the next one grow.
@@ -333,6 +345,11 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             share,
             rounding,
         } = self.energy_check(h, x_end, flow_end);
+        if error > share && self.jams(flow_end) {
+            // Not refined: the event location ends the step at the jam.
+            self.balance_drift += change;
+            return Ok(true);
+        }
         if error > share {
             // A step this short that still misses its share crosses a kink
             // the event functions do not locate (a switch inside the flow):
@@ -587,7 +604,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         if self.schedule.next_change().is_some_and(|at| due(at, t)) {
             self.schedule.advance_to(t + 1e-12);
             self.refresh()?;
-            self.settle(&[])?;
+            self.settle(&[], &[])?;
         }
         if due(self.next_output as f64 * self.config.output_interval, t) {
             self.next_output += 1;

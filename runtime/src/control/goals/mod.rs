@@ -46,4 +46,6 @@ pub use crate::numerics::Axis;
 pub use rows::{
     ForceRateRow, GoalContext, GoalRow, Kinematics, TipContact, force_rate_row, kinematics,
 };
-pub use spec::{Goal, GoalError, GoalSpec, Law, LawUsed, Quantity, Resolved, When, resolve_all};
+pub use spec::{
+    Applies, Goal, GoalError, GoalSpec, Law, LawUsed, Quantity, Resolved, When, resolve_all,
+};

@@ -5,7 +5,7 @@
 use nalgebra::{SMatrix, SVector, Vector2, Vector3};
 
 use crate::contact::Compliant;
-use crate::control::goals::{Goal, GoalError, Law, LawUsed, Resolved, When};
+use crate::control::goals::{Goal, GoalError, Law, LawUsed, Resolved};
 use crate::model::Model;
 use crate::numerics::Axis;
 
@@ -175,10 +175,7 @@ impl Goal {
     ) -> Result<GoalRow<N>, GoalError> {
         if !self.when.holds(ctx.contacts) {
             return Ok(GoalRow::NotApplicable {
-                reason: match self.when {
-                    When::InAir => "applies in the air",
-                    _ => "applies on the ground",
-                },
+                reason: self.when.reason(),
             });
         }
         if let Some(k) = kinematics(model, &self.quantity, q, qd) {

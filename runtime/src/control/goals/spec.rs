@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::control::goals::TipContact;
-use crate::model::ModelInfo;
+use crate::model::{ModelInfo, PointRole};
 use crate::numerics::Axis;
 
 /// What a goal controls, as written in a scenario file (names, not indices).
@@ -190,8 +190,9 @@ pub struct GoalSpec {
 }
 
 /// When a goal applies (ours): in the air a robot cannot move its COM and
-/// should hold the posture it lands in; on the ground it can.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+/// should hold the posture it lands in; on the ground it can; with one
+/// foot down the other should come down before the body is stopped.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 pub enum When {
     #[default]
     Always,
@@ -199,16 +200,57 @@ pub enum When {
     OnGround,
     /// While no contact tip touches it.
     InAir,
+    /// While every `closed` tip touches the ground and every `open` one is
+    /// off it: `Contacts(closed: ["rear_tip", "front_tip"])` is standing
+    /// on both pairs of feet; `Contacts(closed: ["front_tip"], open:
+    /// ["rear_tip"])` is the front pair down, the rear still to put down.
+    Contacts {
+        #[serde(default)]
+        closed: Vec<String>,
+        #[serde(default)]
+        open: Vec<String>,
+    },
 }
 
-impl When {
+/// [`When`] with its tip names resolved to point indices.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub enum Applies {
+    #[default]
+    Always,
+    OnGround,
+    InAir,
+    Contacts {
+        closed: Vec<usize>,
+        open: Vec<usize>,
+    },
+}
+
+impl Applies {
     /// Whether the goal applies with these contacts.
-    pub fn holds(self, contacts: &[(usize, TipContact)]) -> bool {
+    pub fn holds(&self, contacts: &[(usize, TipContact)]) -> bool {
+        let closed = |p: &usize| {
+            contacts
+                .iter()
+                .any(|(q, c)| q == p && *c != TipContact::Open)
+        };
         let touching = contacts.iter().any(|(_, c)| *c != TipContact::Open);
         match self {
-            When::Always => true,
-            When::OnGround => touching,
-            When::InAir => !touching,
+            Applies::Always => true,
+            Applies::OnGround => touching,
+            Applies::InAir => !touching,
+            Applies::Contacts { closed: c, open } => {
+                c.iter().all(closed) && !open.iter().any(closed)
+            }
+        }
+    }
+
+    /// Why a goal that does not apply has no row.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Applies::Always => "applies always",
+            Applies::OnGround => "applies on the ground",
+            Applies::InAir => "applies in the air",
+            Applies::Contacts { .. } => "applies with other tips on the ground",
         }
     }
 }
@@ -281,7 +323,7 @@ pub struct Goal {
     /// g_d; forces in N.
     pub target: f64,
     pub law: Law,
-    pub when: When,
+    pub when: Applies,
     /// The target is relative to the value when the phase starts; the
     /// controller adds that value once ([`Goal::anchor`]).
     pub relative: bool,
@@ -395,12 +437,51 @@ impl GoalSpec {
                 what: "`relative` targets apply to kinematic quantities, not to forces".into(),
             });
         }
+        let tips = |list: &[String]| -> Result<Vec<usize>, GoalError> {
+            list.iter()
+                .map(|n| {
+                    let p = point(n)?;
+                    if info.points[p].role != PointRole::Tip {
+                        return Err(GoalError::BadNumber {
+                            goal: goal.clone(),
+                            what: format!(
+                                "`when`: `{n}` is not a contact tip; the model's tips are {}",
+                                names(
+                                    info.points
+                                        .iter()
+                                        .filter(|p| p.role == PointRole::Tip)
+                                        .map(|p| p.name)
+                                )
+                            ),
+                        });
+                    }
+                    Ok(p)
+                })
+                .collect()
+        };
+        let when = match &self.when {
+            When::Always => Applies::Always,
+            When::OnGround => Applies::OnGround,
+            When::InAir => Applies::InAir,
+            When::Contacts { closed, open } => {
+                if closed.is_empty() && open.is_empty() {
+                    return Err(GoalError::BadNumber {
+                        goal,
+                        what: "`when: Contacts` names no tip (give `closed` or `open`)".into(),
+                    });
+                }
+                Applies::Contacts {
+                    closed: tips(closed)?,
+                    open: tips(open)?,
+                }
+            }
+        };
         Ok(Goal {
             name: goal,
             quantity,
             target,
             law: self.law,
-            when: self.when,
+            when,
             relative: self.relative,
         })
     }
