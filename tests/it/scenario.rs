@@ -92,6 +92,14 @@ fn bad_scenarios_say_where_and_what() {
         ),
         (
             GOOD.replace(
+                "controller: Hold",
+                "controller: SemiFlat(phases: [(name: \"a\", goals: [])], \
+                 config: (predict_touchdown: Some(-0.01)))",
+            ),
+            "`controller.config.predict_touchdown`: expected a non-negative height in m, found -0.01",
+        ),
+        (
+            GOOD.replace(
                 "bounce_threshold: 0.05)",
                 "bounce_threshold: 0.05, jam_force: -1.0)",
             ),

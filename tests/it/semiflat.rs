@@ -1033,3 +1033,69 @@ fn a_feasible_stance_is_held_with_every_goal_met() {
     let speed = last.com_velocity[0].hypot(last.com_velocity[1]);
     assert!(speed < 1e-3, "COM speed {speed}");
 }
+
+/// `predict_touchdown` (ours): a rear foot 2 mm above the ground that the
+/// predicted state at t + h (falling g h²/2 ≈ 0.5 mm) brings within the
+/// given height is planned as a pivot, so a goal for "both feet down"
+/// applies; without it, or with a smaller height, the goal waits.
+#[test]
+fn a_foot_about_to_touch_is_planned_as_down() {
+    use catland_runtime::control::goals::When;
+    let model = cat7::Model;
+    let info = model.info();
+    let (rear, front) = (
+        info.point_index("rear_tip").unwrap(),
+        info.point_index("front_tip").unwrap(),
+    );
+    let mut q = SVector::<f64, 8>::zeros();
+    let lowest = model.point_position(rear, &q).y;
+    q[1] = 0.002 - lowest;
+    assert!((model.point_position(rear, &q).y - 0.002).abs() < 1e-12);
+    let qd = SVector::<f64, 8>::zeros();
+    let spec = GoalSpec {
+        when: When::Contacts {
+            closed: vec!["rear_tip".into(), "front_tip".into()],
+            open: Vec::new(),
+        },
+        ..goal(
+            "COM y still",
+            Quantity::Com { axis: Axis::Y },
+            0.0,
+            Law::rate(None),
+        )
+    };
+    let contacts = [
+        ContactState {
+            point: rear,
+            mode: "open",
+            force: [0.0; 2],
+            anchor: None,
+        },
+        ContactState {
+            point: front,
+            mode: "pivot",
+            force: [0.0, 28.0],
+            anchor: Some([model.point_position(front, &q).x, 0.0]),
+        },
+    ];
+    let status = |predict_touchdown| {
+        let config = SemiFlatConfig {
+            predict_touchdown,
+            ..config()
+        };
+        let mut c = SemiFlatController::single(
+            model,
+            std::slice::from_ref(&spec),
+            PlannedGround::Rigid { level: 0.0 },
+            config,
+        )
+        .unwrap();
+        let solution = c
+            .update(&observation(0.0, q.as_slice(), qd.as_slice(), &contacts))
+            .unwrap();
+        solution.record.goals[0].status
+    };
+    assert_eq!(status(None), GoalStatus::NotApplicable);
+    assert_eq!(status(Some(0.001)), GoalStatus::NotApplicable);
+    assert_ne!(status(Some(0.005)), GoalStatus::NotApplicable);
+}

@@ -70,6 +70,29 @@ fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize,
         })
 }
 
+/// `contacts` with every open tip that is within `distance` of the rigid
+/// ground at `q` planned as a pivot
+/// ([`SemiFlatConfig::predict_touchdown`]).
+fn predicted_touchdowns<M: Model<N>, const N: usize>(
+    model: &M,
+    contacts: &[(usize, TipContact)],
+    q: &SVector<f64, N>,
+    level: f64,
+    distance: f64,
+) -> Vec<(usize, TipContact)> {
+    contacts
+        .iter()
+        .map(|&(p, c)| {
+            let near = model.point_position(p, q).y - level <= distance;
+            if c == TipContact::Open && near {
+                (p, TipContact::Pivot)
+            } else {
+                (p, c)
+            }
+        })
+        .collect()
+}
+
 impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
     /// Resolves the phases against the model; names that do not exist are
     /// errors.
@@ -280,9 +303,16 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         } else {
             None
         };
+        let planned;
         if let Some((q_next, qd_next)) = &predicted {
             problem.q = q_next;
             problem.qd = qd_next;
+            if let (Some(d), PlannedGround::Rigid { level }) =
+                (self.config.predict_touchdown, &self.ground)
+            {
+                planned = predicted_touchdowns(&self.model, &contacts, q_next, *level, d);
+                problem.contacts = &planned;
+            }
         }
         let mut solution = match &self.config.solver {
             Solver::Paper => solve_update(&self.model, &problem, &self.config)?,

@@ -51,6 +51,12 @@ pub struct SemiFlatConfig {
     /// which drifts from q after impacts and clamps (SPEC.md §6).
     #[serde(default = "yes")]
     pub anchor_reference: bool,
+    /// Plan an open tip on the rigid ground as closed (a pivot) when the
+    /// predicted state at t + h has it within this height of the surface,
+    /// m **(ours)**: the command acts after a touchdown the sample has not
+    /// seen yet. Default `None` (contacts as sampled).
+    #[serde(default)]
+    pub predict_touchdown: Option<f64>,
     /// Which solve each update runs **(ours)**: the constrained quadratic
     /// program (default) or the paper's Eq. 9 with clamp-and-drop.
     #[serde(default)]
@@ -84,6 +90,14 @@ impl SemiFlatConfig {
             return Err((
                 vec!["control_delay"],
                 format!("expected a positive number of seconds, found {h}"),
+            ));
+        }
+        if let Some(d) = self.predict_touchdown
+            && !(d.is_finite() && d >= 0.0)
+        {
+            return Err((
+                vec!["predict_touchdown"],
+                format!("expected a non-negative height in m, found {d}"),
             ));
         }
         for (name, v) in [
@@ -129,6 +143,7 @@ impl Default for SemiFlatConfig {
             speed_limits: true,
             predict_delay: true,
             anchor_reference: true,
+            predict_touchdown: None,
             solver: Solver::default(),
         }
     }
