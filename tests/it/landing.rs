@@ -267,3 +267,29 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     }
     assert!(fast_before, "the COM was fast at touchdown");
 }
+
+/// A Painlevé jam during a landing is handled, not a failure: the searched
+/// 0.1 m contact state turned 10° nose down lands the front pair first and
+/// the rear tip then slides, with the front shank at its speed limit, into
+/// a configuration where the sliding normal force has no bound (it failed
+/// the energy check in a 1 ns step before the `jam` event). Now the tip
+/// jams, sticks, and the run goes on to its outcome with the energy
+/// balance closed.
+#[test]
+fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
+    let mut s = turned(&scenario(height(0.1), "paper_rigid"), -10.0);
+    let mut rec = Recorder::default();
+    let (summary, error) = s.run(&mut rec);
+    assert!(
+        !matches!(summary.outcome, Outcome::Failed { .. }),
+        "{:?} {error:?}",
+        summary.outcome
+    );
+    let jams = rec.events.iter().filter(|e| e.kind == "jam").count();
+    assert!(
+        jams >= 1,
+        "no jam: the case no longer reaches the Painlevé point"
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "balance {relative:e}");
+}

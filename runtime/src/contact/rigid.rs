@@ -16,8 +16,9 @@
 //! state nears a Painlevé configuration (the friction couples the slip
 //! back into the normal direction until the contact's effective normal
 //! mass vanishes). Past `jam_force` body weights the contact is jammed:
-//! it gets a tangential impact (an impact without collision, Génot &
-//! Brogliato 1999) and the modes are decided again.
+//! it gets a tangential impact that sticks it (μ = ∞ for that impulse: an
+//! impact without collision ending the slip, as the dynamic jam of Génot &
+//! Brogliato 1999 does) and the modes are decided again.
 
 use super::{Friction, Surface, Touchdown};
 

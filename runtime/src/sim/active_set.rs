@@ -50,6 +50,8 @@ enum Limit {
 pub(super) struct ImpactCandidates {
     pub(super) tips: Vec<(usize, f64, f64, bool)>,
     pub(super) stops: Vec<(usize, bool, bool)>,
+    /// Tips whose impact sticks whatever the cone (μ = ∞): the jammed ones.
+    pub(super) sticking: Vec<usize>,
 }
 
 impl ImpactCandidates {
@@ -161,15 +163,17 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// Makes the modes consistent with the state: impacts, then one
     /// acceleration-level complementarity problem (see the module doc).
     /// `at_rest`: tips whose tangential speed has just crossed zero;
-    /// `jammed`: sliding tips that get a tangential impact in the first
-    /// round ([`EventKind::Jam`]).
+    /// `jammed`: sliding tips that get a sticking tangential impact in the
+    /// first round ([`EventKind::Jam`]).
     pub(super) fn settle(&mut self, at_rest: &[usize], jammed: &[usize]) -> Result<(), SimError> {
         let before = self.modes.clone();
         let mut announced = vec![false; self.modes.contacts.len()];
         let mut failure = None;
         for round in 0..MAX_ROUNDS {
             let candidates = if round == 0 {
-                self.impact_candidates(|i| jammed.contains(&i))
+                let mut c = self.impact_candidates(|i| jammed.contains(&i));
+                c.sticking = jammed.to_vec();
+                c
             } else {
                 self.impact_candidates(|_| true)
             };
@@ -253,7 +257,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
             }
         }
-        ImpactCandidates { tips, stops }
+        ImpactCandidates {
+            tips,
+            stops,
+            sticking: Vec::new(),
+        }
     }
 
     /// The acceleration-level complementarity problem over the touching

@@ -46,7 +46,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             constraints.push(
                 ImpactConstraint::contact(&name, &jac, e_n, e_t)
                     .at_point(self.system.tips[i])
-                    .with_friction(friction),
+                    .with_friction(if candidates.sticking.contains(&i) {
+                        crate::contact::Friction::NoSlip
+                    } else {
+                        friction
+                    }),
             );
             restitution.push((name, [e_t, e_n]));
         }
