@@ -213,7 +213,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         };
         let factor = 0.9 * grow(err, tableau.estimate_order).min(grow(ratio, tableau.order));
-        if (err > 1.0 || ratio > 1.0) && self.jams(&flow) {
+        if (err > 1.0 || ratio > 1.0) && err.is_finite() && self.jams(&flow) {
             // Not refined: the event location ends the step at the jam.
             self.balance_drift += energy.change;
             return Ok(Some((step.x, flow)));

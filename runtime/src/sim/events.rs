@@ -250,7 +250,7 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
     if let Some(surface) = system.surface {
         let level = surface.level();
         let limited = system.friction().is_finite();
-        let jam = surface.jam_force() * system.info.weight();
+        let jam = system.jam_force();
         for (i, mode) in modes.contacts.iter().enumerate() {
             let tip = &flow.tips[i];
             match *mode {

@@ -215,6 +215,13 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             .coefficient()
     }
 
+    /// The normal force beyond which a sliding tip jams, N (the surface's
+    /// `jam_force` in body weights; ∞ without a surface).
+    pub fn jam_force(&self) -> f64 {
+        self.surface
+            .map_or(f64::INFINITY, |s| s.jam_force() * self.info.weight())
+    }
+
     /// μ of a sliding contact: the surface's, or [`NO_SLIP_FALLBACK`] for
     /// `NoSlip` (a tip slips under μ = ∞ only where sticking would pull).
     pub fn sliding_friction(&self) -> f64 {

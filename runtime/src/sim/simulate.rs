@@ -323,11 +323,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     /// Whether a step to `flow_end` crosses a sliding tip's jam
     /// ([`EventKind::Jam`]).
     pub(super) fn jams(&self, flow_end: &Flow<N>) -> bool {
-        let jam = self
-            .system
-            .surface
-            .map_or(f64::INFINITY, |s| s.jam_force() * self.system.info.weight());
-        jam_crossed(jam, &self.modes, &self.flow, flow_end)
+        jam_crossed(self.system.jam_force(), &self.modes, &self.flow, flow_end)
     }
 
     /// Whether a step of `h` to `x_end` met its share of the energy
