@@ -171,15 +171,17 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
 
 /// Issue 10's robustness requirement, not met yet (README, "How the cat
 /// lands", robustness):
-/// - with the legs re-levelled, 0.5 m nose up and 1 m either way: the
-///   cat lands on both feet but sinks over the next second (rate goals
-///   restore no position, and the servos' stiffness is below the
-///   stance's gravitational one) or, at 1 m nose down, balances on the
-///   front foot alone until the waist folds to its stop; whether it
-///   crashes changes with the rounding of the solve (chaotic);
+/// - with the legs re-levelled, 0.5 m nose up lands late (0.76 s in this
+///   build) and 1 m either way does not land: the cat lands on both feet
+///   but sinks over the next second (rate goals restore no position, and
+///   the servos' stiffness is below the stance's gravitational one) or,
+///   at 1 m nose down, balances on the front foot alone until the waist
+///   folds to its stop; whether it crashes changes with the rounding of
+///   the solve (chaotic);
 /// - with the whole searched contact state turned 10° about the COM (one
 ///   pair touches first, nothing re-levelled), −10° crashes on the nose
-///   at every height and +10° at some.
+///   from 0.1 m up (0.05 m does not settle) and +10° crashes from 0.1 m
+///   up.
 ///
 /// Run it with `cargo test --release --test it landing:: -- --ignored`.
 #[test]
