@@ -451,8 +451,9 @@ fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
     let scenarios: Vec<Scenario> = if args.scenario.is_empty() {
         experiment::paper_scenarios()
     } else {
+        use rayon::prelude::*;
         args.scenario
-            .iter()
+            .par_iter()
             .map(|p| Scenario::load(p))
             .collect::<Result<_, _>>()
     }

@@ -44,10 +44,12 @@ pub const PAPER_SCENARIOS: [(&str, &str); 3] = [
     ),
 ];
 
-/// The built-in paper scenarios, validated.
+/// The built-in paper scenarios, validated (their pre-landing searches
+/// at once).
 pub fn paper_scenarios() -> Result<Vec<Scenario>, crate::scenario::ScenarioError> {
+    use rayon::prelude::*;
     PAPER_SCENARIOS
-        .iter()
+        .par_iter()
         .map(|(name, text)| {
             Scenario::parse(
                 text,

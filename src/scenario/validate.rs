@@ -97,6 +97,19 @@ pub(super) fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Sc
     let tips = contact_tips(&spec, info)?;
     let surface = ground(&spec.ground)?;
     let config = sim_config(&spec, info, duration, tips)?;
+    if let InitialSpec::PreLanding(p) = &spec.initial
+        && let catland_runtime::plan::prelanding::Search::Posture(search) = &p.search
+    {
+        let path = |f: &'static str| {
+            vec![
+                Step::Field("initial"),
+                Step::Field("search"),
+                Step::Field(f),
+            ]
+        };
+        positive(path("horizon"), search.horizon)?;
+        positive(path("horizon_tolerance"), search.horizon_tolerance)?;
+    }
     let prelanding = match &spec.initial {
         InitialSpec::PreLanding(p) => Some(
             model

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use catland::experiment::animation::{Clip, write_gif};
+use catland::experiment::animation::{Clip, draw_frame, frame_size, palette_colour, write_gif};
 use catland::experiment::figures::{LineKind, Run, figure_size, landing_figures, write_figure};
 use catland::scenario::Scenario;
 use catland_runtime::sim::record::{Recorder, Sample};
@@ -95,5 +95,53 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
     let decoder = image::codecs::gif::GifDecoder::new(std::fs::File::open(&gif).unwrap()).unwrap();
     use image::AnimationDecoder;
     assert_eq!(decoder.into_frames().count(), frames);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Each GIF frame stores only what changed since the one before: decoded
+/// (composited over the frames before it), every frame is the full
+/// drawing of its time, pixel for pixel. A clip that ends early leaves its
+/// panel still, which the frames after it must keep.
+#[test]
+fn the_animation_frames_composite_to_the_full_drawings() {
+    let (s, rigid) = run("drop_rigid", 0.3);
+    let (_, deformable) = run("drop_deformable", 0.12);
+    let clips = [
+        Clip {
+            title: "rigid".into(),
+            samples: &rigid,
+            level: 0.0,
+            color: plotters::style::RED,
+        },
+        Clip {
+            title: "deformable".into(),
+            samples: &deformable,
+            level: 0.0,
+            color: plotters::style::BLUE,
+        },
+    ];
+    let dir = std::env::temp_dir().join(format!("catland-gif-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gif = dir.join("landing.gif");
+    let frames = write_gif(&gif, s.model.as_ref(), &clips, 0.02, 40, 0.005).unwrap();
+    let decoder = image::codecs::gif::GifDecoder::new(std::fs::File::open(&gif).unwrap()).unwrap();
+    use image::AnimationDecoder;
+    let decoded: Vec<_> = decoder.into_frames().map(|f| f.unwrap()).collect();
+    assert_eq!(decoded.len(), frames);
+    let size = frame_size(&clips);
+    for (k, frame) in decoded.iter().enumerate() {
+        let rgb = draw_frame(s.model.as_ref(), &clips, k as f64 * 0.02, 0.005, size, &gif).unwrap();
+        let buffer = frame.buffer();
+        assert_eq!(buffer.dimensions(), size);
+        let wrong = rgb
+            .chunks_exact(3)
+            .zip(buffer.pixels())
+            .filter(|(c, p)| palette_colour(c[0], c[1], c[2]) != [p.0[0], p.0[1], p.0[2]])
+            .count();
+        assert_eq!(
+            wrong, 0,
+            "frame {k}: {wrong} pixels differ from its drawing"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -107,6 +107,13 @@ fn bad_scenarios_say_where_and_what() {
         ),
         (
             GOOD.replace(
+                "initial: Drop(clearance: 0.05, posture: {\"qw\": Deg(0.0), \"qft\": Deg(0.0), \"qfs\": Deg(0.0), \"qbt\": Deg(0.0), \"qbs\": Deg(0.0)})",
+                "initial: PreLanding((posture: {}, height: 1.0, inclination_range: (Deg(-40.0), Deg(40.0)), search: Posture((horizon_tolerance: 0.0))))",
+            ),
+            "`initial.search.horizon_tolerance`: expected a positive number, found 0",
+        ),
+        (
+            GOOD.replace(
                 "controller: Hold",
                 "controller: SemiFlat(phases: [(name: \"a\", goals: [(when: Contacts(closed: [\"nose\"]), \
                  quantity: Joint(joint: \"qw\"), target: 0.0, law: Rate())])])",

@@ -178,6 +178,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             output_interval: self.spec.horizon,
             method,
             step,
+            tolerance: self.spec.horizon_tolerance,
             ..self.config.clone()
         };
         let q = SVector::<f64, N>::from_column_slice(&c.q);

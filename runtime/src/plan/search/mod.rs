@@ -150,6 +150,11 @@ pub struct PostureSearch {
     /// run's method when `None`.
     #[serde(default = "default_horizon_method")]
     pub horizon_method: Option<Method>,
+    /// The horizon's local error tolerance (an adaptive method's, relative
+    /// to 1 + |y|; ours): a feasibility check, looser than a run's. The
+    /// run's energy and event tolerances still apply.
+    #[serde(default = "default_horizon_tolerance")]
+    pub horizon_tolerance: f64,
     /// `BothAtOnce`: the landing posture's stance load
     /// ([`crate::dynamics::stance`]: the least max |τ_j| / T_lim,j that
     /// holds it at rest on both feet) must not exceed this; `None`: not
@@ -169,7 +174,7 @@ pub struct PostureSearch {
     /// First step of the joint speeds, rad/s (halved with the angles').
     #[serde(default = "default_speed_step")]
     pub speed_step: f64,
-    /// Candidates evaluated at most.
+    /// Candidates evaluated at most, per start.
     #[serde(default = "default_evaluations")]
     pub max_evaluations: usize,
 }
@@ -182,6 +187,9 @@ fn default_horizon() -> f64 {
 }
 fn default_horizon_method() -> Option<Method> {
     Some(Method::Ark436)
+}
+fn default_horizon_tolerance() -> f64 {
+    1e-6
 }
 fn default_margin() -> Angle {
     Angle::Deg(0.0)
@@ -208,6 +216,7 @@ impl Default for PostureSearch {
             speeds: true,
             horizon: default_horizon(),
             horizon_method: default_horizon_method(),
+            horizon_tolerance: default_horizon_tolerance(),
             stance_load: None,
             limit_margin: default_margin(),
             weights: SearchWeights::default(),
@@ -321,8 +330,11 @@ type Best = (Point, Candidate, Vec<f64>);
 
 impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// Descends from each start (with the current levelling), keeping the
-    /// cheapest end in `best`; `feasible_starts`: a start must pass the
-    /// horizon check (else only its cost must be finite).
+    /// cheapest end in `best` (the earlier start on a tie); `feasible_starts`:
+    /// a start must pass the horizon check (else only its cost must be
+    /// finite). The starts' descents are independent: run at once, each
+    /// with its own evaluation budget, and merged in their order, so the
+    /// result is the sequential one.
     fn descend_from(
         &mut self,
         starts: &[(f64, Vec<f64>)],
@@ -330,35 +342,65 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         best: &mut Option<Best>,
         reasons: &mut Vec<String>,
     ) {
-        let joints = self.model.info().joints.len();
-        for (inclination, angles) in starts {
-            let start = Point {
-                inclination: *inclination,
-                joints: self.clamp_joints(angles),
-                speeds: vec![0.0; joints],
-            };
-            let Some(c) = self.evaluate(&start) else {
-                reasons.push("a start posture cannot touch with its feet".to_string());
-                continue;
-            };
-            let c = if feasible_starts {
-                let c = self.feasible(c);
-                if !c.infeasible.is_empty() {
-                    reasons.push(c.infeasible.join("; "));
-                    continue;
+        use rayon::prelude::*;
+        let ends: Vec<(Result<Option<Best>, String>, usize, usize)> = starts
+            .par_iter()
+            .map(|start| {
+                let mut own = Searcher {
+                    evaluations: 0,
+                    simulations: 0,
+                    reference: self.reference.clone(),
+                    ..*self
+                };
+                let end = own.descend_one(start, feasible_starts);
+                (end, own.evaluations, own.simulations)
+            })
+            .collect();
+        for (end, evaluations, simulations) in ends {
+            self.evaluations += evaluations;
+            self.simulations += simulations;
+            match end {
+                Ok(Some((p, c, history))) => {
+                    if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
+                        *best = Some((p, c, history));
+                    }
                 }
-                c
-            } else if c.cost.is_finite() {
-                c
-            } else {
-                continue;
-            };
-            let mut history = vec![c.cost];
-            let (p, c) = self.descend(start, c, &mut history);
-            if best.as_ref().is_none_or(|(_, b, _)| c.cost < b.cost) {
-                *best = Some((p, c, history));
+                Ok(None) => {}
+                Err(reason) => reasons.push(reason),
             }
         }
+    }
+
+    /// The descent from one start: its end, `None` for a start of
+    /// infinite cost (`feasible_starts` false), or why the start fails.
+    fn descend_one(
+        &mut self,
+        (inclination, angles): &(f64, Vec<f64>),
+        feasible_starts: bool,
+    ) -> Result<Option<Best>, String> {
+        let joints = self.model.info().joints.len();
+        let start = Point {
+            inclination: *inclination,
+            joints: self.clamp_joints(angles),
+            speeds: vec![0.0; joints],
+        };
+        let Some(c) = self.evaluate(&start) else {
+            return Err("a start posture cannot touch with its feet".to_string());
+        };
+        let c = if feasible_starts {
+            let c = self.feasible(c);
+            if !c.infeasible.is_empty() {
+                return Err(c.infeasible.join("; "));
+            }
+            c
+        } else if c.cost.is_finite() {
+            c
+        } else {
+            return Ok(None);
+        };
+        let mut history = vec![c.cost];
+        let (p, c) = self.descend(start, c, &mut history);
+        Ok(Some((p, c, history)))
     }
 }
 
