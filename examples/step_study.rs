@@ -9,8 +9,10 @@
 //! ```
 //!
 //! `rk4:STEP` sets RK4's step; `ark436:TOL`, `ark324:TOL`, `imex_euler:TOL`
-//! an adaptive method's tolerance (largest step 1e-2 s). Defaults: every
-//! shipped landing and stand, `rk4:5e-5` and `ark436:1e-8`.
+//! an adaptive method's tolerance (largest step 1e-2 s); a third field
+//! `:explicit_ground` keeps the deformable ground out of the adaptive
+//! methods' implicit part (`integrator.implicit_ground: false`). Defaults:
+//! every shipped landing and stand, `rk4:5e-5` and `ark436:1e-8`.
 
 use std::path::Path;
 use std::time::Instant;
@@ -33,17 +35,35 @@ const SHIPPED: [&str; 10] = [
     "stand_rigid_semiflat",
 ];
 
-fn load(name: &str, method: Method, step: f64, tolerance: Option<f64>) -> Scenario {
+/// A run's integrator: method, largest step, tolerance, implicit ground.
+type Setting = (Method, f64, Option<f64>, bool);
+
+fn load(name: &str, (method, step, tolerance, implicit_ground): Setting) -> Scenario {
     let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
     s.config.method = method;
     s.config.step = step;
+    s.config.implicit_ground = implicit_ground;
     if let Some(t) = tolerance {
         s.config.tolerance = t;
     }
     s
 }
 
-fn parse(setting: &str) -> (Method, f64, Option<f64>, String) {
+fn parse(setting: &str) -> (Setting, String) {
+    let (setting, implicit_ground) = match setting.strip_suffix(":explicit_ground") {
+        Some(s) => (s, false),
+        None => (setting, true),
+    };
+    let ((method, step, tolerance, label), ground) = (parse_method(setting), implicit_ground);
+    let label = if ground {
+        label
+    } else {
+        format!("{label}, explicit ground")
+    };
+    ((method, step, tolerance, ground), label)
+}
+
+fn parse_method(setting: &str) -> (Method, f64, Option<f64>, String) {
     let (m, v) = setting.split_once(':').expect("METHOD:VALUE");
     let v: f64 = v.parse().expect("a number");
     match m {
@@ -81,7 +101,7 @@ fn main() {
         .par_iter()
         .map(|name| {
             let mut rec = Recorder::default();
-            let (summary, error) = load(name, Method::Rk4, 5e-6, None).run(&mut rec);
+            let (summary, error) = load(name, (Method::Rk4, 5e-6, None, true)).run(&mut rec);
             let outcome = match error {
                 Some(e) => format!("failed: {e}"),
                 None => summary.outcome.name().to_string(),
@@ -95,12 +115,12 @@ fn main() {
     println!("|---|---|---:|---|---:|---:|---:|---:|---:|");
     for (name, (reference, reference_outcome)) in names.iter().zip(&references) {
         for setting in &settings {
-            let (method, step, tolerance, label) = parse(setting);
+            let (run, label) = parse(setting);
             let mut rec = Recorder::default();
-            let (summary, error) = load(name, method, step, tolerance).run(&mut rec);
+            let (summary, error) = load(name, run).run(&mut rec);
             let mut walls: Vec<f64> = (0..3)
                 .map(|_| {
-                    let mut s = load(name, method, step, tolerance);
+                    let mut s = load(name, run);
                     let clock = Instant::now();
                     s.run(&mut Discard);
                     clock.elapsed().as_secs_f64()

@@ -241,7 +241,7 @@ pub struct ControlSpec {
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct IntegratorSpec {
-    /// `Rk4` (default), `Ark436`, `Ark324` or `ImexEuler` (README,
+    /// `Ark436` (default), `Rk4`, `Ark324` or `ImexEuler` (README,
     /// *Integrator and step study*).
     #[serde(default = "default_method")]
     pub method: Method,
@@ -258,6 +258,10 @@ pub struct IntegratorSpec {
     /// Locate torque-saturation switches as events.
     #[serde(default = "yes")]
     pub locate_saturation: bool,
+    /// The adaptive methods: the deformable ground's spring-damper in the
+    /// implicit part (ours).
+    #[serde(default = "yes")]
+    pub implicit_ground: bool,
     /// Energy balance tolerance relative to the run's energy scale.
     #[serde(default = "default_energy_tolerance")]
     pub energy_tolerance: f64,
@@ -292,6 +296,7 @@ impl Default for IntegratorSpec {
             energy_tolerance: default_energy_tolerance(),
             event_tolerance: default_event_tolerance(),
             locate_saturation: true,
+            implicit_ground: true,
         }
     }
 }

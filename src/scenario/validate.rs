@@ -446,6 +446,7 @@ fn sim_config(
             SpeedLimitSpec::Off => SpeedLimit::Off,
         },
         locate_saturation: spec.integrator.locate_saturation,
+        implicit_ground: spec.integrator.implicit_ground,
         energy_tolerance: positive(
             sub("integrator", "energy_tolerance"),
             spec.integrator.energy_tolerance,

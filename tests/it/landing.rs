@@ -276,10 +276,13 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
 /// a configuration where the sliding normal force has no bound (it failed
 /// the energy check in a 1 ns step before the `jam` event). Now the tip
 /// jams, sticks, and the run goes on to its outcome with the energy
-/// balance closed.
+/// balance closed. Under RK4 at 5e-5 s, the path the jam was found on (the
+/// adaptive default's steps take this chaotic run past the point).
 #[test]
 fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
     let mut s = turned(&scenario(height(0.1), "paper_rigid"), -10.0);
+    s.config.method = catland_runtime::sim::simulate::Method::Rk4;
+    s.config.step = 5e-5;
     let mut rec = Recorder::default();
     let (summary, error) = s.run(&mut rec);
     assert!(

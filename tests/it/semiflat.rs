@@ -620,6 +620,7 @@ fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
         stop_resting_speed: 0.05,
         speed_limit: SpeedLimit::Constraint,
         locate_saturation: false,
+        implicit_ground: true,
         energy_tolerance: 1e-6,
         stabilization: Stabilization {
             velocity_gain: 0.0,

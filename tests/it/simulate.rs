@@ -152,7 +152,7 @@ fn pendulum_swing(step: f64) -> Vec<f64> {
     let mut s = scenario(&format!(
         "Scenario(model: \"pendulum2\", initial: State(q: [1.0, 0.5], qd: [0.0, 2.0]),
          ground: None, controller: Passive, duration: 0.4, motors: (joint_stops: false,
-         speed_limit: Off), integrator: (step: {step}), output: (interval: 0.4))"
+         speed_limit: Off), integrator: (method: Rk4, step: {step}), output: (interval: 0.4))"
     ));
     let (_, error, rec) = run(&mut s);
     assert!(error.is_none(), "{error:?}");
@@ -379,4 +379,54 @@ fn a_huge_step_is_refined_or_fails_never_silently_wrong() {
             Some(e) => panic!("{method:?}: {e}"),
         }
     }
+}
+
+/// Issue 11: the deformable ground's spring-damper in the adaptive
+/// method's implicit part (`integrator.implicit_ground`, the default)
+/// changes the split, not the solution: the same drop onto the springs
+/// lands with the same events (to the event tolerances) and final state,
+/// with the balance closed, in fewer steps than with the ground explicit
+/// (16 057 against 22 490 over 1 s at a tolerance of 1e-8, README step
+/// study).
+#[test]
+fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
+    use catland_runtime::sim::record::event_difference;
+    let drop = |implicit_ground: bool| {
+        let mut s = shipped("drop_deformable");
+        s.config.duration = 0.6;
+        s.config.tolerance = 1e-8;
+        s.config.implicit_ground = implicit_ground;
+        let (summary, error, rec) = run(&mut s);
+        assert!(error.is_none(), "{error:?}");
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+        assert!(
+            relative < 1e-6,
+            "implicit ground {implicit_ground}: balance {relative:e}"
+        );
+        (summary, rec)
+    };
+    let (implicit, with) = drop(true);
+    let (explicit, without) = drop(false);
+    assert_eq!(with.events.len(), without.events.len());
+    let (dt, unmatched, missing) = event_difference(&with.events, &without.events);
+    assert!(
+        dt < 1e-6 && unmatched == 0 && missing == 0,
+        "events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
+    );
+    let (a, b) = (
+        with.samples.last().unwrap(),
+        without.samples.last().unwrap(),
+    );
+    let gap =
+        a.q.iter()
+            .zip(&b.q)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+    assert!(gap < 1e-6, "final q differs by {gap:e}");
+    assert!(
+        (implicit.steps as f64) < 0.85 * explicit.steps as f64,
+        "{} steps with the ground implicit, {} explicit",
+        implicit.steps,
+        explicit.steps
+    );
 }

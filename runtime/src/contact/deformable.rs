@@ -83,6 +83,18 @@ impl Surface for DeformableGround {
         self.friction
     }
 
+    fn anchored_slopes(&self, anchor: Vector2<f64>, position: Vector2<f64>) -> (Vector2<f64>, f64) {
+        let d = position - anchor;
+        let slopes = Vector2::new(
+            Compliant::spring_slope(self, d.x),
+            Compliant::spring_slope(self, d.y),
+        );
+        (
+            slopes,
+            self.damping * cubic_step(self.level - position.y, self.damping_depth),
+        )
+    }
+
     fn anchored_force(
         &self,
         anchor: Vector2<f64>,

@@ -69,6 +69,14 @@ pub trait Surface: Send + Sync {
     fn jam_force(&self) -> f64 {
         f64::INFINITY
     }
+    /// The slopes of [`Surface::anchored_force`] at `position`: the
+    /// springs' stiffness per axis, −∂F/∂d (N/m), and the damping, −∂F/∂v
+    /// (N·s/m). An implicit integrator linearises the force with them;
+    /// zero for surfaces that do not anchor tips.
+    fn anchored_slopes(&self, anchor: Vector2<f64>, position: Vector2<f64>) -> (Vector2<f64>, f64) {
+        let _ = (anchor, position);
+        (Vector2::zeros(), 0.0)
+    }
     /// The spring-damper force on a tip anchored at `anchor`, at `position`
     /// moving with `velocity`. Only deformable surfaces anchor tips; the
     /// default is no force.

@@ -54,7 +54,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let stop = self.next_hard_stop().min(end);
             let mut g0 = std::mem::take(&mut self.scratch[0]);
             self.values_into(&self.x, &self.flow, &mut g0);
-            let split = self.system.servo_split(&self.flow, &self.x, &self.schedule);
+            let mut split = self.system.servo_split(&self.flow, &self.x, &self.schedule);
+            split.ground = self.system.ground_split(&self.x, &self.modes);
             let result = self.adaptive_step(tableau, &split, stop, &g0);
             self.scratch[0] = g0;
             result?;

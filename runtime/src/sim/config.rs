@@ -56,6 +56,11 @@ pub struct SimConfig {
     pub speed_limit: SpeedLimit,
     /// Locate the instants a servo enters or leaves torque saturation.
     pub locate_saturation: bool,
+    /// The adaptive methods take the deformable ground's spring-damper,
+    /// linearised at each step's start, into their implicit part with the
+    /// servos' PD ([`crate::sim::integrator::GroundSplit`]); else it is
+    /// explicit.
+    pub implicit_ground: bool,
     pub stabilization: Stabilization,
     /// Point indices of the tips that may touch the ground.
     pub tips: Vec<usize>,
@@ -74,9 +79,9 @@ impl Default for SimConfig {
     fn default() -> Self {
         SimConfig {
             duration: 1.0,
-            method: Method::Rk4,
-            step: Method::Rk4.default_step(),
-            tolerance: 1e-8,
+            method: Method::Ark436,
+            step: Method::Ark436.default_step(),
+            tolerance: 1e-7,
             energy_tolerance: 1e-6,
             event_tolerance: 1e-9,
             output_interval: 1e-3,
@@ -86,6 +91,7 @@ impl Default for SimConfig {
             stop_resting_speed: 0.05,
             speed_limit: SpeedLimit::Constraint,
             locate_saturation: true,
+            implicit_ground: true,
             stabilization: Stabilization {
                 velocity_gain: 20.0,
                 position_gain: 100.0,

@@ -157,6 +157,9 @@ pub struct System<'a, M, const N: usize> {
     pub servos: Vec<Servo>,
     pub powered: bool,
     pub stabilization: Stabilization,
+    /// The adaptive methods' implicit part takes the deformable ground
+    /// ([`crate::sim::integrator::GroundSplit`]).
+    pub implicit_ground: bool,
 }
 
 /// What the flow knows of one tip.

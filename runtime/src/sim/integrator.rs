@@ -38,6 +38,13 @@
 //! product with that factorisation, and since `δ = hγ G0 s(t, q, q̇)` at
 //! the stage's own (q, q̇), the stage's f_I is `δ / hγ` exactly.
 //!
+//! On deformable ground the anchored tips' spring-damper (paper Eq. 11)
+//! joins the implicit part, linearised at the step's start
+//! ([`GroundSplit`], `integrator.implicit_ground`): s gains
+//! `F₀ − K (q − q₀) − C (q̇ − q̇₀)` and the stage matrix
+//! `M̄ + hγ (Kd + C) + (hγ)² (Kp + K)`; s stays affine, so the stage is
+//! still one product with the step's factorisation.
+//!
 //! The tableaus are Kennedy & Carpenter's (Appl. Numer. Math. 44, 2003):
 //! ARK3(2)4L[2]SA and ARK4(3)6L[2]SA, an ESDIRK (L-stable, stiffly accurate)
 //! paired with an explicit method sharing b, b̂ and c; and the first-order
@@ -52,7 +59,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::dynamics::constrained::{ConstrainedFactor, ConstraintRows, SolveError, solve};
 use crate::model::Model;
-use crate::sim::flow::{Continuous, Flow, Modes, System, Work};
+use crate::sim::flow::{ContactMode, Continuous, Flow, Modes, System, Work};
 use crate::sim::servo::CommandSchedule;
 
 /// The integration method between events (scenario `integrator.method`).
@@ -278,7 +285,8 @@ pub static ARK436: Tableau = Tableau {
 
 /// The servo part the implicit stages take: per coordinate, the gains of
 /// the servos that act linearly over the step (zero elsewhere), and the
-/// command they track.
+/// command they track; and the deformable ground's linearised
+/// spring-damper when it is implicit too.
 #[derive(Clone, Copy, Debug)]
 pub struct ServoSplit<const N: usize> {
     pub kp: SVector<f64, N>,
@@ -287,6 +295,25 @@ pub struct ServoSplit<const N: usize> {
     pub velocity: SVector<f64, N>,
     /// Whether any coordinate is implicit.
     pub any: bool,
+    pub ground: Option<GroundSplit<N>>,
+}
+
+/// The anchored tips' ground force (paper Eq. 11) linearised at the step's
+/// start (q₀, q̇₀), as the generalized force `F₀ − K (q − q₀) − C (q̇ − q̇₀)`
+/// with `K = Σ Jᵀ diag(k_x, k_y) J`, `C = Σ c Jᵀ J` (J a tip's Jacobian at
+/// q₀, k its springs' slopes, c the damping there; a sliding tip's normal
+/// axis only, its friction stays explicit) and F₀ that force at the start
+/// (ours). Both matrices are symmetric and positive semi-definite, so the
+/// stage matrix stays positive definite. The damper, Cvs = 20 N·s/m on a
+/// tip whose effective mass is a few grams, is a pole of order −1e4 s⁻¹.
+/// The split stays exact whatever the linearisation: f_E takes the rest.
+#[derive(Clone, Copy, Debug)]
+pub struct GroundSplit<const N: usize> {
+    pub stiffness: SMatrix<f64, N, N>,
+    pub damping: SMatrix<f64, N, N>,
+    pub force: SVector<f64, N>,
+    pub q: SVector<f64, N>,
+    pub qd: SVector<f64, N>,
 }
 
 impl<M: Model<N>, const N: usize> System<'_, M, N> {
@@ -306,6 +333,7 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
             kd: SVector::zeros(),
             velocity: SVector::zeros(),
             any: false,
+            ground: None,
         };
         if !self.powered {
             return split;
@@ -340,6 +368,44 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
         split
     }
 
+    /// The anchored tips' [`GroundSplit`] at `x` (`None` when no tip is
+    /// anchored and pushed, or the ground is explicit by the config).
+    pub fn ground_split(&self, x: &Continuous<N>, modes: &Modes) -> Option<GroundSplit<N>> {
+        let surface = self.surface.filter(|_| self.implicit_ground)?;
+        let mut split = GroundSplit {
+            stiffness: SMatrix::zeros(),
+            damping: SMatrix::zeros(),
+            force: SVector::zeros(),
+            q: x.q,
+            qd: x.qd,
+        };
+        let mut any = false;
+        for (i, mode) in modes.contacts.iter().enumerate() {
+            let ContactMode::Anchored { anchor, sliding } = *mode else {
+                continue;
+            };
+            let p = self.tips[i];
+            let jac = self.model.point_jacobian(p, &x.q);
+            let position = self.model.point_position(p, &x.q);
+            let f = surface.anchored_force(anchor, position, jac * x.qd).force;
+            if f.y <= 0.0 {
+                // Not pushing: the force is clamped to zero (no pulling).
+                continue;
+            }
+            let (k, c) = surface.anchored_slopes(anchor, position);
+            let axes: &[usize] = if sliding.is_none() { &[0, 1] } else { &[1] };
+            for &a in axes {
+                let row = jac.row(a);
+                let outer = row.transpose() * row;
+                split.stiffness += outer * k[a];
+                split.damping += outer * c;
+                split.force += row.transpose() * f[a];
+            }
+            any = true;
+        }
+        any.then_some(split)
+    }
+
     /// s(t, q, q̇) of the split: the implicit part's generalized force.
     fn split_force(
         &self,
@@ -356,6 +422,9 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
                 s[c] += split.kp[c] * (schedule.reference(j, t) - q[c]);
             }
             s[c] += split.kd[c] * (split.velocity[c] - qd[c]);
+        }
+        if let Some(g) = &split.ground {
+            s += g.force - g.stiffness * (q - g.q) - g.damping * (qd - g.qd);
         }
         s
     }
@@ -408,13 +477,16 @@ pub fn ark_step<M: Model<N>, const N: usize>(
     w[0] = k1.work_rate;
     // hγ Kd + (hγ)² Kp on M̄'s diagonal.
     let extra = split.kd * hg + split.kp * (hg * hg);
-    let stiff = if split.any {
+    let stiff = if split.any || split.ground.is_some() {
         let (mut mass, rows) = system.implicit_matrices(&x.q, modes);
         // Stage 0 is explicit (ESDIRK): f_I there is G0 s itself.
         let s0 = system.split_force(split, t, &x.q, &x.qd, schedule);
         fi[0] = solve(&mass, &s0, &rows)?.qdd;
         for c in 0..N {
             mass[(c, c)] += extra[c];
+        }
+        if let Some(g) = &split.ground {
+            mass += g.damping * hg + g.stiffness * (hg * hg);
         }
         flows += 2;
         Some(ConstrainedFactor::new(&mass, &rows)?)
@@ -466,7 +538,10 @@ pub fn ark_step<M: Model<N>, const N: usize>(
         // (I − hγ J_I)⁻¹ with J_I = ∂f_I/∂(q, q̇) (Hairer & Wanner's estimate
         // for stiff problems), the stages' matrix again; it leaves the
         // non-stiff components as they are.
-        let y = -(error_qd.component_mul(&extra) + error_q.component_mul(&split.kp) * hg);
+        let mut y = -(error_qd.component_mul(&extra) + error_q.component_mul(&split.kp) * hg);
+        if let Some(g) = &split.ground {
+            y -= (g.damping * hg + g.stiffness * (hg * hg)) * error_qd + g.stiffness * error_q * hg;
+        }
         error_qd += stiff.response(&y);
         error_q += error_qd * hg;
     }

@@ -129,6 +129,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
         servos,
         powered: controller.powered(),
         stabilization: config.stabilization,
+        implicit_ground: config.implicit_ground,
     };
     let posture: Vec<f64> = info.joints.iter().map(|j| q0[j.coordinate]).collect();
     let modes = Modes {
