@@ -16,11 +16,15 @@ use catland_runtime::sim::record::{Discard, Recorder, event_difference};
 use catland_runtime::sim::simulate::Method;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 
-const SCENARIOS: [&str; 4] = [
+/// `paper_deformable_0.5m`: the deformable landing `land` shows (the
+/// shipped one from 0.5 m, its highest fall that lands); from 5 m it
+/// crashes within 11 ms.
+const SCENARIOS: [&str; 5] = [
     "drop_rigid",
     "drop_deformable",
     "paper_rigid",
     "paper_deformable",
+    "paper_deformable_0.5m",
 ];
 
 /// The two paths compared: today's RK4 at 5e-5 s, and the default.
@@ -32,7 +36,17 @@ fn methods() -> [(&'static str, Method, f64); 2] {
 }
 
 fn load(name: &str, method: Method, step: f64) -> Scenario {
-    let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
+    let shipped = |name: &str| Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
+    let mut s = match name.strip_suffix("_0.5m") {
+        // As `land` runs its lower falls (`highest_landing`).
+        Some(base) => {
+            let s = shipped(base);
+            let gravity = s.model.info().gravity;
+            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
+            Scenario::from_spec(spec, name, &s.base).unwrap()
+        }
+        None => shipped(name),
+    };
     s.config.method = method;
     s.config.step = step;
     s
@@ -74,7 +88,7 @@ fn report() {
             let simulated = summary.duration.max(1e-12);
             let (dt, unmatched, missing) = event_difference(&rec.events, &ref_events.events);
             eprintln!(
-                "{:<17} {:<7} {:>9.2} ms {:>8.0} {:>6.0}% {:>10.1e} {:>12} {:>9.1e} s {:>5}/{:<3}",
+                "{:<21} {:<7} {:>9.2} ms {:>8.0} {:>6.0}% {:>10.1e} {:>12} {:>9.1e} s {:>5}/{:<3}",
                 name,
                 label,
                 1e3 * wall / simulated,
