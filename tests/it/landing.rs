@@ -270,6 +270,33 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     assert!(fast_before, "the COM was fast at touchdown");
 }
 
+/// A contact set that is consistent only to rounding is taken, not a
+/// failure: the re-levelled 1 m fall with the chest 10° nose up slides
+/// the rear tip (μ = 0.8) beside the pivoting front one, and at
+/// t ≈ 0.4715 s every assignment missed the strict consistency tolerance
+/// (1e-9) by 2–7e-8 in every round: the run failed ("no consistent
+/// contact and limit set"). Now the last round takes the least violating
+/// assignment within 1e-6, the run reaches its own outcome with the
+/// balance closed, and the summary's complementarity residual shows it.
+#[test]
+fn a_contact_set_consistent_to_rounding_is_taken() {
+    let free = searched_inclination(1.0);
+    let mut s = relevelled(1.0, free + f64::to_radians(10.0));
+    let (summary, error) = s.run(&mut Recorder::default());
+    assert!(
+        !matches!(summary.outcome, Outcome::Failed { .. }),
+        "{:?} {error:?}",
+        summary.outcome
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "balance {relative:e}");
+    let residual = summary.max_complementarity_residual;
+    assert!(
+        residual > 1e-9 && residual <= 1e-6,
+        "complementarity residual {residual:e}"
+    );
+}
+
 /// A Painlevé jam during a landing is handled, not a failure: the searched
 /// 0.1 m contact state turned 10° nose down lands the front pair first and
 /// the rear tip then slides, with the front shank at its speed limit, into

@@ -26,7 +26,7 @@ use nalgebra::{DMatrix, DVector, SMatrix, Vector2};
 use crate::contact::{Friction, Touchdown};
 use crate::dynamics::complementarity::NO_SLIP_FALLBACK;
 use crate::dynamics::complementarity::{
-    ContactRows, ContactStatus, Guess, Inconsistent, LimitRow, Problem, Row, Tangential,
+    ContactRows, ContactStatus, Guess, Inconsistent, LimitRow, Problem, Row, Solution, Tangential,
 };
 use crate::model::Model;
 use crate::sim::events::EventKind;
@@ -37,6 +37,15 @@ use super::simulate::Sim;
 
 /// Rounds of impact and acceleration solve at one instant.
 const MAX_ROUNDS: usize = 4;
+
+/// In the last round, the least violating assignment is taken when its
+/// relative violation is within this (and recorded as the run's
+/// complementarity residual): rounding, not a missing solution. Measured
+/// case: a sliding rear tip beside a pivoting front one (μ = 0.8, the
+/// re-levelled 1 m fall with the chest 10° nose up) whose every
+/// assignment misses the strict
+/// [`crate::dynamics::complementarity::TOLERANCE`] by 2–7e-8 for 0.2 ms.
+const ROUNDING_VIOLATION: f64 = 1e-6;
 
 /// A limit row of the acceleration problem: which joint, and what holds it.
 #[derive(Clone, Copy, Debug)]
@@ -187,7 +196,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // model, not a contact; the joint runs free until its next
             // event).
             let speed_limits = round + 2 < MAX_ROUNDS;
-            match self.decide_modes(at_rest, speed_limits) {
+            let last = round + 1 == MAX_ROUNDS;
+            match self.decide_modes(at_rest, speed_limits, last) {
                 Ok(()) => {
                     self.refresh()?;
                     return self.announce(&before, &announced);
@@ -271,6 +281,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         &mut self,
         at_rest: &[usize],
         speed_limits: bool,
+        last_round: bool,
     ) -> Result<(), Box<(Inconsistent, String)>> {
         let Stabilization {
             velocity_gain: kv,
@@ -388,6 +399,14 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         };
         let solution = match problem.solve(&guess) {
             Ok(s) => s,
+            Err(Inconsistent {
+                violation,
+                best: Some(best),
+                ..
+            }) if last_round && violation <= ROUNDING_VIOLATION => Solution {
+                residual: best.residual.max(violation),
+                ..*best
+            },
             Err(e) => {
                 let names = self.row_names(&e.rows, &tips, &limits);
                 return Err(Box::new((e, names)));
