@@ -171,7 +171,7 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
 
 /// Issue 10's robustness requirement, not met yet (README, "How the cat
 /// lands", robustness):
-/// - with the legs re-levelled, 0.5 m nose up lands late (0.76 s in this
+/// - with the legs re-levelled, 0.5 m nose up lands late (0.63 s in this
 ///   build) and 1 m either way does not land: the cat lands on both feet
 ///   but sinks over the next second (rate goals restore no position, and
 ///   the servos' stiffness is below the stance's gravitational one) or,
