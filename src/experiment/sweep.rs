@@ -136,6 +136,9 @@ fn simulate(mut scenario: Scenario, height: f64, solver: String) -> SweepPoint {
 }
 
 /// Runs every (scenario, height) pair in parallel; `specs` are (name, spec).
+/// Both semi-flat solves run side by side from the same pre-landing: it is
+/// searched once per (scenario, height), since the solve is not one of its
+/// inputs.
 pub fn sweep(
     specs: &[(String, ScenarioSpec)],
     heights: &[f64],
@@ -144,24 +147,25 @@ pub fn sweep(
 ) -> Result<Vec<SweepPoint>, ProductError> {
     let mut jobs = Vec::new();
     for (name, spec) in specs {
-        let probe = Scenario::from_spec(spec.clone(), name, base).map_err(|(field, message)| {
-            ProductError::Scenario {
+        let gravity = crate::generated_model(&spec.model)
+            .ok_or_else(|| ProductError::Scenario {
                 name: name.clone(),
-                field,
-                message,
-            }
-        })?;
-        let gravity = probe.model.info().gravity;
-        // Both semi-flat solves side by side.
-        let variants = std::iter::once(spec.clone()).chain(with_paper_solver(spec));
-        for spec in variants {
-            for &h in heights {
-                jobs.push((name.clone(), at_height(&spec, h, gravity), h));
-            }
+                field: "model".into(),
+                message: format!("unknown model `{}`", spec.model),
+            })?
+            .info()
+            .gravity;
+        for &h in heights {
+            let variants: Vec<ScenarioSpec> = std::iter::once(spec.clone())
+                .chain(with_paper_solver(spec))
+                .map(|s| at_height(&s, h, gravity))
+                .collect();
+            jobs.push((name.clone(), variants, h));
         }
     }
+    let landings: usize = jobs.iter().map(|(_, v, _)| v.len()).sum();
     let bar = if progress {
-        ProgressBar::new(jobs.len() as u64)
+        ProgressBar::new(landings as u64)
     } else {
         ProgressBar::hidden()
     };
@@ -169,24 +173,28 @@ pub fn sweep(
         ProgressStyle::with_template("{bar:40} {pos}/{len} landings {elapsed}")
             .expect("a valid template"),
     );
-    let points: Result<Vec<SweepPoint>, ProductError> = jobs
+    let points: Result<Vec<Vec<SweepPoint>>, ProductError> = jobs
         .into_par_iter()
-        .map(|(name, spec, h)| {
-            let solver = solver_name(&spec);
-            let scenario = Scenario::from_spec(spec, &name, base).map_err(|(field, message)| {
-                ProductError::Scenario {
-                    name: format!("{name} at H = {h} m"),
-                    field,
-                    message,
-                }
-            })?;
-            let point = simulate(scenario, h, solver);
-            bar.inc(1);
-            Ok(point)
+        .map(|(name, variants, h)| {
+            let mut known = None;
+            let mut points = Vec::new();
+            for spec in variants {
+                let solver = solver_name(&spec);
+                let scenario = Scenario::from_spec_with_prelanding(spec, &name, base, known.take())
+                    .map_err(|(field, message)| ProductError::Scenario {
+                        name: format!("{name} at H = {h} m"),
+                        field,
+                        message,
+                    })?;
+                known = scenario.prelanding.clone();
+                points.push(simulate(scenario, h, solver));
+                bar.inc(1);
+            }
+            Ok(points)
         })
         .collect();
     bar.finish_and_clear();
-    let mut points = points?;
+    let mut points: Vec<SweepPoint> = points?.into_iter().flatten().collect();
     points.sort_by(|a, b| {
         (&a.scenario, &a.solver, a.height)
             .partial_cmp(&(&b.scenario, &b.solver, b.height))

@@ -115,7 +115,20 @@ impl Scenario {
         name: &str,
         base: &Path,
     ) -> Result<Scenario, (String, String)> {
-        validate(spec, name, base).map_err(|(path, message)| (path_string(&path), message))
+        validate(spec, name, base, None).map_err(|(path, message)| (path_string(&path), message))
+    }
+
+    /// [`Scenario::from_spec`] with the pre-landing already solved: `known`
+    /// is taken as the solution of the spec's `PreLanding` (for specs that
+    /// differ from the one it was solved for only where the search does not
+    /// look, e.g. the controller), instead of searching again.
+    pub fn from_spec_with_prelanding(
+        spec: ScenarioSpec,
+        name: &str,
+        base: &Path,
+        known: Option<PreLandingResult>,
+    ) -> Result<Scenario, (String, String)> {
+        validate(spec, name, base, known).map_err(|(path, message)| (path_string(&path), message))
     }
 
     /// Parses scenario text; `file` names it in errors and `base` is the
@@ -140,7 +153,7 @@ impl Scenario {
                 message: e.code.to_string(),
             }
         })?;
-        validate(spec, name, base).map_err(|(path, message)| ScenarioError {
+        validate(spec, name, base, None).map_err(|(path, message)| ScenarioError {
             file: file.to_string(),
             position: SpanTree::scan(text).locate(&path),
             field: path_string(&path),

@@ -68,7 +68,12 @@ fn fraction(path: Vec<Step>, v: f64) -> Result<f64, Fail> {
     }
 }
 
-pub(super) fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Scenario, Fail> {
+pub(super) fn validate(
+    spec: ScenarioSpec,
+    name: &str,
+    base: &Path,
+    known: Option<PreLandingResult>,
+) -> Result<Scenario, Fail> {
     let model = crate::generated_model(&spec.model).ok_or_else(|| {
         (
             field("model"),
@@ -110,8 +115,9 @@ pub(super) fn validate(spec: ScenarioSpec, name: &str, base: &Path) -> Result<Sc
         positive(path("horizon"), search.horizon)?;
         positive(path("horizon_tolerance"), search.horizon_tolerance)?;
     }
-    let prelanding = match &spec.initial {
-        InitialSpec::PreLanding(p) => Some(
+    let prelanding = match (&spec.initial, known) {
+        (InitialSpec::PreLanding(_), Some(known)) => Some(known),
+        (InitialSpec::PreLanding(p), None) => Some(
             model
                 .prelanding(p, surface.as_deref(), &config)
                 .map_err(|e| (field("initial"), e.to_string()))?,

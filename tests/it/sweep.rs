@@ -51,3 +51,27 @@ fn a_semiflat_scenario_runs_with_both_solves() {
     let solvers: Vec<&str> = points.iter().map(|p| p.solver.as_str()).collect();
     assert_eq!(solvers, ["constrained", "paper"]);
 }
+
+/// The sweep searches the pre-landing once per (scenario, height) and
+/// gives it to both solves: the paper solve's scenario built with the
+/// constrained one's search is the one its own search builds.
+#[test]
+fn both_solves_land_from_the_same_searched_touchdown() {
+    use catland::experiment::sweep::with_paper_solver;
+    let s = Scenario::load(Path::new("scenarios/paper_rigid_rear_first.ron")).unwrap();
+    let spec = at_height(&s.spec, 0.5, 9.81);
+    let constrained = Scenario::from_spec(spec.clone(), "c", Path::new("scenarios")).unwrap();
+    let paper = with_paper_solver(&spec).expect("a semi-flat scenario");
+    let searched = Scenario::from_spec(paper.clone(), "p", Path::new("scenarios")).unwrap();
+    let shared = Scenario::from_spec_with_prelanding(
+        paper,
+        "p",
+        Path::new("scenarios"),
+        constrained.prelanding.clone(),
+    )
+    .unwrap();
+    assert_eq!(shared.q0, searched.q0);
+    assert_eq!(shared.qd0, searched.qd0);
+    assert_eq!(shared.prelanding, searched.prelanding);
+    assert_ne!(shared.qd0, s.qd0, "the height changed the fall");
+}
