@@ -291,9 +291,12 @@ fn a_contact_set_consistent_to_rounding_is_taken() {
     let relative = summary.energy_balance_residual.abs() / summary.energy_start;
     assert!(relative < 1e-6, "balance {relative:e}");
     let residual = summary.max_complementarity_residual;
+    assert!(residual <= 1e-6, "complementarity residual {residual:e}");
+    // The run depends on rounding (chaotic): should it stop reaching that
+    // instant, this test needs another case that does.
     assert!(
-        residual > 1e-9 && residual <= 1e-6,
-        "complementarity residual {residual:e}"
+        residual > 1e-9,
+        "no rounding-only contact set taken ({residual:e}): the case no longer reaches it"
     );
 }
 

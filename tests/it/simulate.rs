@@ -27,12 +27,19 @@ const POSTURE: &str =
 #[test]
 fn touchdown_of_a_free_fall_is_located_to_a_microsecond() {
     // Zero joint speeds, zero rotation, servos at their reference: the cat
-    // falls as one rigid body, so the lowest tip lands at √(2h/g).
-    for (clearance, step) in [(0.1, 5e-5), (0.37, 1e-4), (0.05, 3e-5)] {
+    // falls as one rigid body, so the lowest tip lands at √(2h/g). RK4 at
+    // three steps, and the default method (its largest step given).
+    for (clearance, method, step) in [
+        (0.1, "Rk4", 5e-5),
+        (0.37, "Rk4", 1e-4),
+        (0.05, "Rk4", 3e-5),
+        (0.1, "Ark436", 1e-2),
+        (0.37, "Ark436", 1e-2),
+    ] {
         let mut s = scenario(&format!(
             "Scenario(model: \"cat7\", initial: Drop(clearance: {clearance}, posture: {POSTURE}),
              ground: Rigid(restitution: 0.05, bounce_threshold: 0.05), controller: Hold,
-             duration: {}, integrator: (step: {step}))",
+             duration: {}, integrator: (method: {method}, step: {step}))",
             (2.0 * clearance / 9.81_f64).sqrt() + 0.01
         ));
         let (_, error, rec) = run(&mut s);
@@ -60,8 +67,9 @@ fn passive_drops_balance_energy_and_rigid_contacts_do_not_drift() {
         let (summary, error, rec) = run(&mut s);
         assert!(error.is_none(), "{name}: {error:?}");
         assert!((summary.duration - 1.0).abs() < 1e-9);
-        // RK4 at 5e-5 s: the step study in the README puts the integration
-        // error of this run near 1e-7 relative; 1e-6 leaves a margin.
+        // The default (ark436 at 1e-7): the step study in the README puts
+        // the residual of these runs below 5e-10 relative; 1e-6 is the
+        // run's own tolerance.
         let relative = summary.energy_balance_residual.abs() / summary.energy_start;
         assert!(relative < 1e-6, "{name}: balance residual {relative:e}");
         let d = summary.dissipated;

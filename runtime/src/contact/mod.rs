@@ -69,10 +69,11 @@ pub trait Surface: Send + Sync {
     fn jam_force(&self) -> f64 {
         f64::INFINITY
     }
-    /// The slopes of [`Surface::anchored_force`] at `position`: the
-    /// springs' stiffness per axis, −∂F/∂d (N/m), and the damping, −∂F/∂v
-    /// (N·s/m). An implicit integrator linearises the force with them;
-    /// zero for surfaces that do not anchor tips.
+    /// What an implicit integrator linearises [`Surface::anchored_force`]
+    /// with at `position`: the springs' stiffness per axis, −∂F_spring/∂d
+    /// (N/m), and the damping coefficient there, C(p) (N·s/m). The
+    /// damping's growth with depth (C′(p) v) is not in them: it stays in
+    /// the explicit part. Zero for surfaces that do not anchor tips.
     fn anchored_slopes(&self, anchor: Vector2<f64>, position: Vector2<f64>) -> (Vector2<f64>, f64) {
         let _ = (anchor, position);
         (Vector2::zeros(), 0.0)

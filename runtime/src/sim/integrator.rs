@@ -65,7 +65,7 @@ use crate::sim::servo::CommandSchedule;
 /// The integration method between events (scenario `integrator.method`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Method {
-    /// Classical explicit Runge–Kutta (the default) at a fixed largest step, halved and
+    /// Classical explicit Runge–Kutta at a fixed largest step, halved and
     /// doubled by the energy balance; events bisected by re-integration;
     /// output times cut the steps.
     Rk4,
@@ -74,7 +74,7 @@ pub enum Method {
     ImexEuler,
     /// ARK3(2)4L[2]SA (third order, 4 stages), adaptive.
     Ark324,
-    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive.
+    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive: the default.
     Ark436,
 }
 
@@ -505,7 +505,8 @@ pub fn ark_step<M: Model<N>, const N: usize>(
         let mut delta = SVector::<f64, N>::zeros();
         if let Some(stiff) = &stiff {
             // s is affine in (q, q̇): s(t, Q + hγ (V + δ), V + δ) =
-            // s(t, Q + hγ V, V) − (Kd + hγ Kp) δ, whence the one solve.
+            // s(t, Q + hγ V, V) − (Kd + C + hγ (Kp + K)) δ (C, K the
+            // ground's, when implicit), whence the one solve.
             let y = system.split_force(split, ti, &(q_base + v_base * hg), &v_base, schedule) * hg;
             delta = stiff.response(&y);
             fi[i] = delta / hg;

@@ -333,8 +333,10 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// cheapest end in `best` (the earlier start on a tie); `feasible_starts`:
     /// a start must pass the horizon check (else only its cost must be
     /// finite). The starts' descents are independent: run at once, each
-    /// with its own evaluation budget, and merged in their order, so the
-    /// result is the sequential one.
+    /// with its own evaluation budget (`max_evaluations` per start), and
+    /// merged in their order, so the result is that of descending from
+    /// each in turn with its own budget (and the old shared budget's,
+    /// while the cap does not bind: 1 900–4 500 of 6 000 measured).
     fn descend_from(
         &mut self,
         starts: &[(f64, Vec<f64>)],
