@@ -151,7 +151,11 @@ pub fn sweep(
             .ok_or_else(|| ProductError::Scenario {
                 name: name.clone(),
                 field: "model".into(),
-                message: format!("unknown model `{}`", spec.model),
+                message: format!(
+                    "unknown model `{}`; compiled models: {}",
+                    spec.model,
+                    crate::models::MODEL_NAMES.join(", ")
+                ),
             })?
             .info()
             .gravity;

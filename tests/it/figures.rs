@@ -16,6 +16,24 @@ fn run(name: &str, duration: f64) -> (Scenario, Vec<Sample>) {
     (s, rec.samples)
 }
 
+/// The two drops as animation clips, rigid (red) beside deformable (blue).
+fn clips<'a>(rigid: &'a [Sample], deformable: &'a [Sample]) -> [Clip<'a>; 2] {
+    [
+        Clip {
+            title: "rigid".into(),
+            samples: rigid,
+            level: 0.0,
+            color: plotters::style::RED,
+        },
+        Clip {
+            title: "deformable".into(),
+            samples: deformable,
+            level: 0.0,
+            color: plotters::style::BLUE,
+        },
+    ]
+}
+
 /// Fraction of pixels that are not white.
 fn ink(path: &Path) -> (u32, u32, f64) {
     let img = image::open(path).unwrap().to_rgb8();
@@ -73,20 +91,7 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
         assert!(text.contains(&f.panels[0].title));
     }
     let gif = dir.join("landing.gif");
-    let clips = [
-        Clip {
-            title: "rigid".into(),
-            samples: &rigid,
-            level: 0.0,
-            color: plotters::style::RED,
-        },
-        Clip {
-            title: "deformable".into(),
-            samples: &deformable,
-            level: 0.0,
-            color: plotters::style::BLUE,
-        },
-    ];
+    let clips = clips(&rigid, &deformable);
     let frames = write_gif(&gif, s.model.as_ref(), &clips, 0.02, 40, 0.005).unwrap();
     assert_eq!(frames, 16);
     let (w, h, ink) = ink(&gif);
@@ -106,20 +111,7 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
 fn the_animation_frames_composite_to_the_full_drawings() {
     let (s, rigid) = run("drop_rigid", 0.3);
     let (_, deformable) = run("drop_deformable", 0.12);
-    let clips = [
-        Clip {
-            title: "rigid".into(),
-            samples: &rigid,
-            level: 0.0,
-            color: plotters::style::RED,
-        },
-        Clip {
-            title: "deformable".into(),
-            samples: &deformable,
-            level: 0.0,
-            color: plotters::style::BLUE,
-        },
-    ];
+    let clips = clips(&rigid, &deformable);
     let dir = std::env::temp_dir().join(format!("catland-gif-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let gif = dir.join("landing.gif");
