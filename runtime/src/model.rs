@@ -175,6 +175,20 @@ pub trait Model<const N: usize>: Send + Sync {
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
     ) -> Vector2<f64>;
+    /// (r_p, J_p, J̇_p q̇) in one call sharing trigonometry: what a closed
+    /// contact's row needs.
+    fn point_kinematics(
+        &self,
+        point: usize,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> (Vector2<f64>, SMatrix<f64, 2, N>, Vector2<f64>) {
+        (
+            self.point_position(point, q),
+            self.point_jacobian(point, q),
+            self.point_jdot_qd(point, q, qd),
+        )
+    }
     fn com_position(&self, q: &SVector<f64, N>) -> Vector2<f64>;
     fn com_jacobian(&self, q: &SVector<f64, N>) -> SMatrix<f64, 2, N>;
     fn com_jdot_qd(&self, q: &SVector<f64, N>, qd: &SVector<f64, N>) -> Vector2<f64>;

@@ -445,8 +445,14 @@ pub fn write_products(
 }
 
 /// The animation clips of the landings side by side.
+/// The animation's clips, longest run first: the panels still moving in a
+/// frame are then side by side, and the frame's changed rectangle
+/// ([`crate::experiment::animation::write_gif`]) covers only them.
 fn clips<'a>(landings: &[&'a Landing]) -> Vec<Clip<'a>> {
-    landings
+    let end = |l: &Landing| l.samples.last().map_or(0.0, |s| s.t);
+    let mut by_length = landings.to_vec();
+    by_length.sort_by(|a, b| end(b).total_cmp(&end(a)));
+    by_length
         .iter()
         .map(|l| Clip {
             title: format!("{} ({})", l.scenario.name, l.surface()),

@@ -6,7 +6,7 @@
 //! `.ci/run` (`cargo test --release --test it drops:: -- --ignored`); the
 //! default test run takes two heights of it.
 
-use catland::experiment::drops::{DropResult, matrix, run_all, table};
+use catland::experiment::drops::{DropResult, matrix, run, run_all, table};
 
 fn check(results: &[DropResult]) {
     let failed: Vec<DropResult> = results
@@ -19,7 +19,9 @@ fn check(results: &[DropResult]) {
     assert!(results.iter().any(|r| r.outcome == "completed"));
     assert!(results.iter().any(|r| r.outcome == "crashed"));
     for r in results {
-        assert!(r.max_complementarity_residual < 1e-8, "{r:?}");
+        // The simulator takes an assignment consistent to rounding (within
+        // 1e-6, `active_set.rs`) when none meets the strict 1e-9.
+        assert!(r.max_complementarity_residual <= 1e-6, "{r:?}");
         assert!(r.events > 0, "{r:?}");
     }
 }
@@ -46,4 +48,37 @@ fn the_whole_drop_matrix_completes_or_crashes() {
         assert_eq!(cases.len(), 8 * 2 * 2 * 3 * 5 * 3);
         check(&run_all(&cases));
     }
+}
+
+/// A contact set that is consistent only to rounding is taken, not a
+/// failure: the 0.3 m drop from rest, servos holding the paper posture,
+/// chest at 60°, μ = 0.8, reaches an instant where every assignment of the
+/// contact and limit problem misses the strict consistency tolerance
+/// (1e-9) in every round. The last round takes the least violating
+/// assignment within 1e-6, the run completes with its balance closed, and
+/// the summary's complementarity residual shows it. (First found on a
+/// re-levelled 1 m landing, 2–7e-8; these runs are chaotic: should this
+/// one stop reaching such an instant, the test needs another case.)
+#[test]
+fn a_contact_set_consistent_to_rounding_is_taken() {
+    let case = matrix("Constraint")
+        .into_iter()
+        .find(|c| {
+            (
+                c.height,
+                c.ground,
+                c.controller,
+                c.posture,
+                c.inclination,
+                c.friction,
+            ) == (0.3, "rigid", "hold", "paper", 60.0, "Coulomb(0.8)")
+        })
+        .expect("the case is in the matrix");
+    let r = run(&case);
+    assert!(r.acceptable() && r.outcome == "completed", "{r:?}");
+    let residual = r.max_complementarity_residual;
+    assert!(
+        residual > 1e-9 && residual <= 1e-6,
+        "no rounding-only contact set taken ({residual:e}): the case no longer reaches it"
+    );
 }

@@ -416,6 +416,8 @@ fn cat7_point_jacobians_and_convective_terms_match_finite_differences() {
                 prop_assert_eq!(m.point_position(i, &q), pos(&q));
                 prop_assert_eq!(m.point_jacobian(i, &q), j);
                 prop_assert_eq!(m.point_jdot_qd(i, &q, &qd), jdot(&q, &qd));
+                // The combined function shares the trigonometry, not the values.
+                prop_assert_eq!(m.point_kinematics(i, &q, &qd), (pos(&q), j, jdot(&q, &qd)));
             } else {
                 prop_assert_eq!(name, "com");
                 prop_assert_eq!(m.com_position(&q), pos(&q));

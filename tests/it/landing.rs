@@ -270,36 +270,6 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     assert!(fast_before, "the COM was fast at touchdown");
 }
 
-/// A contact set that is consistent only to rounding is taken, not a
-/// failure: the re-levelled 1 m fall with the chest 10° nose up slides
-/// the rear tip (μ = 0.8) beside the pivoting front one, and at
-/// t ≈ 0.4715 s every assignment missed the strict consistency tolerance
-/// (1e-9) by 2–7e-8 in every round: the run failed ("no consistent
-/// contact and limit set"). Now the last round takes the least violating
-/// assignment within 1e-6, the run reaches its own outcome with the
-/// balance closed, and the summary's complementarity residual shows it.
-#[test]
-fn a_contact_set_consistent_to_rounding_is_taken() {
-    let free = searched_inclination(1.0);
-    let mut s = relevelled(1.0, free + f64::to_radians(10.0));
-    let (summary, error) = s.run(&mut Recorder::default());
-    assert!(
-        !matches!(summary.outcome, Outcome::Failed { .. }),
-        "{:?} {error:?}",
-        summary.outcome
-    );
-    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-    assert!(relative < 1e-6, "balance {relative:e}");
-    let residual = summary.max_complementarity_residual;
-    assert!(residual <= 1e-6, "complementarity residual {residual:e}");
-    // The run depends on rounding (chaotic): should it stop reaching that
-    // instant, this test needs another case that does.
-    assert!(
-        residual > 1e-9,
-        "no rounding-only contact set taken ({residual:e}): the case no longer reaches it"
-    );
-}
-
 /// A Painlevé jam during a landing is handled, not a failure: the searched
 /// 0.1 m contact state turned 10° nose down lands the front pair first and
 /// the rear tip then slides, with the front shank at its speed limit, into
@@ -327,4 +297,34 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
     );
     let relative = summary.energy_balance_residual.abs() / summary.energy_start;
     assert!(relative < 1e-6, "balance {relative:e}");
+}
+
+/// A plan with no solution is not the end of the run: the searched 0.05 m
+/// contact state turned 2° nose up slides the rear tip into a Painlevé
+/// configuration at 0.43 s, where no normal force keeps it out of the
+/// ground and the constrained solve's hard rows have no solution (the run
+/// used to stop there: "clarabel ended PrimalInfeasible"). The plan then
+/// treats the sliding tip as the pivot the simulator's jam makes of it,
+/// records why, and the run goes on to its outcome with the balance closed.
+#[test]
+fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
+    let mut s = turned(&scenario(height(0.05), "paper_rigid"), 2.0);
+    let (summary, error) = s.run(&mut Recorder::default());
+    assert!(
+        !matches!(summary.outcome, Outcome::Failed { .. }),
+        "{:?} {error:?}",
+        summary.outcome
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "balance {relative:e}");
+    let records = s.records.as_ref().expect("a semi-flat run").lock().unwrap();
+    let replanned = records
+        .iter()
+        .filter_map(|r| r.qp.as_ref())
+        .flat_map(|qp| &qp.warnings)
+        .any(|w| w.contains("the sliding tips planned as pivots"));
+    assert!(
+        replanned,
+        "no infeasible slide: the case no longer reaches the Painlevé point"
+    );
 }

@@ -37,7 +37,19 @@ fn return_type(shape: Shape) -> TokenStream {
             let n = int(n);
             quote!((SMatrix<f64, #n, #n>, SVector<f64, #n>))
         }
+        Shape::PointKinematics(n) => {
+            let n = int(n);
+            quote!((Vector2<f64>, SMatrix<f64, 2, #n>, Vector2<f64>))
+        }
     }
+}
+
+fn tuple<const K: usize>(elems: [syn::Expr; K]) -> syn::Expr {
+    syn::Expr::Tuple(syn::ExprTuple {
+        attrs: vec![],
+        paren_token: Default::default(),
+        elems: elems.into_iter().collect(),
+    })
 }
 
 /// `SMatrix::from_array_storage(ArrayStorage([[column 0], …]))` from
@@ -77,12 +89,17 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
         Shape::MatrixAndVector(n) => {
             let mut out = out;
             let vector_part = out.split_off(n * n);
-            let elems = [matrix_value(n, n, out), matrix_value(n, 1, vector_part)];
-            syn::Expr::Tuple(syn::ExprTuple {
-                attrs: vec![],
-                paren_token: Default::default(),
-                elems: elems.into_iter().collect(),
-            })
+            tuple([matrix_value(n, n, out), matrix_value(n, 1, vector_part)])
+        }
+        Shape::PointKinematics(n) => {
+            let mut position = out;
+            let mut jacobian = position.split_off(2);
+            let jdot = jacobian.split_off(2 * n);
+            tuple([
+                matrix_value(2, 1, position),
+                matrix_value(2, n, jacobian),
+                matrix_value(2, 1, jdot),
+            ])
         }
     }
 }

@@ -112,6 +112,7 @@ pub(super) fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
     let pos = dispatch("position", quote!(q));
     let jac = dispatch("jacobian", quote!(q));
     let jdot = dispatch("jdot_qd", quote!(q, qd));
+    let kinematics = dispatch("kinematics", quote!(q, qd));
     quote! {
         /// The generated model, implementing the runtime's model trait.
         #[derive(Clone, Copy, Debug, Default)]
@@ -129,6 +130,7 @@ pub(super) fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
             fn point_position(&self, point: usize, q: &#v) -> Vector2<f64> { #pos }
             fn point_jacobian(&self, point: usize, q: &#v) -> SMatrix<f64, 2, #n> { #jac }
             fn point_jdot_qd(&self, point: usize, q: &#v, qd: &#v) -> Vector2<f64> { #jdot }
+            fn point_kinematics(&self, point: usize, q: &#v, qd: &#v) -> (Vector2<f64>, SMatrix<f64, 2, #n>, Vector2<f64>) { #kinematics }
             fn com_position(&self, q: &#v) -> Vector2<f64> { com_position(q) }
             fn com_jacobian(&self, q: &#v) -> SMatrix<f64, 2, #n> { com_jacobian(q) }
             fn com_jdot_qd(&self, q: &#v, qd: &#v) -> Vector2<f64> { com_jdot_qd(q, qd) }

@@ -125,7 +125,7 @@ fn function_group(name: &str) -> String {
         "Per-body kinematics: T, its Jacobian and convective terms (paper Eq. 2)".into()
     } else if matches!(name, "mass_matrix" | "d_eom" | "mass_matrix_and_d_eom") {
         "Equations of motion: mass matrix and d_EOM (paper Eq. 1, 2)".into()
-    } else if let Some(point) = ["_position", "_jacobian", "_jdot_qd"]
+    } else if let Some(point) = ["_position", "_jacobian", "_jdot_qd", "_kinematics"]
         .iter()
         .find_map(|s| name.strip_suffix(s))
     {

@@ -49,6 +49,9 @@ pub enum Shape {
     Matrices(usize, usize, usize),
     /// `(SMatrix<f64, n, n>, SVector<f64, n>)`: n² entries, then n.
     MatrixAndVector(usize),
+    /// `(Vector2<f64>, SMatrix<f64, 2, n>, Vector2<f64>)`: a point's
+    /// position, Jacobian and J̇ q̇, 2 + 2n + 2 entries.
+    PointKinematics(usize),
 }
 
 impl Shape {
@@ -59,6 +62,7 @@ impl Shape {
             Shape::Matrix(r, c) | Shape::Vectors(r, c) => r * c,
             Shape::Matrices(k, r, c) => k * r * c,
             Shape::MatrixAndVector(n) => n * n + n,
+            Shape::PointKinematics(n) => 2 * n + 4,
         }
     }
 

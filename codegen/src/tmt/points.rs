@@ -69,7 +69,7 @@ pub(super) fn points_and_com(
             doc: format!("Jacobian J_p = ∂r_p/∂q of {what}, 2 × dof."),
             inputs: Inputs::Q,
             shape: Shape::Matrix(2, dof),
-            outputs: jac,
+            outputs: jac.clone(),
         });
         let jdot: Vec<Id> = r
             .iter()
@@ -83,8 +83,19 @@ pub(super) fn points_and_com(
             doc: format!("Convective term J̇_p q̇ = (∂(J_p q̇)/∂q) q̇ of {what}, m/s²."),
             inputs: Inputs::QAndQd,
             shape: Shape::Vector(2),
-            outputs: jdot,
+            outputs: jdot.clone(),
         });
+        if name != "com" {
+            functions.push(Function {
+                name: format!("{name}_kinematics"),
+                doc: format!(
+                    "(r_p, J_p, J̇_p q̇) of {what} together, sharing their sines and cosines: what a closed contact's row needs."
+                ),
+                inputs: Inputs::QAndQd,
+                shape: Shape::PointKinematics(dof),
+                outputs: r.iter().copied().chain(jac).chain(jdot).collect(),
+            });
+        }
     }
     (mobile, com)
 }

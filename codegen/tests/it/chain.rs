@@ -80,8 +80,8 @@ fn dimensions_follow_the_link_count() {
     for b in BUILT.iter() {
         assert_eq!(b.tmt.dof, b.links + 2, "floating base: 3 + (n − 1)");
         assert_eq!(b.tmt.bodies, b.links);
-        // One point (`tip`) plus the COM: 11 + 3 · 2 functions.
-        assert_eq!(b.tmt.functions.len(), 17);
+        // One point (`tip`: 4 functions) plus the COM (3): 11 + 4 + 3.
+        assert_eq!(b.tmt.functions.len(), 18);
     }
 }
 

@@ -131,8 +131,8 @@ fn cat7_file_parses_with_one_fn_per_function() {
     let want: Vec<String> = tmt.functions.iter().map(|f| f.name.clone()).collect();
     assert_eq!(names, want, "one fn per entry of tmt.functions, in order");
     assert_eq!(fns.len(), tmt.functions.len());
-    // 11 body-level quantities, 3 per point (7) and 3 for the COM.
-    assert_eq!(fns.len(), 11 + 3 * 8);
+    // 11 body-level quantities, 4 per point (7) and 3 for the COM.
+    assert_eq!(fns.len(), 11 + 4 * 7 + 3);
     // Each function has its doc and operation count.
     for (f, spec) in fns.iter().zip(&tmt.functions) {
         let docs: Vec<String> = f

@@ -287,8 +287,20 @@ fn shapes_are_consistent(ip: &Interpreter) {
     assert_eq!(both.len(), n * n + n);
     assert_eq!(&both[..n * n], &m[..]);
     assert_eq!(&both[n * n..], &d[..]);
-    // 11 body-level functions plus three per point and three for the COM.
-    assert_eq!(ip.functions().len(), 11 + 3 * (ip.model.points.len() + 1));
+    // Each point's combined function is exactly r_p, J_p and J̇_p q̇.
+    for point in &ip.model.points {
+        let name = &point.name;
+        let both = eval(ip, &format!("{name}_kinematics"), &q, &qd);
+        let parts = [
+            eval(ip, &format!("{name}_position"), &q, &qd),
+            eval(ip, &format!("{name}_jacobian"), &q, &qd),
+            eval(ip, &format!("{name}_jdot_qd"), &q, &qd),
+        ]
+        .concat();
+        assert_eq!(both, parts, "{name}");
+    }
+    // 11 body-level functions plus four per point and three for the COM.
+    assert_eq!(ip.functions().len(), 11 + 4 * ip.model.points.len() + 3);
 }
 
 fn jacobians_match_differences(ip: &Interpreter, q: &[f64]) -> Result<(), TestCaseError> {

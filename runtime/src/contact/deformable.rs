@@ -57,12 +57,12 @@ impl DeformableGround {
 
     /// Spring force −Ks sign(d)|d|^ei on one axis.
     fn spring(&self, d: f64) -> f64 {
-        -self.stiffness * d.signum() * d.abs().powf(self.exponent)
+        -self.stiffness * d.signum() * power(d.abs(), self.exponent)
     }
 
     /// Energy Ks |d|^(ei+1) / (ei + 1) on one axis.
     fn spring_energy(&self, d: f64) -> f64 {
-        self.stiffness * d.abs().powf(self.exponent + 1.0) / (self.exponent + 1.0)
+        self.stiffness * power(d.abs(), self.exponent + 1.0) / (self.exponent + 1.0)
     }
 }
 
@@ -140,11 +140,25 @@ impl Compliant for DeformableGround {
 
     fn spring_slope(&self, d: f64) -> f64 {
         let ei = self.exponent;
-        let spring_slope = self.stiffness * ei * d.abs().powf(ei - 1.0);
+        let spring_slope = self.stiffness * ei * power(d.abs(), ei - 1.0);
         if spring_slope.is_finite() {
             spring_slope
         } else {
             0.0
         }
+    }
+}
+
+/// `x^e` for x ≥ 0, with the paper's linear spring (ei = 1: e = 0, 1, 2)
+/// exact and without `powf`, which the flow calls per tip and axis.
+fn power(x: f64, e: f64) -> f64 {
+    if e == 1.0 {
+        x
+    } else if e == 2.0 {
+        x * x
+    } else if e == 0.0 {
+        1.0
+    } else {
+        x.powf(e)
     }
 }

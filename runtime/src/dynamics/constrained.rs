@@ -13,6 +13,8 @@
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector};
 
+use crate::numerics::cholesky::Cholesky;
+
 /// Active constraint rows `T q̈ = rhs`, at most N of them, fixed-size (no
 /// allocation). Each row may bring its constraint force along a direction
 /// other than the row itself (a sliding contact's force is n − μ s t while
@@ -109,7 +111,7 @@ pub fn solve<const N: usize>(
     forces: &SVector<f64, N>,
     constraints: &ConstraintRows<N>,
 ) -> Result<ConstrainedAcceleration<N>, SolveError> {
-    let chol = mass_matrix.cholesky().ok_or(SolveError::MassMatrix)?;
+    let chol = Cholesky::new(mass_matrix).ok_or(SolveError::MassMatrix)?;
     let free = chol.solve(forces);
     let k = constraints.len();
     if k == 0 {
@@ -122,6 +124,17 @@ pub fn solve<const N: usize>(
     if k > N {
         return Err(SolveError::DependentConstraints(k));
     }
+    // The common row counts at their own size: the padded path below
+    // costs an N-column solve and an N × N Schur complement whatever k is.
+    macro_rules! at_size {
+        ($($k:literal)*) => {
+            match k {
+                $($k if $k <= N => return solve_rows::<N, $k>(&chol, free, constraints),)*
+                _ => {}
+            }
+        };
+    }
+    at_size!(1 2 3 4 5 6 7 8);
     let t = &constraints.jacobian;
     // M̄⁻¹ Fᵀ and the Schur complement T M̄⁻¹ Fᵀ, identity on the padding.
     let m_inv_ft = chol.solve(&constraints.forces.transpose());
@@ -131,6 +144,29 @@ pub fn solve<const N: usize>(
         qdd: free + m_inv_ft * lambda,
         lambda,
         rows: k,
+    })
+}
+
+/// [`solve`] with exactly `K` rows (`K = constraints.len() ≤ N`): the same
+/// range-space method on K × N blocks.
+fn solve_rows<const N: usize, const K: usize>(
+    chol: &Cholesky<N>,
+    free: SVector<f64, N>,
+    constraints: &ConstraintRows<N>,
+) -> Result<ConstrainedAcceleration<N>, SolveError> {
+    let t: SMatrix<f64, K, N> = constraints.jacobian.fixed_rows::<K>(0).into_owned();
+    let f: SMatrix<f64, K, N> = constraints.forces.fixed_rows::<K>(0).into_owned();
+    let m_inv_ft: SMatrix<f64, N, K> = chol.solve(&f.transpose());
+    let schur: SMatrix<f64, K, K> = t * m_inv_ft;
+    let rhs: SVector<f64, K> = constraints.rhs.fixed_rows::<K>(0) - t * free;
+    let lambda_k = factor_solve(schur, rhs, K, constraints.symmetric)
+        .ok_or(SolveError::DependentConstraints(K))?;
+    let mut lambda = SVector::<f64, N>::zeros();
+    lambda.fixed_rows_mut::<K>(0).copy_from(&lambda_k);
+    Ok(ConstrainedAcceleration {
+        qdd: free + m_inv_ft * lambda_k,
+        lambda,
+        rows: K,
     })
 }
 
@@ -147,20 +183,8 @@ fn schur_solve<const N: usize, const C: usize>(
     for i in k..N {
         schur[(i, i)] = 1.0;
     }
-    let scale = (0..k).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
-    let mut lambda = if constraints.symmetric {
-        schur
-            .cholesky()
-            .filter(|c| {
-                // A pivot far below the matrix's scale is a dependent row.
-                let l = c.l_dirty();
-                (0..k).all(|i| l[(i, i)] * l[(i, i)] > 1e-12 * scale)
-            })
-            .map(|c| c.solve(&rhs))
-    } else {
-        lu_solve(schur, rhs, 1e-12 * scale)
-    }
-    .ok_or(SolveError::DependentConstraints(k))?;
+    let mut lambda = factor_solve(schur, rhs, k, constraints.symmetric)
+        .ok_or(SolveError::DependentConstraints(k))?;
     for i in k..N {
         lambda.row_mut(i).fill(0.0);
     }
@@ -192,7 +216,7 @@ impl<const N: usize> ConstrainedFactor<N> {
         mass_matrix: &SMatrix<f64, N, N>,
         constraints: &ConstraintRows<N>,
     ) -> Result<Self, SolveError> {
-        let chol = mass_matrix.cholesky().ok_or(SolveError::MassMatrix)?;
+        let chol = Cholesky::new(mass_matrix).ok_or(SolveError::MassMatrix)?;
         let m_inv = chol.inverse();
         let k = constraints.len();
         if k == 0 {
@@ -213,6 +237,25 @@ impl<const N: usize> ConstrainedFactor<N> {
     /// `G force`: the response with the rows held (`T x = 0`).
     pub fn response(&self, force: &SVector<f64, N>) -> SVector<f64, N> {
         self.inverse * force
+    }
+}
+
+/// `schur⁻¹ rhs` by Cholesky (`symmetric`) or LU with partial pivoting;
+/// `None` when one of the first `rows` pivots is below 1e-12 of their
+/// diagonal's scale (a dependent row).
+fn factor_solve<const K: usize, const C: usize>(
+    schur: SMatrix<f64, K, K>,
+    rhs: SMatrix<f64, K, C>,
+    rows: usize,
+    symmetric: bool,
+) -> Option<SMatrix<f64, K, C>> {
+    let scale = (0..rows).map(|i| schur[(i, i)].abs()).fold(0.0, f64::max);
+    if symmetric {
+        Cholesky::new(&schur)
+            .filter(|c| (0..rows).all(|i| c.pivot(i) > 1e-12 * scale))
+            .map(|c| c.solve(&rhs))
+    } else {
+        lu_solve(schur, rhs, 1e-12 * scale)
     }
 }
 

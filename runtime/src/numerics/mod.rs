@@ -2,9 +2,11 @@
 //! [`Axis`] and the scenario-file [`Angle`], the orthonormal complements
 //! ([`complement`]) and the two prioritized (lexicographic) least-squares
 //! solves of paper Eq. 7 and 9 ([`priority`]), golden-section search
-//! ([`golden`]). The controller
+//! ([`golden`]), the fixed-size Cholesky factor of the per-step solves
+//! ([`cholesky`]). The controller
 //! ([`crate::control`]) and the pre-landing ([`crate::plan`]) both use them.
 
+pub mod cholesky;
 pub mod complement;
 pub mod golden;
 pub mod priority;

@@ -22,7 +22,7 @@ use crate::sim::dense::Dense;
 use crate::sim::events::{EventValues, event_values_into};
 use crate::sim::flow::{Continuous, Flow};
 use crate::sim::integrator::{ServoSplit, Tableau, ark_step};
-use crate::sim::simulate::{MIN_STEP, SimError};
+use crate::sim::simulate::{JAM_STEP, MIN_STEP, SimError};
 
 use super::simulate::Sim;
 
@@ -77,7 +77,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         g0: &EventValues,
     ) -> Result<(), SimError> {
         let t0 = self.t;
-        let (t1, x1, f1) = loop {
+        let (t1, x1, f1, jam_only) = loop {
             let remaining = stop - t0;
             let t1 = if self.h >= remaining {
                 stop
@@ -87,13 +87,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             } else {
                 t0 + self.h
             };
-            if let Some((x1, f1)) = self.try_step(tableau, split, t1 - t0)? {
-                break (t1, x1, f1);
+            if let Some((x1, f1, jam_only)) = self.try_step(tableau, split, t1 - t0)? {
+                break (t1, x1, f1, jam_only);
             }
         };
         let dense = Dense::new(t0, t1 - t0, (&self.x, &self.flow), (&x1, &f1));
         let mut g1 = std::mem::take(&mut self.scratch[1]);
         self.values_into(&x1, &f1, &mut g1);
+        if jam_only {
+            g1.only_jams_since(g0);
+        }
         if !g0.any_crossed(&g1) {
             self.scratch[1] = g1;
             self.samples_until(&dense, t1)?;
@@ -104,7 +107,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             return self.time_events();
         }
         let clock = Instant::now();
-        let (tau, x, flow) = self.locate_dense(&dense, g0, g1, f1)?;
+        let (tau, x, flow) = self.locate_dense(&dense, g0, g1, f1, jam_only)?;
         self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
         let check = self.energy_check(tau, &x, &flow);
         // The step ends at the event, not at t1: its share of the drift too.
@@ -143,12 +146,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// One step of `h` from the current state: its end and the flow there
     /// if accepted (`self.h` becomes the next step), `None` if refused
     /// (`self.h` smaller). An error when the step cannot be refined further.
+    /// The flag: accepted unrefined because it crosses a jam, so that the
+    /// jam is the only event its dense output may locate (its other event
+    /// values come from an inaccurate step: a crash read off one was once
+    /// reported at 9e23 m/s).
     fn try_step(
         &mut self,
         tableau: &Tableau,
         split: &ServoSplit<N>,
         h: f64,
-    ) -> Result<Option<(Continuous<N>, Flow<N>)>, SimError> {
+    ) -> Result<Option<(Continuous<N>, Flow<N>, bool)>, SimError> {
         let clock = Instant::now();
         let t1 = self.t + h;
         let step = ark_step(
@@ -215,9 +222,15 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         };
         let factor = 0.9 * grow(err, tableau.estimate_order).min(grow(ratio, tableau.order));
         if (err > 1.0 || ratio > 1.0) && err.is_finite() && self.jams(&flow) {
-            // Not refined: the event location ends the step at the jam.
+            if h > JAM_STEP {
+                // Approach the jam on accurate steps ([`JAM_STEP`]).
+                self.summary.rejected_steps += 1;
+                self.h = 0.5 * h;
+                return Ok(None);
+            }
+            // Not refined further: the event location ends the step at the jam.
             self.balance_drift += energy.change;
-            return Ok(Some((step.x, flow)));
+            return Ok(Some((step.x, flow, true)));
         }
         if err > 1.0 || ratio > 1.0 || !err.is_finite() {
             // As for RK4 (`Sim::accurate`): a step this short whose only
@@ -231,7 +244,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             {
                 self.balance_drift += energy.change;
                 self.h = MIN_STEP;
-                return Ok(Some((step.x, flow)));
+                return Ok(Some((step.x, flow, false)));
             }
             if h <= MIN_STEP {
                 return Err(SimError::Accuracy {
@@ -249,7 +262,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         self.h = (h * factor.clamp(0.2, 4.0))
             .min(self.config.step)
             .max(MIN_STEP);
-        Ok(Some((step.x, flow)))
+        Ok(Some((step.x, flow, false)))
     }
 
     /// The step to restart with: 0.01 (1 + |y|)/|f| (y = (q, q̇), f = (q̇, q̈)).
@@ -277,6 +290,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         g0: &EventValues,
         mut g_hi: EventValues,
         f1: Flow<N>,
+        jam_only: bool,
     ) -> Result<(f64, Continuous<N>, Flow<N>), SimError> {
         let tolerance = self.config.event_tolerance;
         let (mut lo, mut hi) = (0.0, dense.h);
@@ -305,6 +319,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
             };
             self.values_into(&x, &f, &mut g);
+            if jam_only {
+                g.only_jams_since(g0);
+            }
             let side = if g0.any_crossed(&g) {
                 (hi, x_hi, f_hi) = (tau, x, f);
                 std::mem::swap(&mut g_hi, &mut g);

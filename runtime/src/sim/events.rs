@@ -151,6 +151,18 @@ impl EventValues {
         self.values.extend_from_slice(&other.values);
     }
 
+    /// Every function but the jams' set back to its value in `before`, so
+    /// that only a jam can cross: what a step accepted unrefined for its
+    /// jam ([`crate::sim::adaptive`]) may locate, its other values being
+    /// read off an inaccurate step.
+    pub fn only_jams_since(&mut self, before: &EventValues) {
+        for ((kind, value, _), (_, b, _)) in self.values.iter_mut().zip(&before.values) {
+            if !matches!(kind, EventKind::Jam(_)) {
+                *value = *b;
+            }
+        }
+    }
+
     /// [`EventValues::crossed`] into a reused buffer.
     pub fn crossed_into(&self, after: &EventValues, out: &mut Vec<EventKind>) {
         debug_assert_eq!(self.values.len(), after.values.len());

@@ -326,11 +326,8 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             if !mode.is_closed_rigid() {
                 continue;
             }
-            let p = self.tips[i];
-            let jac: SMatrix<f64, 2, N> = self.model.point_jacobian(p, q);
-            let position = self.model.point_position(p, q);
+            let (position, jac, jdot) = self.model.point_kinematics(self.tips[i], q, qd);
             let velocity = jac * qd;
-            let jdot = self.model.point_jdot_qd(p, q, qd);
             flow.tips[i].position = position;
             flow.tips[i].velocity = velocity;
             match *mode {

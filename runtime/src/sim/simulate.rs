@@ -86,6 +86,14 @@ pub(super) struct EnergyCheck {
 /// Steps are not halved below this, s.
 pub(super) const MIN_STEP: f64 = 1e-9;
 
+/// The longest step accepted unrefined because it crosses a sliding tip's
+/// jam ([`EventKind::Jam`]), s: a longer one is refined first, since a
+/// step that jumps toward Painlevé's pole has an end state (and so a dense
+/// output) of no use even near its start; a step that is merely
+/// inaccurate can show the jam at its end too (a crash read off one such
+/// step was reported at 9e23 m/s).
+pub(super) const JAM_STEP: f64 = 10.0 * MIN_STEP;
+
 /// Simulates `model` from (q0, q̇0) and reports to `observer`. The summary
 /// is returned in every case; `summary.failure` says why a run stopped
 /// early, and the error is returned beside it.
@@ -342,7 +350,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             share,
             rounding,
         } = self.energy_check(h, x_end, flow_end);
-        if error > share && self.jams(flow_end) {
+        if error > share && h <= JAM_STEP && self.jams(flow_end) {
             // Not refined: the event location ends the step at the jam.
             self.balance_drift += change;
             return Ok(true);

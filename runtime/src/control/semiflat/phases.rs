@@ -316,13 +316,32 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         }
         let mut solution = match &self.config.solver {
             Solver::Paper => solve_update(&self.model, &problem, &self.config)?,
-            Solver::Constrained(options) => crate::control::constrained::solve_update(
-                &self.model,
-                &problem,
-                observation.joints,
-                &self.config,
-                options,
-            )?,
+            Solver::Constrained(options) => {
+                let solve = |problem: &Problem<N>| {
+                    crate::control::constrained::solve_update(
+                        &self.model,
+                        problem,
+                        observation.joints,
+                        &self.config,
+                        options,
+                    )
+                };
+                match solve(&problem) {
+                    Err(SemiFlatError::Qp(why)) if has_slide(problem.contacts) => {
+                        let stuck = slides_as_pivots(problem.contacts);
+                        let mut solution = solve(&Problem {
+                            contacts: &stuck,
+                            ..problem
+                        })?;
+                        if let Some(qp) = &mut solution.record.qp {
+                            qp.warnings
+                                .push(format!("{why}: the sliding tips planned as pivots"));
+                        }
+                        solution
+                    }
+                    other => other?,
+                }
+            }
         };
         solution.record.predicted = predicted.is_some();
         solution.record.phase = phase.name.clone();
@@ -357,6 +376,24 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             .push(solution.record.clone());
         Ok(solution)
     }
+}
+
+fn has_slide(contacts: &[(usize, TipContact)]) -> bool {
+    contacts.iter().any(|(_, c)| *c == TipContact::Slide)
+}
+
+/// `contacts` with every sliding tip planned as a pivot: when no normal
+/// force keeps a sliding tip out of the ground (Painlevé's paradox; the
+/// hard rows have no solution), the simulator jams it into sticking
+/// (`jam_force`, README), and the plan follows it there.
+fn slides_as_pivots(contacts: &[(usize, TipContact)]) -> Vec<(usize, TipContact)> {
+    contacts
+        .iter()
+        .map(|&(p, c)| match c {
+            TipContact::Slide => (p, TipContact::Pivot),
+            other => (p, other),
+        })
+        .collect()
 }
 
 /// A contact as the simulator reports it, as the solve sees it.
