@@ -127,7 +127,8 @@ fn landings(c: &mut Criterion) {
 }
 
 /// The parts of one flow evaluation with both rigid tips pivoting, to split
-/// the cost of a step: dynamics (M̄, d_EOM), tip kinematics, the solve.
+/// the cost of a step: dynamics (M̄, d_EOM), tip kinematics (three calls,
+/// or the one sharing sines and cosines), the solve.
 fn flow_parts(c: &mut Criterion) {
     use catland::models::cat7;
     use catland_runtime::Model;
@@ -151,6 +152,9 @@ fn flow_parts(c: &mut Criterion) {
                 )
             })
         })
+    });
+    group.bench_function("two_tip_kinematics_shared", |b| {
+        b.iter(|| tips.map(|p| m.point_kinematics(p, std::hint::black_box(&q), &qd)))
     });
     let (mass, d) = m.mass_matrix_and_d_eom(&q, &qd);
     let mut rows = ConstraintRows::<8>::empty();

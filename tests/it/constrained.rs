@@ -165,3 +165,67 @@ fn the_reused_factorisation_matches_solve() {
         ));
     }
 }
+
+/// Every row count the solve runs at its own size (1–8 on cat7), with the
+/// force along the row (Cholesky) or tilted from it (LU), against the
+/// whole saddle-point system of Eq. (1) solved densely by LU: q̈ and λ to
+/// 1e-10, and the factorisation's response with the rows held.
+#[test]
+fn every_row_count_matches_the_saddle_point_system() {
+    use nalgebra::{DMatrix, DVector, SMatrix};
+    let m = cat7::Model;
+    let (q, qd) = state(2);
+    let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+    let entry = |i: usize, j: usize| ((i * 13 + j * 7) % 17) as f64 / 17.0 - 0.45;
+    for tilted in [false, true] {
+        for k in 1..=8 {
+            let mut rows = ConstraintRows::<8>::empty();
+            for r in 0..k {
+                let row = SMatrix::<f64, 1, 8>::from_fn(|_, j| entry(r, j) + (r == j) as u8 as f64);
+                let force = if tilted {
+                    row + SMatrix::<f64, 1, 8>::from_fn(|_, j| 0.3 * entry(j, r))
+                } else {
+                    row
+                };
+                rows.push_with_force(&row, &force, 0.1 * r as f64 - 0.2);
+            }
+            let sol = solve(&mm, &d, &rows).unwrap();
+            // [M̄ −Fᵀ; T 0] [q̈; λ] = [d; rhs]
+            let mut kkt = DMatrix::<f64>::zeros(8 + k, 8 + k);
+            let mut b = DVector::<f64>::zeros(8 + k);
+            for i in 0..8 {
+                for j in 0..8 {
+                    kkt[(i, j)] = mm[(i, j)];
+                }
+                b[i] = d[i];
+            }
+            for r in 0..k {
+                for j in 0..8 {
+                    kkt[(j, 8 + r)] = -rows.forces[(r, j)];
+                    kkt[(8 + r, j)] = rows.jacobian[(r, j)];
+                }
+                b[8 + r] = rows.rhs[r];
+            }
+            let x = kkt.lu().solve(&b).expect("regular");
+            let scale = 1.0 + x.amax();
+            for i in 0..8 {
+                assert!(
+                    (sol.qdd[i] - x[i]).abs() < 1e-10 * scale,
+                    "k = {k}, tilted {tilted}"
+                );
+            }
+            for r in 0..k {
+                assert!((sol.lambda[r] - x[8 + r]).abs() < 1e-10 * scale, "k = {k}");
+            }
+            assert!(sol.lambda.rows(k, 8 - k).iter().all(|&l| l == 0.0));
+            // The factorisation's response holds the rows (T x = 0).
+            let g = ConstrainedFactor::new(&mm, &rows).unwrap().response(&d);
+            let held = rows.jacobian * g;
+            let free = mm.cholesky().unwrap().solve(&d).amax();
+            assert!(
+                held.rows(0, k).amax() < 1e-10 * (1.0 + free),
+                "k = {k}: {held}"
+            );
+        }
+    }
+}

@@ -225,10 +225,36 @@ impl<const N: usize> ConstrainedFactor<N> {
         if k > N {
             return Err(SolveError::DependentConstraints(k));
         }
+        // As in `solve`: the common row counts at their own size.
+        macro_rules! at_size {
+            ($($k:literal)*) => {
+                match k {
+                    $($k if $k <= N => return Self::with_rows::<$k>(m_inv, constraints),)*
+                    _ => {}
+                }
+            };
+        }
+        at_size!(1 2 3 4 5 6 7 8);
         let t = &constraints.jacobian;
         let m_inv_ft = m_inv * constraints.forces.transpose();
         let t_m_inv = t * m_inv;
         let y = schur_solve(t * m_inv_ft, t_m_inv, constraints)?;
+        Ok(ConstrainedFactor {
+            inverse: m_inv - m_inv_ft * y,
+        })
+    }
+
+    /// [`ConstrainedFactor::new`] with exactly `K` rows, on K × N blocks.
+    fn with_rows<const K: usize>(
+        m_inv: SMatrix<f64, N, N>,
+        constraints: &ConstraintRows<N>,
+    ) -> Result<Self, SolveError> {
+        let t: SMatrix<f64, K, N> = constraints.jacobian.fixed_rows::<K>(0).into_owned();
+        let f: SMatrix<f64, K, N> = constraints.forces.fixed_rows::<K>(0).into_owned();
+        let m_inv_ft: SMatrix<f64, N, K> = m_inv * f.transpose();
+        let t_m_inv: SMatrix<f64, K, N> = t * m_inv;
+        let y = factor_solve(t * m_inv_ft, t_m_inv, K, constraints.symmetric)
+            .ok_or(SolveError::DependentConstraints(K))?;
         Ok(ConstrainedFactor {
             inverse: m_inv - m_inv_ft * y,
         })

@@ -41,10 +41,14 @@ const MAX_ROUNDS: usize = 4;
 /// In the last round, the least violating assignment is taken when its
 /// relative violation is within this (and recorded as the run's
 /// complementarity residual): rounding, not a missing solution. Measured
-/// case: a sliding rear tip beside a pivoting front one (μ = 0.8, the
+/// cases: a sliding rear tip beside a pivoting front one (μ = 0.8, a
 /// re-levelled 1 m fall with the chest 10° nose up) whose every
 /// assignment misses the strict
-/// [`crate::dynamics::complementarity::TOLERANCE`] by 2–7e-8 for 0.2 ms.
+/// [`crate::dynamics::complementarity::TOLERANCE`] by 2–7e-8 for 0.2 ms;
+/// the drop matrix's 0.3 m, 60°, μ = 0.8 run under the servo hold, 5e-7
+/// (test `drops::a_contact_set_consistent_to_rounding_is_taken`). Taken in
+/// every round instead, it ends two drop-matrix runs later with no
+/// consistent set at all (violations 0.12 and 0.17).
 const ROUNDING_VIOLATION: f64 = 1e-6;
 
 /// A limit row of the acceleration problem: which joint, and what holds it.
