@@ -6,7 +6,7 @@
 //! `.ci/run` (`cargo test --release --test it drops:: -- --ignored`); the
 //! default test run takes two heights of it.
 
-use catland::experiment::drops::{DropResult, matrix, run, run_all, table};
+use catland::experiment::drops::{DropCase, DropResult, matrix, run, run_all, table};
 
 fn check(results: &[DropResult]) {
     let failed: Vec<DropResult> = results
@@ -61,19 +61,16 @@ fn the_whole_drop_matrix_completes_or_crashes() {
 /// one stop reaching such an instant, the test needs another case.)
 #[test]
 fn a_contact_set_consistent_to_rounding_is_taken() {
-    let case = matrix("Constraint")
-        .into_iter()
-        .find(|c| {
-            (
-                c.height,
-                c.ground,
-                c.controller,
-                c.posture,
-                c.inclination,
-                c.friction,
-            ) == (0.3, "rigid", "hold", "paper", 60.0, "Coulomb(0.8)")
-        })
-        .expect("the case is in the matrix");
+    let case = DropCase {
+        height: 0.3,
+        ground: "rigid",
+        controller: "hold",
+        posture: "paper",
+        inclination: 60.0,
+        friction: "Coulomb(0.8)",
+        speed_limit: "Constraint",
+    };
+    assert!(matrix("Constraint").contains(&case), "a case of the matrix");
     let r = run(&case);
     assert!(r.acceptable() && r.outcome == "completed", "{r:?}");
     let residual = r.max_complementarity_residual;
