@@ -218,13 +218,24 @@ fn every_row_count_matches_the_saddle_point_system() {
                 assert!((sol.lambda[r] - x[8 + r]).abs() < 1e-10 * scale, "k = {k}");
             }
             assert!(sol.lambda.rows(k, 8 - k).iter().all(|&l| l == 0.0));
-            // The factorisation's response holds the rows (T x = 0).
+            // The factorisation's response is the solve with the rows held
+            // (T x = 0).
             let g = ConstrainedFactor::new(&mm, &rows).unwrap().response(&d);
-            let held = rows.jacobian * g;
-            let free = mm.cholesky().unwrap().solve(&d).amax();
+            let mut held = ConstraintRows::<8>::empty();
+            for r in 0..k {
+                held.push_with_force(
+                    &rows.jacobian.row(r).into_owned(),
+                    &rows.forces.row(r).into_owned(),
+                    0.0,
+                );
+            }
+            let want = solve(&mm, &d, &held).unwrap().qdd;
+            // G is formed as M̄⁻¹ minus a projection: its rounding scales
+            // with M̄⁻¹ d, not with the (small) held response.
+            let free = solve(&mm, &d, &ConstraintRows::empty()).unwrap().qdd;
             assert!(
-                held.rows(0, k).amax() < 1e-10 * (1.0 + free),
-                "k = {k}: {held}"
+                (g - want).amax() < 1e-10 * (1.0 + free.amax()),
+                "k = {k}: {g} {want}"
             );
         }
     }

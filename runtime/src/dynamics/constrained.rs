@@ -102,8 +102,9 @@ pub struct ConstrainedAcceleration<const N: usize> {
 /// Solves paper Eq. (1) for q̈ and λ: `M̄ q̈ = forces + Fᵀ λ`, `T q̈ = rhs`.
 /// `forces` is d_EOM + Q_nc.
 ///
-/// Allocation-free: the k ≤ N rows are padded to an N × N block (padding
-/// rows get an identity in the Schur complement and a zero multiplier).
+/// Allocation-free: 1–8 rows run at their own size (K × N blocks); more
+/// (models with N > 8) are padded to an N × N block (padding rows get an
+/// identity in the Schur complement and a zero multiplier).
 /// With F = T the Schur complement T M̄⁻¹ Tᵀ is factored by Cholesky,
 /// otherwise by LU with partial pivoting. More than N rows are always dependent.
 pub fn solve<const N: usize>(

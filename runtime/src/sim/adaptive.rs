@@ -96,6 +96,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         self.values_into(&x1, &f1, &mut g1);
         if jam_only {
             g1.only_jams_since(g0);
+            debug_assert!(g0.any_crossed(&g1), "a jam-only step crosses its jam");
         }
         if !g0.any_crossed(&g1) {
             self.scratch[1] = g1;
@@ -112,7 +113,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let check = self.energy_check(tau, &x, &flow);
         // The step ends at the event, not at t1: its share of the drift too.
         self.balance_drift -= self.energy_check(t1 - t0, &x1, &f1).change;
-        if check.error > check.share && tau > MIN_STEP {
+        // (1.5: a step of MIN_STEP can end a rounding past it, and halving
+        // it would give the same step again.)
+        if check.error > check.share && tau > 1.5 * MIN_STEP {
             // The interpolated event state misses the balance the step
             // met: take a shorter step instead.
             self.summary.rejected_steps += 1;

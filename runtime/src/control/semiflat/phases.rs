@@ -266,17 +266,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             hold_posture: false,
         };
         let phase = self.phases.get(self.current).unwrap_or(&empty);
-        let closed = |p: &usize| {
-            contacts
-                .iter()
-                .any(|(c, m)| c == p && *m == TipContact::Pivot)
-        };
-        let held: Vec<usize> = phase
-            .hold
-            .iter()
-            .filter(|(_, tips)| tips.iter().all(closed))
-            .map(|(j, _)| *j)
-            .collect();
+        let held = held_joints(phase, &contacts);
         let deformable = match &self.ground {
             PlannedGround::Deformable(g) => Some(g as &dyn Compliant),
             PlannedGround::Rigid { .. } => None,
@@ -327,10 +317,12 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                     )
                 };
                 match solve(&problem) {
-                    Err(SemiFlatError::Qp(why)) if has_slide(problem.contacts) => {
+                    Err(SemiFlatError::NoPlan(why)) if has_slide(problem.contacts) => {
                         let stuck = slides_as_pivots(problem.contacts);
+                        let held = held_joints(phase, &stuck);
                         let mut solution = solve(&Problem {
                             contacts: &stuck,
+                            held: &held,
                             ..problem
                         })?;
                         if let Some(qp) = &mut solution.record.qp {
@@ -376,6 +368,21 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             .push(solution.record.clone());
         Ok(solution)
     }
+}
+
+/// The phase's held joints whose tips are all pivots in `contacts`.
+fn held_joints(phase: &Phase, contacts: &[(usize, TipContact)]) -> Vec<usize> {
+    let closed = |p: &usize| {
+        contacts
+            .iter()
+            .any(|(c, m)| c == p && *m == TipContact::Pivot)
+    };
+    phase
+        .hold
+        .iter()
+        .filter(|(_, tips)| tips.iter().all(closed))
+        .map(|(j, _)| *j)
+        .collect()
 }
 
 fn has_slide(contacts: &[(usize, TipContact)]) -> bool {

@@ -26,6 +26,10 @@ pub enum SemiFlatError {
     Delay(f64),
     #[error("constrained solve: {0}")]
     Qp(String),
+    /// The constrained solve's hard rows have no solution (the QP's
+    /// `NoSolution`).
+    #[error("constrained solve: {0}")]
+    NoPlan(String),
 }
 
 /// The state and contacts of one update.

@@ -191,7 +191,10 @@ pub fn solve_update<M: Model<N>, const N: usize>(
         max_iterations: options.max_iterations,
         level_regularization: 1e-8,
     };
-    let solved = qp::solve(&program, &settings).map_err(|e| SemiFlatError::Qp(e.to_string()))?;
+    let solved = qp::solve(&program, &settings).map_err(|e| match e {
+        qp::QpError::NoSolution(_) => SemiFlatError::NoPlan(e.to_string()),
+        _ => SemiFlatError::Qp(e.to_string()),
+    })?;
     let mut x = solved.x.component_mul(d);
     if !solved.exact {
         project(
