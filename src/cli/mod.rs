@@ -103,7 +103,7 @@ enum Command {
     /// grounds × {Hold, Passive} × 3 postures × 5 inclinations × 3 friction
     /// coefficients, in parallel; writes drops.txt and drops.json. Exits
     /// non-zero if any run fails (chatter, solver error, non-finite state)
-    /// or its energy balance misses 1e-6 of its initial energy.
+    /// or its energy balance misses 1e-6 of its initial energy, or a joint passes a stop by more than 1e-6 rad.
     Drops {
         /// Only these fall heights, m (default: 0.01,0.02,0.05,0.1,0.3,1,2,5).
         #[arg(long, value_delimiter = ',')]

@@ -49,13 +49,16 @@ pub struct DropResult {
     pub max_complementarity_residual: f64,
     /// |energy balance residual| / initial energy.
     pub energy_residual: f64,
+    /// Largest angle a joint was past a stop, rad.
+    pub max_stop_violation: f64,
     pub wall_time: f64,
 }
 
 impl DropResult {
-    /// Completed or crashed, with a closed energy balance.
+    /// Completed or crashed, with a closed energy balance and stops that
+    /// held (≤ 1e-6 rad).
     pub fn acceptable(&self) -> bool {
-        self.outcome != "failed" && self.energy_residual <= 1e-6
+        self.outcome != "failed" && self.energy_residual <= 1e-6 && self.max_stop_violation <= 1e-6
     }
 }
 
@@ -180,20 +183,33 @@ impl Observer for Counter {
 /// Runs one case.
 pub fn run(case: &DropCase) -> DropResult {
     let text = scenario_text(case);
-    let result = |outcome, detail, duration, events, impacts, residual, energy, wall| DropResult {
-        case: case.clone(),
-        outcome,
-        detail,
-        duration,
-        events,
-        impacts,
-        max_complementarity_residual: residual,
-        energy_residual: energy,
-        wall_time: wall,
-    };
+    let result =
+        |outcome, detail, duration, events, impacts, residual, (energy, stop), wall| DropResult {
+            case: case.clone(),
+            outcome,
+            detail,
+            duration,
+            events,
+            impacts,
+            max_complementarity_residual: residual,
+            energy_residual: energy,
+            max_stop_violation: stop,
+            wall_time: wall,
+        };
     let mut scenario = match Scenario::parse(&text, "drop matrix", "drop", Path::new(".")) {
         Ok(s) => s,
-        Err(e) => return result("failed", Some(e.to_string()), 0.0, 0, 0, 0.0, 0.0, 0.0),
+        Err(e) => {
+            return result(
+                "failed",
+                Some(e.to_string()),
+                0.0,
+                0,
+                0,
+                0.0,
+                (0.0, 0.0),
+                0.0,
+            );
+        }
     };
     let mut counter = Counter::default();
     let (summary, error) = scenario.run(&mut counter);
@@ -211,7 +227,10 @@ pub fn run(case: &DropCase) -> DropResult {
         counter.events,
         counter.impacts,
         summary.max_complementarity_residual,
-        if finite { energy } else { f64::INFINITY },
+        (
+            if finite { energy } else { f64::INFINITY },
+            summary.max_stop_violation,
+        ),
         summary.wall_time,
     )
 }
@@ -224,7 +243,7 @@ pub fn run_all(cases: &[DropCase]) -> Vec<DropResult> {
 /// The table a terminal shows: one line per run.
 pub fn table(results: &[DropResult]) -> String {
     let mut text = format!(
-        "{:>5} {:<10} {:<7} {:<10} {:>5} {:<12} {:<9} {:>6} {:>8} {:>10} {:>10}  detail\n",
+        "{:>5} {:<10} {:<7} {:<10} {:>5} {:<12} {:<9} {:>6} {:>8} {:>10} {:>10} {:>10}  detail\n",
         "H (m)",
         "ground",
         "ctrl",
@@ -235,12 +254,13 @@ pub fn table(results: &[DropResult]) -> String {
         "events",
         "t (s)",
         "compl.",
-        "energy"
+        "energy",
+        "stop (rad)"
     );
     for r in results {
         let c = &r.case;
         text += &format!(
-            "{:>5} {:<10} {:<7} {:<10} {:>5} {:<12} {:<9} {:>6} {:>8.3} {:>10.1e} {:>10.1e}  {}\n",
+            "{:>5} {:<10} {:<7} {:<10} {:>5} {:<12} {:<9} {:>6} {:>8.3} {:>10.1e} {:>10.1e} {:>10.1e}  {}\n",
             c.height,
             c.ground,
             c.controller,
@@ -252,6 +272,7 @@ pub fn table(results: &[DropResult]) -> String {
             r.duration,
             r.max_complementarity_residual,
             r.energy_residual,
+            r.max_stop_violation,
             r.detail.as_deref().unwrap_or("")
         );
     }
@@ -263,13 +284,14 @@ pub fn totals(results: &[DropResult]) -> String {
     let count = |o: &str| results.iter().filter(|r| r.outcome == o).count();
     let worst = |f: &dyn Fn(&DropResult) -> f64| results.iter().map(f).fold(0.0, f64::max);
     format!(
-        "{} runs: {} completed, {} crashed, {} failed; largest complementarity residual {:.1e}, largest relative energy residual {:.1e}, most events {}",
+        "{} runs: {} completed, {} crashed, {} failed; largest complementarity residual {:.1e}, largest relative energy residual {:.1e}, largest stop violation {:.1e} rad, most events {}",
         results.len(),
         count("completed"),
         count("crashed"),
         count("failed"),
         worst(&|r| r.max_complementarity_residual),
         worst(&|r| r.energy_residual),
+        worst(&|r| r.max_stop_violation),
         results.iter().map(|r| r.events).max().unwrap_or(0)
     )
 }

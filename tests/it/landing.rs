@@ -31,6 +31,14 @@ fn outcome(mut s: Scenario) -> Outcome {
     }
     let relative = summary.energy_balance_residual.abs() / summary.energy_start;
     assert!(relative < 1e-6, "balance {relative:e}");
+    // The stops hold: before their events were `Entering`, a front knee
+    // released a rounding past its stop sank 1.5e-3 rad past it unnoticed
+    // in the 0.1 m landing (0.012 rad under a held posture).
+    assert!(
+        summary.max_stop_violation < 1e-6,
+        "a joint {:e} rad past its stop",
+        summary.max_stop_violation
+    );
     summary.outcome
 }
 
@@ -143,9 +151,9 @@ fn searched_inclination(h: f64) -> f64 {
 }
 
 /// The chest 10° off the searched inclination, the legs re-levelled for
-/// it: lands from 0.05–0.25 m nose up or down and from 0.5 m nose down,
-/// each settled within 0.5 s. (0.5 m nose up settles late and is not
-/// robust: see the ignored test below.)
+/// it: lands from 0.05–0.25 m and from 1 m nose up or down, and from 0.5 m
+/// nose down, each settled within 0.5 s. (0.5 m nose up does not settle
+/// in 1.5 s: see the ignored test below.)
 #[test]
 fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
     for (h, signs) in [
@@ -153,6 +161,7 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
         (0.1, &[-1.0, 1.0]),
         (0.25, &[-1.0, 1.0]),
         (0.5, &[-1.0]),
+        (1.0, &[-1.0, 1.0]),
     ] {
         let free = searched_inclination(h);
         for sign in signs {
@@ -169,32 +178,44 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
     }
 }
 
+/// The whole searched contact state turned 10° nose up about the COM (the
+/// rear pair touches first, nothing re-levelled): lands from 0.05–0.5 m
+/// within 0.5 s. Under the earlier rest goals from the first touch it
+/// landed only from 0.05 m.
+#[test]
+fn turned_10_degrees_nose_up_it_lands_up_to_half_a_metre() {
+    for h in [0.05, 0.1, 0.25, 0.5] {
+        let s = scenario(height(h), "paper_rigid");
+        match outcome(turned(&s, 10.0)) {
+            Outcome::Landed { settle_time, .. } => {
+                assert!(settle_time < 0.5, "H = {h} m: {settle_time}")
+            }
+            other => panic!("H = {h} m: {other:?}"),
+        }
+    }
+}
+
 /// Issue 10's robustness requirement, not met yet (README, "How the cat
 /// lands", robustness):
-/// - with the legs re-levelled, 0.5 m nose up lands late (0.63 s in this
-///   build) and 1 m either way does not land: the cat lands on both feet
-///   but sinks over the next second (rate goals restore no position, and
-///   the servos' stiffness is below the stance's gravitational one) or,
-///   at 1 m nose down, balances on the front foot alone until the waist
-///   folds to its stop; whether it crashes changes with the rounding of
-///   the solve (chaotic);
-/// - with the whole searched contact state turned 10° about the COM (one
-///   pair touches first, nothing re-levelled), −10° crashes on the nose
-///   from 0.1 m up (0.05 m does not settle) and +10° crashes from 0.1 m
-///   up.
+/// - with the legs re-levelled, 0.5 m nose up does not settle within the
+///   1.5 s of the run;
+/// - with the whole searched contact state turned 10° about the COM, nose
+///   down crashes on the nose from every height (the front foot touches
+///   first 1.3 cm ahead of the COM, and the COM's forward speed after the
+///   impact puts its capture point beyond the foot: the cat tips over the
+///   front foot whatever the joints do, unless it steps), and nose up
+///   crashes on the nose from 1 m.
 ///
 /// Run it with `cargo test --release --test it landing:: -- --ignored`.
 #[test]
-#[ignore = "issue 10 open: 1 m with the chest 10° off, and the unlevelled touchdown, do not land yet"]
+#[ignore = "issue 10 open: a touchdown turned 10° nose down, and 0.5 m re-levelled nose up, do not land yet"]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
-    for (h, degrees) in [(0.5, 10.0), (1.0, -10.0), (1.0, 10.0)] {
-        let theta = searched_inclination(h) + f64::to_radians(degrees);
-        let outcome = outcome(relevelled(h, theta));
-        assert!(
-            matches!(outcome, Outcome::Landed { .. }),
-            "re-levelled, H = {h} m, {degrees}°: {outcome:?}"
-        );
-    }
+    let theta = searched_inclination(0.5) + f64::to_radians(10.0);
+    let outcome_relevelled = outcome(relevelled(0.5, theta));
+    assert!(
+        matches!(outcome_relevelled, Outcome::Landed { .. }),
+        "re-levelled, H = 0.5 m, 10°: {outcome_relevelled:?}"
+    );
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
         let s = scenario(height(h), "paper_rigid");
         for degrees in [-10.0, 10.0] {
@@ -270,6 +291,30 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     assert!(fast_before, "the COM was fast at touchdown");
 }
 
+/// The rest goals `paper_rigid.ron` shipped before the hold-then-stand
+/// controller (chest, COM and hip still from the first touch, every joint
+/// still): the controller the simulator cases below were found under.
+const REST_GOALS: &str = r#"    controller: SemiFlat(
+        phases: [
+            (
+                name: "land",
+                goals: [
+                    (when: OnGround, name: "chest still", quantity: BodyAngle(body: "chest"), target: 0.0, law: Rate(ts: Some(0.05))),
+                    (when: OnGround, name: "COM x still", quantity: Com(axis: X), target: 0.0, law: Rate(ts: Some(0.05))),
+                    (when: OnGround, name: "COM y still", quantity: Com(axis: Y), target: 0.0, law: Rate(ts: Some(0.05))),
+                    (when: OnGround, name: "hip still", quantity: BodyAngle(body: "hip"), target: 0.0, law: Rate(ts: Some(0.05))),
+                    (name: "qw still", quantity: Joint(joint: "qw"), target: 0.0, law: Rate(ts: Some(0.03))),
+                    (name: "qft still", quantity: Joint(joint: "qft"), target: 0.0, law: Rate(ts: Some(0.03))),
+                    (name: "qfs still", quantity: Joint(joint: "qfs"), target: 0.0, law: Rate(ts: Some(0.03))),
+                    (name: "qbt still", quantity: Joint(joint: "qbt"), target: 0.0, law: Rate(ts: Some(0.03))),
+                    (name: "qbs still", quantity: Joint(joint: "qbs"), target: 0.0, law: Rate(ts: Some(0.03))),
+                ],
+                stop_below_com_speed: 0.02, // m/s (paper: 0.05–0.1; ours lower: the goals already hold)
+            ),
+        ],
+    ),
+"#;
+
 /// A Painlevé jam during a landing is handled, not a failure: the searched
 /// 0.1 m contact state turned 10° nose down lands the front pair first and
 /// the rear tip then slides, with the front shank at its speed limit, into
@@ -280,7 +325,8 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
 /// adaptive default's steps take this chaotic run past the point).
 #[test]
 fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
-    let mut s = turned(&scenario(height(0.1), "paper_rigid"), -10.0);
+    let rest = |t: String| with_controller(&height(0.1)(t), REST_GOALS);
+    let mut s = turned(&scenario(rest, "paper_rigid"), -10.0);
     s.config.method = catland_runtime::sim::simulate::Method::Rk4;
     s.config.step = 5e-5;
     let mut rec = Recorder::default();
@@ -306,9 +352,15 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
 /// used to stop there: "clarabel ended PrimalInfeasible"). The plan then
 /// treats the sliding tip as the pivot the simulator's jam makes of it,
 /// records why, and the run goes on to its outcome with the balance closed.
+/// Since the stops hold (`Entering`), this run no longer reaches that
+/// point, and no run of 600 searched (turned −12° … +12° at 0.05–1 m
+/// under the shipped controller, the earlier rest goals and three goal
+/// sets we tried) does: the retry has no case in this build.
 #[test]
+#[ignore = "no run reaches an infeasible plan in this build (README, The plan at a Painlevé slide)"]
 fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
-    let mut s = turned(&scenario(height(0.05), "paper_rigid"), 2.0);
+    let rest = |t: String| with_controller(&height(0.05)(t), REST_GOALS);
+    let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
     let (summary, error) = s.run(&mut Recorder::default());
     assert!(
         !matches!(summary.outcome, Outcome::Failed { .. }),
@@ -326,5 +378,44 @@ fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
     assert!(
         replanned,
         "no infeasible slide: the case no longer reaches the Painlevé point"
+    );
+}
+/// `text` with its controller block replaced by `controller`.
+fn with_controller(text: &str, controller: &str) -> String {
+    let start = text
+        .find("    controller: SemiFlat(")
+        .expect("a semi-flat controller");
+    let end = text.find("    duration:").expect("a duration after it");
+    format!("{}{controller}{}", &text[..start], &text[end..])
+}
+
+/// A Painlevé case that no round of impacts resolves is released into its
+/// impact, not the end of the run. The searched 1 m contact state turned
+/// 9° nose down under [`REST_GOALS`] slides the front tip into states
+/// where every assignment of the acceleration problem fails in every
+/// round and the cone-bound impact of each round releases the tip (such a
+/// state used to stop the run: "no consistent contact and limit set after
+/// 4 rounds", in runs we tried with other goal sets, violations 5e-6 …
+/// 1.8e-2). The last round takes the release, whose free motion drives the
+/// tip into the ground, and its touchdown's impact resolves the case at
+/// the velocity level (the `painleve_release` event); the run goes on to
+/// its outcome with the balance closed. (A chaotic run: a rounding change
+/// may move the case; the last assertion then says so.)
+#[test]
+fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
+    let rest = |t: String| with_controller(&height(1.0)(t), REST_GOALS);
+    let mut s = turned(&scenario(rest, "paper_rigid"), -9.0);
+    let mut rec = Recorder::default();
+    let (summary, error) = s.run(&mut rec);
+    assert!(
+        !matches!(summary.outcome, Outcome::Failed { .. }),
+        "{:?} {error:?}",
+        summary.outcome
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "balance {relative:e}");
+    assert!(
+        rec.events.iter().any(|e| e.kind == "painleve_release"),
+        "no release: the case no longer reaches the Painlevé state"
     );
 }

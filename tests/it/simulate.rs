@@ -109,6 +109,11 @@ fn passive_drops_balance_energy_and_rigid_contacts_do_not_drift() {
             }
             assert!(summary.max_drift < 1e-6, "drift {}", summary.max_drift);
             assert!(
+                summary.max_stop_violation < 1e-6,
+                "stop violation {}",
+                summary.max_stop_violation
+            );
+            assert!(
                 summary.max_penetration < 1e-6,
                 "penetration {}",
                 summary.max_penetration

@@ -14,7 +14,10 @@
 //! (Painlevé-type inconsistency) the touching tips get a tangential impact
 //! and the problem is solved again; if it still has no solution the speed
 //! limits' switching constraints yield (the motor model gives way before
-//! the contacts do); a set that still fails is an error naming the rows,
+//! the contacts do); in the last round, the nearest assignment that is
+//! consistent but for rows released into their constraint is taken
+//! ([`released_rows`], a `painleve_release` event: their arrival's impact
+//! resolves the case); a set that still fails is an error naming the rows,
 //! never a loop. Each failed round is a `painleve` event. The deformable ground's
 //! switches (anchor, leave, slip, stick) are explicit mode changes
 //! done in [`Sim::handle`] before settling.
@@ -50,6 +53,34 @@ const MAX_ROUNDS: usize = 4;
 /// every round instead, it ends two drop-matrix runs later with no
 /// consistent set at all (violations 0.12 and 0.17).
 const ROUNDING_VIOLATION: f64 = 1e-6;
+
+/// The rows a [`Problem::solve_releasing`] solution releases into their
+/// constraint (separated tips and inactive limits with w < 0): in a
+/// Painlevé case no assignment fits, and the last round takes the nearest
+/// one that is consistent but for such rows, so that they arrive and their
+/// impact (paper Eq. 3, inside the cone) resolves the case at the velocity
+/// level, as time-stepping schemes do (Stewart, SIAM Review 2000) (ours).
+/// Measured: landings under goal sets we tried, a front tip sliding under
+/// λ_n ≈ 20 N whose every assignment failed by 5e-6 … 1.8e-2 in every
+/// round (test
+/// `landing::a_painleve_case_no_round_resolves_is_released_into_its_impact`),
+/// and a drop-matrix run whose front knee's stop would have to pull
+/// (7e-3), each resolved by one release.
+fn released_rows(s: &Solution) -> Vec<Row> {
+    let tips = s
+        .contacts
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.status == ContactStatus::Separated && c.normal_value < 0.0)
+        .map(|(k, _)| Row::ContactNormal(k));
+    let limits = s
+        .limits
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| !l.active && l.value < 0.0)
+        .map(|(k, _)| Row::Limit(k));
+    tips.chain(limits).collect()
+}
 
 /// A limit row of the acceleration problem: which joint, and what holds it.
 #[derive(Clone, Copy, Debug)]
@@ -202,7 +233,12 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let speed_limits = round + 2 < MAX_ROUNDS;
             let last = round + 1 == MAX_ROUNDS;
             match self.decide_modes(at_rest, speed_limits, last) {
-                Ok(()) => {
+                Ok(released) => {
+                    if let Some(rows) = released {
+                        let mut values = BTreeMap::new();
+                        values.insert("round", round as f64);
+                        self.emit("painleve_release", rows, values, None)?;
+                    }
                     self.refresh()?;
                     return self.announce(&before, &announced);
                 }
@@ -280,13 +316,15 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
 
     /// The acceleration-level complementarity problem over the touching
     /// rigid tips and the joints at their limits; sets the modes from its
-    /// solution. On failure, the error and the names of the failing rows.
+    /// solution, and returns the names of the rows it released into their
+    /// constraint when `last_round` had to ([`released_rows`]). On
+    /// failure, the error and the names of the failing rows.
     fn decide_modes(
         &mut self,
         at_rest: &[usize],
         speed_limits: bool,
         last_round: bool,
-    ) -> Result<(), Box<(Inconsistent, String)>> {
+    ) -> Result<Option<String>, Box<(Inconsistent, String)>> {
         let Stabilization {
             velocity_gain: kv,
             position_gain: kp,
@@ -401,6 +439,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             limits: rows,
             bilateral: Vec::new(),
         };
+        let mut released = None;
         let solution = match problem.solve(&guess) {
             Ok(s) => s,
             Err(Inconsistent {
@@ -411,6 +450,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 residual: best.residual.max(violation),
                 ..*best
             },
+            Err(_) if last_round && let Ok(s) = problem.solve_releasing(&guess) => {
+                released = Some(self.row_names(&released_rows(&s), &tips, &limits));
+                s
+            }
             Err(e) => {
                 let names = self.row_names(&e.rows, &tips, &limits);
                 return Err(Box::new((e, names)));
@@ -419,7 +462,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let s = &mut self.summary;
         s.max_complementarity_residual = s.max_complementarity_residual.max(solution.residual);
         self.set_modes(&solution, &tips, &limits, level);
-        Ok(())
+        Ok(released)
     }
 
     /// The limit that holds joint `j` now, if any: a stop it rests at, or

@@ -338,23 +338,30 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
         let joint = &system.info.joints[j];
         let (q, qd) = (x.q[joint.coordinate], x.qd[joint.coordinate]);
         // A joint not held at a stop can reach one (also while it runs at
-        // its speed limit).
+        // its speed limit). `Entering`: a joint released a rounding past
+        // its stop (λ through zero there) must not pass through it unnoticed
+        // when the load turns (it once sank 0.012 rad past the front knee's
+        // stop, with no event, over a 1.5 s stand).
         if switches.joint_stops && !matches!(mode, JointMode::AtStop { .. }) {
             push(
                 EventKind::StopReached(j, true),
                 joint.upper - q,
-                Crossing::Falling(m.position),
+                Crossing::Entering(m.position),
             );
             push(
                 EventKind::StopReached(j, false),
                 q - joint.lower,
-                Crossing::Falling(m.position),
+                Crossing::Entering(m.position),
             );
         }
         match *mode {
             JointMode::Free => {
                 if switches.speed_limit_constraint {
                     let limit = joint.max_speed;
+                    // `Falling`, not `Entering`: a joint whose speed limit
+                    // yielded in a Painlevé case (`Sim::settle`) runs free
+                    // past it until it is back inside; re-reaching the
+                    // limit at once would undo the yield (a chatter).
                     push(
                         EventKind::SpeedReached(j, true),
                         limit - qd,

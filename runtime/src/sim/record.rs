@@ -178,6 +178,9 @@ pub struct Summary {
     /// Largest depth of a tip below the surface, m (deformation on the
     /// deformable ground).
     pub max_penetration: f64,
+    /// Largest angle a joint is past one of its stops at a step's end, rad
+    /// (0 up to rounding when the stops hold; joint stops on).
+    pub max_stop_violation: f64,
     /// Largest |λx|/λy of a pivot carrying load.
     pub max_friction_ratio: f64,
     /// Largest normal force of a tip, N.

@@ -543,8 +543,16 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         Ok((hi, x_hi, flow_hi, crossed))
     }
 
-    /// Drift, penetration and force extremes after a step.
+    /// Drift, penetration, stop and force extremes after a step.
     pub(super) fn after_step(&mut self) {
+        if self.config.joint_stops {
+            for joint in self.system.info.joints {
+                let q = self.x.q[joint.coordinate];
+                let past = (joint.lower - q).max(q - joint.upper);
+                let s = &mut self.summary;
+                s.max_stop_violation = s.max_stop_violation.max(past);
+            }
+        }
         let level = self.system.surface.map_or(0.0, |s| s.level());
         for (i, mode) in self.modes.contacts.iter().enumerate() {
             let tip = self.flow.tips[i];

@@ -108,7 +108,21 @@ impl Problem {
     /// `guess`. Without a consistent assignment under μ = ∞ (`NoSlip`),
     /// solves again with those contacts slipping freely ([`NO_SLIP_FALLBACK`]).
     pub fn solve(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
-        match self.enumerate(guess) {
+        self.solve_with(guess, false)
+    }
+
+    /// [`Problem::solve`] with the condition `w ≥ 0` of separated contacts
+    /// and inactive limits dropped: the assignment nearest the guess that
+    /// is consistent but for rows released into their constraint (w < 0,
+    /// λ = 0), whose arrival an impact then resolves (ours: the last resort
+    /// of a Painlevé case, README). Releasing everything always qualifies,
+    /// so this fails only on dependent rows.
+    pub fn solve_releasing(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
+        self.solve_with(guess, true)
+    }
+
+    fn solve_with(&self, guess: &Guess, release: bool) -> Result<Solution, Inconsistent> {
+        match self.enumerate(guess, release) {
             Err(e) if self.contacts.iter().any(|c| c.friction == Friction::NoSlip) => {
                 let mut limit = self.clone();
                 for c in &mut limit.contacts {
@@ -116,13 +130,13 @@ impl Problem {
                         c.friction = Friction::Coulomb(NO_SLIP_FALLBACK);
                     }
                 }
-                limit.enumerate(guess).map_err(|_| e)
+                limit.enumerate(guess, release).map_err(|_| e)
             }
             result => result,
         }
     }
 
-    fn enumerate(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
+    fn enumerate(&self, guess: &Guess, release: bool) -> Result<Solution, Inconsistent> {
         let chol = self.mass.clone().cholesky().ok_or(Inconsistent {
             tried: 0,
             rows: Vec::new(),
@@ -181,7 +195,7 @@ impl Problem {
                 .iter()
                 .map(|&i| i == 1)
                 .collect();
-            let Some(trial) = self.trial(&inv, &statuses, &active, scales) else {
+            let Some(trial) = self.trial(&inv, &statuses, &active, scales, release) else {
                 return false;
             };
             if trial.violation <= TOLERANCE {
@@ -228,6 +242,7 @@ impl Problem {
         statuses: &[ContactStatus],
         active: &[bool],
         scales: (f64, f64),
+        release: bool,
     ) -> Option<Trial> {
         let mut closed: Vec<Closed> = Vec::new();
         for (i, (c, status)) in self.contacts.iter().zip(statuses).enumerate() {
@@ -299,7 +314,7 @@ impl Problem {
                 y.axpy(*l, &c.force, 1.0);
             }
         }
-        Some(self.check(y, &lambda, statuses, active, scales))
+        Some(self.check(y, &lambda, statuses, active, scales, release))
     }
 
     /// Every condition of the problem at y with the closed rows' λ.
@@ -310,6 +325,7 @@ impl Problem {
         statuses: &[ContactStatus],
         active: &[bool],
         (scale_w, lambda_floor): (f64, f64),
+        release: bool,
     ) -> Trial {
         let scale_l = lambda.amax().max(lambda_floor);
         let mut next = 0;
@@ -351,6 +367,7 @@ impl Problem {
                 }
             };
             match status {
+                ContactStatus::Separated if release => {}
                 ContactStatus::Separated => {
                     let v = (-w_n).max(0.0) / scale_w;
                     note(v, v, Row::ContactNormal(i))
@@ -395,7 +412,7 @@ impl Problem {
                 let v = (-force).max(0.0) / scale_l;
                 note(v, v, Row::Limit(k));
                 note(0.0, (force * w).abs() / (scale_l * scale_w), Row::Limit(k));
-            } else {
+            } else if !release {
                 let v = (-w).max(0.0) / scale_w;
                 note(v, v, Row::Limit(k));
             }
