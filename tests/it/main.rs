@@ -6,6 +6,7 @@ mod common;
 
 mod cli;
 mod cli_contact;
+mod complementarity;
 mod constrained;
 mod constrained_solve;
 mod controller;
