@@ -51,6 +51,8 @@ pub struct DropResult {
     pub energy_residual: f64,
     /// Largest angle a joint was past a stop, rad.
     pub max_stop_violation: f64,
+    /// Painlevé cases resolved by a release (`painleve_release` events).
+    pub painleve_releases: usize,
     pub wall_time: f64,
 }
 
@@ -183,32 +185,22 @@ impl Observer for Counter {
 /// Runs one case.
 pub fn run(case: &DropCase) -> DropResult {
     let text = scenario_text(case);
-    let result =
-        |outcome, detail, duration, events, impacts, residual, (energy, stop), wall| DropResult {
-            case: case.clone(),
-            outcome,
-            detail,
-            duration,
-            events,
-            impacts,
-            max_complementarity_residual: residual,
-            energy_residual: energy,
-            max_stop_violation: stop,
-            wall_time: wall,
-        };
     let mut scenario = match Scenario::parse(&text, "drop matrix", "drop", Path::new(".")) {
         Ok(s) => s,
         Err(e) => {
-            return result(
-                "failed",
-                Some(e.to_string()),
-                0.0,
-                0,
-                0,
-                0.0,
-                (0.0, 0.0),
-                0.0,
-            );
+            return DropResult {
+                case: case.clone(),
+                outcome: "failed",
+                detail: Some(e.to_string()),
+                duration: 0.0,
+                events: 0,
+                impacts: 0,
+                max_complementarity_residual: 0.0,
+                energy_residual: 0.0,
+                max_stop_violation: 0.0,
+                painleve_releases: 0,
+                wall_time: 0.0,
+            };
         }
     };
     let mut counter = Counter::default();
@@ -220,19 +212,19 @@ pub fn run(case: &DropCase) -> DropResult {
         (Some(e), false) => ("failed", Some(e.to_string())),
     };
     let finite = summary.energy_end.is_finite() && energy.is_finite();
-    result(
-        if finite { outcome } else { "failed" },
+    DropResult {
+        case: case.clone(),
+        outcome: if finite { outcome } else { "failed" },
         detail,
-        summary.duration,
-        counter.events,
-        counter.impacts,
-        summary.max_complementarity_residual,
-        (
-            if finite { energy } else { f64::INFINITY },
-            summary.max_stop_violation,
-        ),
-        summary.wall_time,
-    )
+        duration: summary.duration,
+        events: counter.events,
+        impacts: counter.impacts,
+        max_complementarity_residual: summary.max_complementarity_residual,
+        energy_residual: if finite { energy } else { f64::INFINITY },
+        max_stop_violation: summary.max_stop_violation,
+        painleve_releases: summary.painleve_releases,
+        wall_time: summary.wall_time,
+    }
 }
 
 /// Runs every case in parallel.
@@ -284,7 +276,7 @@ pub fn totals(results: &[DropResult]) -> String {
     let count = |o: &str| results.iter().filter(|r| r.outcome == o).count();
     let worst = |f: &dyn Fn(&DropResult) -> f64| results.iter().map(f).fold(0.0, f64::max);
     format!(
-        "{} runs: {} completed, {} crashed, {} failed; largest complementarity residual {:.1e}, largest relative energy residual {:.1e}, largest stop violation {:.1e} rad, most events {}",
+        "{} runs: {} completed, {} crashed, {} failed; largest complementarity residual {:.1e}, largest relative energy residual {:.1e}, largest stop violation {:.1e} rad, Painlevé releases {} (in {} runs), most events {}",
         results.len(),
         count("completed"),
         count("crashed"),
@@ -292,6 +284,8 @@ pub fn totals(results: &[DropResult]) -> String {
         worst(&|r| r.max_complementarity_residual),
         worst(&|r| r.energy_residual),
         worst(&|r| r.max_stop_violation),
+        results.iter().map(|r| r.painleve_releases).sum::<usize>(),
+        results.iter().filter(|r| r.painleve_releases > 0).count(),
         results.iter().map(|r| r.events).max().unwrap_or(0)
     )
 }

@@ -1,6 +1,7 @@
 //! The main job's landing (`scenarios/paper_rigid.ron`: both pairs at once
-//! after the posture search, the constrained semi-flat solve with rest
-//! goals) lands on rigid ground from every height up to 5 m, and still
+//! after the posture search, the servos holding the posture through the
+//! bounce, then the constrained semi-flat solve stopping the joints) lands
+//! on rigid ground from every height up to 5 m, and still
 //! with less friction and with a horizontal velocity at contact; the
 //! paper's rear-first order crashes (README, "How the cat lands"). On the
 //! deformable ground (`scenarios/paper_deformable.ron`) it lands up to the
@@ -13,6 +14,7 @@ use catland::experiment::sweep;
 use catland::scenario::{InitialSpec, Scenario};
 use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::Recorder;
+use catland_runtime::sim::simulate::SimError;
 
 fn scenario(edit: impl Fn(String) -> String, name: &str) -> Scenario {
     let text = edit(std::fs::read_to_string(format!("scenarios/{name}.ron")).unwrap());
@@ -153,7 +155,9 @@ fn searched_inclination(h: f64) -> f64 {
 /// The chest 10° off the searched inclination, the legs re-levelled for
 /// it: lands from 0.05–0.25 m and from 1 m nose up or down, and from 0.5 m
 /// nose down, each settled within 0.5 s. (0.5 m nose up does not settle
-/// in 1.5 s: see the ignored test below.)
+/// in 1.5 s: see the ignored test below. Neighbouring angles differ — in
+/// the README's scan 1 m +6° does not settle — so a rounding change can
+/// move a case: these are measured outcomes, not a guarantee.)
 #[test]
 fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
     for (h, signs) in [
@@ -181,7 +185,8 @@ fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
 /// The whole searched contact state turned 10° nose up about the COM (the
 /// rear pair touches first, nothing re-levelled): lands from 0.05–0.5 m
 /// within 0.5 s. Under the earlier rest goals from the first touch it
-/// landed only from 0.05 m.
+/// landed only from 0.05 m. (Measured outcomes: in the README's scan the
+/// turned runs land from −6° to +12° at these heights but 0.5 m −6°.)
 #[test]
 fn turned_10_degrees_nose_up_it_lands_up_to_half_a_metre() {
     for h in [0.05, 0.1, 0.25, 0.5] {
@@ -417,5 +422,29 @@ fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
     assert!(
         rec.events.iter().any(|e| e.kind == "painleve_release"),
         "no release: the case no longer reaches the Painlevé state"
+    );
+}
+
+/// A step that cannot meet its error estimate even at the shortest step
+/// says so, rather than blaming the energy balance: the searched 0.1 m
+/// contact state turned 2° nose up under [`REST_GOALS`] reaches a switch
+/// no event locates at 0.1376 s, where the estimate stays 6.7× the
+/// tolerance at 1 ns (the message used to read "the energy balance
+/// residual 7.0e-12 J exceeds the tolerance 2.2e-11 J"). Accepting such a
+/// step as the energy-only case is accepted was tried: the balance then
+/// misses by 8.9e-6 J one step later. (A chaotic run: a rounding change
+/// may move it past the switch; the assertion then says so.)
+#[test]
+fn a_step_that_misses_its_error_estimate_at_the_shortest_step_says_so() {
+    let rest = |t: String| with_controller(&height(0.1)(t), REST_GOALS);
+    let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
+    let (_, error) = s.run(&mut Recorder::default());
+    let Some(e @ SimError::LocalError { .. }) = error else {
+        panic!("the case no longer reaches the switch: {error:?}");
+    };
+    let text = e.to_string();
+    assert!(
+        text.contains("local error estimate") && !text.contains("energy balance"),
+        "{text}"
     );
 }

@@ -16,9 +16,11 @@
 //! limits' switching constraints yield (the motor model gives way before
 //! the contacts do); in the last round, the nearest assignment that is
 //! consistent but for rows released into their constraint is taken
-//! ([`released_rows`], a `painleve_release` event: their arrival's impact
-//! resolves the case); a set that still fails is an error naming the rows,
-//! never a loop. Each failed round is a `painleve` event. The deformable ground's
+//! ([`released_rows`], a `painleve_release` event counted in the
+//! summary's `painleve_releases`: their arrival's impact resolves the
+//! case); releasing every row qualifies unless a contact is held, so the
+//! error naming the rows (never a loop) is left for held contacts and
+//! dependent rows. Each failed round is a `painleve` event. The deformable ground's
 //! switches (anchor, leave, slip, stick) are explicit mode changes
 //! done in [`Sim::handle`] before settling.
 
@@ -235,6 +237,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             match self.decide_modes(at_rest, speed_limits, last) {
                 Ok(released) => {
                     if let Some(rows) = released {
+                        self.summary.painleve_releases += 1;
                         let mut values = BTreeMap::new();
                         values.insert("round", round as f64);
                         self.emit("painleve_release", rows, values, None)?;
@@ -450,13 +453,14 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 residual: best.residual.max(violation),
                 ..*best
             },
-            Err(_) if last_round && let Ok(s) = problem.solve_releasing(&guess) => {
+            Err(e) => {
+                let release = last_round.then(|| problem.solve_releasing(&guess).ok());
+                let Some(Some(s)) = release else {
+                    let names = self.row_names(&e.rows, &tips, &limits);
+                    return Err(Box::new((e, names)));
+                };
                 released = Some(self.row_names(&released_rows(&s), &tips, &limits));
                 s
-            }
-            Err(e) => {
-                let names = self.row_names(&e.rows, &tips, &limits);
-                return Err(Box::new((e, names)));
             }
         };
         let s = &mut self.summary;

@@ -239,7 +239,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // As for RK4 (`Sim::accurate`): a step this short whose only
             // miss is its energy share crosses a kink the event functions
             // do not locate; accepted while the run's whole balance keeps
-            // within half its tolerance.
+            // within half its tolerance. (Accepting a missed error estimate
+            // too was tried: the 0.1 m landing turned 2° under the earlier
+            // rest goals, 6.7× the tolerance at 1 ns, then missed its
+            // balance by 8.9e-6 J a step later.)
             let whole = (self.balance_drift + energy.change).abs();
             if h <= MIN_STEP
                 && err <= 1.0
@@ -249,12 +252,22 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 self.h = MIN_STEP;
                 return Ok(Some((step.x, flow, false)));
             }
+            if h <= MIN_STEP && (err > 1.0 || err.is_nan()) {
+                // The error estimate, not the balance, is what misses (it
+                // used to be reported as an energy residual below its
+                // tolerance).
+                return Err(SimError::LocalError {
+                    t: self.t,
+                    estimate: err,
+                    step: h,
+                });
+            }
             if h <= MIN_STEP {
                 return Err(SimError::Accuracy {
                     t: self.t,
                     residual: energy.error,
                     limit: energy.share,
-                    advice: "the steps cannot be refined further: raise `integrator.tolerance` or `energy_tolerance`, or check the model and scenario",
+                    advice: "the steps cannot be refined further: raise `integrator.energy_tolerance`, or check the model and scenario",
                 });
             }
             self.summary.rejected_steps += 1;

@@ -161,4 +161,8 @@ pub enum SimError {
         limit: f64,
         advice: &'static str,
     },
+    #[error(
+        "at t = {t:.6} s: the local error estimate is {estimate:.3e} times `integrator.tolerance` at the shortest step ({step:.1e} s): the flow is not smooth there (a switch no event locates); check the model and scenario, or raise `integrator.tolerance`"
+    )]
+    LocalError { t: f64, estimate: f64, step: f64 },
 }

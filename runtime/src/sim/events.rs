@@ -341,7 +341,10 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
         // its speed limit). `Entering`: a joint released a rounding past
         // its stop (λ through zero there) must not pass through it unnoticed
         // when the load turns (it once sank 0.012 rad past the front knee's
-        // stop, with no event, over a 1.5 s stand).
+        // stop, with no event, over a 1.5 s stand). Below its stop a joint
+        // must sink a further 1e-9 rad within one step to be caught: a
+        // slower creep is not, and shows in the summary's
+        // `max_stop_violation` instead.
         if switches.joint_stops && !matches!(mode, JointMode::AtStop { .. }) {
             push(
                 EventKind::StopReached(j, true),

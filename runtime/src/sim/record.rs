@@ -178,6 +178,10 @@ pub struct Summary {
     /// Largest depth of a tip below the surface, m (deformation on the
     /// deformable ground).
     pub max_penetration: f64,
+    /// Painlevé cases the active set resolved by releasing rows into their
+    /// impact (`painleve_release` events; README, *Events as
+    /// complementarity problems*).
+    pub painleve_releases: usize,
     /// Largest angle a joint is past one of its stops at a step's end, rad
     /// (0 up to rounding when the stops hold; joint stops on).
     pub max_stop_violation: f64,

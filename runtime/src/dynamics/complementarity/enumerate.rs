@@ -115,8 +115,10 @@ impl Problem {
     /// and inactive limits dropped: the assignment nearest the guess that
     /// is consistent but for rows released into their constraint (w < 0,
     /// λ = 0), whose arrival an impact then resolves (ours: the last resort
-    /// of a Painlevé case, README). Releasing everything always qualifies,
-    /// so this fails only on dependent rows.
+    /// of a Painlevé case, README). Releasing every row qualifies unless a
+    /// contact is held or rows are bilateral (those stay closed), so this
+    /// fails only there or on dependent rows. With release allowed, μ = ∞
+    /// contacts are not retried at [`NO_SLIP_FALLBACK`]: a release wins.
     pub fn solve_releasing(&self, guess: &Guess) -> Result<Solution, Inconsistent> {
         self.solve_with(guess, true)
     }
