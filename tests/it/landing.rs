@@ -334,20 +334,12 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
     let mut s = turned(&scenario(rest, "paper_rigid"), -10.0);
     s.config.method = catland_runtime::sim::simulate::Method::Rk4;
     s.config.step = 5e-5;
-    let mut rec = Recorder::default();
-    let (summary, error) = s.run(&mut rec);
-    assert!(
-        !matches!(summary.outcome, Outcome::Failed { .. }),
-        "{:?} {error:?}",
-        summary.outcome
-    );
+    let rec = run_to_its_outcome(&mut s);
     let jams = rec.events.iter().filter(|e| e.kind == "jam").count();
     assert!(
         jams >= 1,
         "no jam: the case no longer reaches the Painlevé point"
     );
-    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-    assert!(relative < 1e-6, "balance {relative:e}");
 }
 
 /// A plan with no solution is not the end of the run: the searched 0.05 m
@@ -366,14 +358,7 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
 fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
     let rest = |t: String| with_controller(&height(0.05)(t), REST_GOALS);
     let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
-    let (summary, error) = s.run(&mut Recorder::default());
-    assert!(
-        !matches!(summary.outcome, Outcome::Failed { .. }),
-        "{:?} {error:?}",
-        summary.outcome
-    );
-    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-    assert!(relative < 1e-6, "balance {relative:e}");
+    run_to_its_outcome(&mut s);
     let records = s.records.as_ref().expect("a semi-flat run").lock().unwrap();
     let replanned = records
         .iter()
@@ -385,6 +370,22 @@ fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
         "no infeasible slide: the case no longer reaches the Painlevé point"
     );
 }
+
+/// Runs `s` to its outcome (any but a simulator failure) with the energy
+/// balance closed to 1e-6 of E₀; its events.
+fn run_to_its_outcome(s: &mut Scenario) -> Recorder {
+    let mut rec = Recorder::default();
+    let (summary, error) = s.run(&mut rec);
+    assert!(
+        !matches!(summary.outcome, Outcome::Failed { .. }),
+        "{:?} {error:?}",
+        summary.outcome
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "balance {relative:e}");
+    rec
+}
+
 /// `text` with its controller block replaced by `controller`.
 fn with_controller(text: &str, controller: &str) -> String {
     let start = text
@@ -410,15 +411,7 @@ fn with_controller(text: &str, controller: &str) -> String {
 fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
     let rest = |t: String| with_controller(&height(1.0)(t), REST_GOALS);
     let mut s = turned(&scenario(rest, "paper_rigid"), -9.0);
-    let mut rec = Recorder::default();
-    let (summary, error) = s.run(&mut rec);
-    assert!(
-        !matches!(summary.outcome, Outcome::Failed { .. }),
-        "{:?} {error:?}",
-        summary.outcome
-    );
-    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-    assert!(relative < 1e-6, "balance {relative:e}");
+    let rec = run_to_its_outcome(&mut s);
     assert!(
         rec.events.iter().any(|e| e.kind == "painleve_release"),
         "no release: the case no longer reaches the Painlevé state"
