@@ -372,7 +372,8 @@ fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
 }
 
 /// Runs `s` to its outcome (any but a simulator failure) with the energy
-/// balance closed to 1e-6 of E₀; its events.
+/// balance closed to 1e-6 of E₀ and the stops held to 1e-6 rad; its
+/// events.
 fn run_to_its_outcome(s: &mut Scenario) -> Recorder {
     let mut rec = Recorder::default();
     let (summary, error) = s.run(&mut rec);
@@ -383,6 +384,11 @@ fn run_to_its_outcome(s: &mut Scenario) -> Recorder {
     );
     let relative = summary.energy_balance_residual.abs() / summary.energy_start;
     assert!(relative < 1e-6, "balance {relative:e}");
+    assert!(
+        summary.max_stop_violation < 1e-6,
+        "a joint {:e} rad past its stop",
+        summary.max_stop_violation
+    );
     rec
 }
 
