@@ -2,7 +2,7 @@
 //! files, the figures, the animation and the report (the issue asks for
 //! under 5 s on the 2-core machine, build aside).
 
-use catland::experiment::{paper_scenarios, run};
+use catland::experiment::{paper_scenario_loads, run_loading};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn main_job(c: &mut Criterion) {
@@ -10,7 +10,7 @@ fn main_job(c: &mut Criterion) {
     let mut group = c.benchmark_group("land");
     group.sample_size(10);
     group.bench_function("paper_experiment", |b| {
-        b.iter(|| run(paper_scenarios().unwrap(), &out).unwrap())
+        b.iter(|| run_loading(paper_scenario_loads(), &out).unwrap())
     });
     group.finish();
     let _ = std::fs::remove_dir_all(&out);

@@ -448,18 +448,23 @@ fn simulate(path: &Path, out: &Path) -> Result<(), CliError> {
 }
 
 fn default_job(args: ExperimentArgs) -> Result<(), CliError> {
-    let scenarios: Vec<Scenario> = if args.scenario.is_empty() {
-        experiment::paper_scenarios()
+    let start = std::time::Instant::now();
+    let report = if args.scenario.is_empty() {
+        // The built-in scenarios are known to build: each runs as soon as
+        // its pre-landing is searched.
+        experiment::run_loading(experiment::paper_scenario_loads(), &args.out)?
     } else {
+        // A user's files are all read first: a mistake in one stops the
+        // job before anything runs.
         use rayon::prelude::*;
-        args.scenario
+        let scenarios: Vec<Scenario> = args
+            .scenario
             .par_iter()
             .map(|p| Scenario::load(p))
             .collect::<Result<_, _>>()
-    }
-    .map_err(|e| CliError::Scenario(Box::new(e)))?;
-    let start = std::time::Instant::now();
-    let report = experiment::run(scenarios, &args.out)?;
+            .map_err(|e| CliError::Scenario(Box::new(e)))?;
+        experiment::run(scenarios, &args.out)?
+    };
     let text = format!(
         "{}\nwrote {} figure, animation and report files ({}) in {:.2} s\n",
         report.text,

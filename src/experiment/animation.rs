@@ -56,14 +56,20 @@ pub fn segments(model: &dyn DynModel, q: &[f64]) -> Vec<(Vector2<f64>, Vector2<f
     out
 }
 
+/// One clip's panel in pixels.
+const PANEL: (usize, usize) = (480, 420);
+
 /// Writes the GIF: one frame every `frame` seconds of simulated time, at
 /// `frame_delay_ms` per frame; `force_scale` m of arrow per N. Returns the
 /// number of frames.
 ///
-/// Each frame after the first stores only the rectangle that changed since
-/// the frame before (drawn over it: disposal `Keep`), so a panel whose run
-/// has ended, or a cat at rest, costs nothing to compress. Frames are drawn
-/// and compressed in parallel, a few at a time.
+/// A frame is the clips' panels side by side, each drawn from the clip's
+/// last sample not after the frame's time ([`draw_panel`]). A panel whose
+/// sample is the one of the frame before (its run has ended) is not drawn
+/// again, and each frame after the first stores only the rectangle that
+/// changed (drawn over the one before: disposal `Keep`), so a panel that is
+/// still costs nothing to draw or compress. Panels are drawn and frames
+/// compressed in parallel, a few frames at a time.
 pub fn write_gif(
     path: &Path,
     model: &dyn DynModel,
@@ -91,26 +97,59 @@ pub fn write_gif(
     encoder
         .set_repeat(gif::Repeat::Infinite)
         .map_err(|e| fail(&e))?;
+    // Which sample each clip shows in each frame.
+    let shown: Vec<Vec<usize>> = (0..frames)
+        .map(|k| {
+            clips
+                .iter()
+                .map(|c| sample_at(c, k as f64 * frame))
+                .collect()
+        })
+        .collect();
     use rayon::prelude::*;
     // Frames in flight at once: enough for every core, few enough that
-    // their RGB buffers (2.4 MB each for four clips) stay small.
-    let batch = 2 * rayon::current_num_threads().max(1);
-    let mut previous: Option<Vec<u8>> = None;
+    // their panels stay small.
+    let batch = 4 * rayon::current_num_threads().max(1);
+    let mut canvas = vec![0u8; 3 * size.0 as usize * size.1 as usize];
     for start in (0..frames).step_by(batch) {
-        let drawn: Vec<Vec<u8>> = (start..frames.min(start + batch))
-            .into_par_iter()
-            .map(|k| draw_frame(model, clips, k as f64 * frame, force_scale, size, path))
+        let range = start..frames.min(start + batch);
+        // The panels that change: every one in the first frame.
+        let jobs: Vec<(usize, usize)> = range
+            .clone()
+            .flat_map(|k| (0..clips.len()).map(move |c| (k, c)))
+            .filter(|&(k, c)| k == 0 || shown[k][c] != shown[k - 1][c])
+            .collect();
+        let drawn: Vec<Vec<u8>> = jobs
+            .par_iter()
+            .map(|&(k, c)| draw_panel(model, &clips[c], shown[k][c], force_scale, path))
             .collect::<Result<_, ProductError>>()?;
-        let encoded: Vec<gif::Frame<'static>> = (0..drawn.len())
-            .into_par_iter()
-            .map(|i| {
-                let before = if i == 0 {
-                    previous.as_deref()
+        let mut parts = Vec::with_capacity(range.len());
+        for k in range {
+            let mut changed: Option<(usize, usize, usize, usize)> = None;
+            for ((_, c), panel) in jobs.iter().zip(&drawn).filter(|((j, _), _)| *j == k) {
+                let rect = if k == 0 {
+                    Some((0, 0, PANEL.0, PANEL.1))
                 } else {
-                    Some(&drawn[i - 1][..])
+                    changed_panel_rectangle(&canvas, panel, *c, size.0 as usize)
                 };
-                let mut f = changed_part(before, &drawn[i], size);
+                put_panel(&mut canvas, panel, *c, size.0 as usize);
+                let Some((x0, y0, x1, y1)) = rect else {
+                    continue;
+                };
+                let (x0, x1) = (x0 + c * PANEL.0, x1 + c * PANEL.0);
+                changed = Some(changed.map_or((x0, y0, x1, y1), |(a, b, c, d)| {
+                    (a.min(x0), b.min(y0), c.max(x1), d.max(y1))
+                }));
+            }
+            let rect = changed.unwrap_or((0, 0, 1, 1));
+            parts.push((rect, cut(&canvas, rect, size.0 as usize)));
+        }
+        let encoded: Vec<gif::Frame<'static>> = parts
+            .into_par_iter()
+            .map(|(rect, rgb)| {
+                let mut f = indexed_part(&rgb, rect);
                 f.delay = (frame_delay_ms / 10) as u16;
+                f.make_lzw_pre_encoded();
                 f
             })
             .collect();
@@ -119,18 +158,22 @@ pub fn write_gif(
                 .write_lzw_pre_encoded_frame(f)
                 .map_err(|e| fail(&e))?;
         }
-        previous = drawn.into_iter().last();
     }
     Ok(frames)
 }
 
 /// The animation's size in pixels: 480 × 420 per clip, side by side.
 pub fn frame_size(clips: &[Clip]) -> (u32, u32) {
-    (480 * clips.len().max(1) as u32, 420)
+    ((PANEL.0 * clips.len().max(1)) as u32, PANEL.1 as u32)
 }
 
-/// One frame at simulated time `t` as RGB pixels (each clip at its last
-/// sample not after t).
+/// The clip's last sample not after `t` (its first before it starts).
+fn sample_at(clip: &Clip, t: f64) -> usize {
+    clip.samples.partition_point(|s| s.t <= t + 1e-12).max(1) - 1
+}
+
+/// One frame at simulated time `t` as RGB pixels: each clip's panel at its
+/// last sample not after t, side by side.
 pub fn draw_frame(
     model: &dyn DynModel,
     clips: &[Clip],
@@ -139,82 +182,125 @@ pub fn draw_frame(
     (width, height): (u32, u32),
     path: &Path,
 ) -> Result<Vec<u8>, ProductError> {
-    let fail = |e: &dyn std::fmt::Display| image(path)(e);
-    let mut rgb = vec![0u8; (width * height * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| fail(&e))?;
-        for (clip, area) in clips.iter().zip(root.split_evenly((1, clips.len().max(1)))) {
-            let i = clip.samples.partition_point(|s| s.t <= t + 1e-12).max(1) - 1;
-            let s = &clip.samples[i];
-            let cx = s.com_position[0];
-            let x_range = (cx - 0.35)..(cx + 0.35);
-            let y_range = (clip.level - 0.05)..(clip.level + 0.55);
-            let mut chart = ChartBuilder::on(&area)
-                .caption(
-                    format!("{}  t = {:.3} s", clip.title, s.t),
-                    ("sans-serif", 18),
-                )
-                .margin(6)
-                .build_cartesian_2d(x_range.clone(), y_range)
-                .map_err(|e| fail(&e))?;
-            let ground = [(x_range.start, clip.level), (x_range.end, clip.level)];
-            chart
-                .draw_series(LineSeries::new(ground, BLACK.stroke_width(2)))
-                .map_err(|e| fail(&e))?;
-            for (a, b, protected) in segments(model, &s.q) {
-                let style = if protected {
-                    RGBColor(120, 120, 120).stroke_width(2)
-                } else {
-                    clip.color.stroke_width(4)
-                };
-                chart
-                    .draw_series(LineSeries::new([(a.x, a.y), (b.x, b.y)], style))
-                    .map_err(|e| fail(&e))?;
-            }
-            for (f, p) in s.contact_force.iter().zip(&s.tip_position) {
-                if f[0] == 0.0 && f[1] == 0.0 {
-                    continue;
-                }
-                let tip = (p[0] + f[0] * force_scale, p[1] + f[1] * force_scale);
-                chart
-                    .draw_series(LineSeries::new([(p[0], p[1]), tip], GREEN.stroke_width(3)))
-                    .map_err(|e| fail(&e))?;
-                chart
-                    .draw_series([Circle::new(tip, 3, GREEN.filled())])
-                    .map_err(|e| fail(&e))?;
-            }
-        }
-        root.present().map_err(|e| fail(&e))?;
+    let mut rgb = vec![255u8; (width * height * 3) as usize];
+    for (c, clip) in clips.iter().enumerate() {
+        let panel = draw_panel(model, clip, sample_at(clip, t), force_scale, path)?;
+        put_panel(&mut rgb, &panel, c, width as usize);
     }
     Ok(rgb)
 }
 
-/// The GIF frame of `rgb` over `before`: the smallest rectangle holding
-/// every changed pixel (a single pixel when nothing changed), mapped to
-/// [`PALETTE`] and compressed; the whole frame when there is no `before`.
-fn changed_part(
-    before: Option<&[u8]>,
-    rgb: &[u8],
-    (width, height): (u32, u32),
-) -> gif::Frame<'static> {
-    let (w, h) = (width as usize, height as usize);
-    let (x0, y0, x1, y1) = match before {
-        None => (0, 0, w, h),
-        Some(before) => changed_rectangle(before, rgb, w, h).unwrap_or((0, 0, 1, 1)),
-    };
-    let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
-    for row in rgb.chunks_exact(3 * w).take(y1).skip(y0) {
-        pixels.extend(
-            row[3 * x0..3 * x1]
-                .chunks_exact(3)
-                .map(|c| palette_index(c[0], c[1], c[2])),
+/// The panel of `clip` at its sample `i` as RGB pixels: the clip's title,
+/// the ground, the stick figure, the contact forces, and the time under
+/// the robot (where the frame changes anyway).
+pub fn draw_panel(
+    model: &dyn DynModel,
+    clip: &Clip,
+    i: usize,
+    force_scale: f64,
+    path: &Path,
+) -> Result<Vec<u8>, ProductError> {
+    let fail = |e: &dyn std::fmt::Display| image(path)(e);
+    let (width, height) = (PANEL.0 as u32, PANEL.1 as u32);
+    let mut rgb = vec![0u8; PANEL.0 * PANEL.1 * 3];
+    {
+        let area = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+        area.fill(&WHITE).map_err(|e| fail(&e))?;
+        let s = &clip.samples[i];
+        let cx = s.com_position[0];
+        let x_range = (cx - 0.35)..(cx + 0.35);
+        let y_range = (clip.level - 0.05)..(clip.level + 0.55);
+        let mut chart = ChartBuilder::on(&area)
+            .caption(&clip.title, ("sans-serif", 18))
+            .margin(6)
+            .build_cartesian_2d(x_range.clone(), y_range)
+            .map_err(|e| fail(&e))?;
+        let ground = [(x_range.start, clip.level), (x_range.end, clip.level)];
+        chart
+            .draw_series(LineSeries::new(ground, BLACK.stroke_width(2)))
+            .map_err(|e| fail(&e))?;
+        let time = format!("t = {:.3} s", s.t);
+        let style = TextStyle::from(("sans-serif", 16).into_font()).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Center,
+            ),
         );
+        chart
+            .draw_series([Text::new(time, (cx, clip.level - 0.025), style)])
+            .map_err(|e| fail(&e))?;
+        for (a, b, protected) in segments(model, &s.q) {
+            let style = if protected {
+                RGBColor(120, 120, 120).stroke_width(2)
+            } else {
+                clip.color.stroke_width(4)
+            };
+            chart
+                .draw_series(LineSeries::new([(a.x, a.y), (b.x, b.y)], style))
+                .map_err(|e| fail(&e))?;
+        }
+        for (f, p) in s.contact_force.iter().zip(&s.tip_position) {
+            if f[0] == 0.0 && f[1] == 0.0 {
+                continue;
+            }
+            let tip = (p[0] + f[0] * force_scale, p[1] + f[1] * force_scale);
+            chart
+                .draw_series(LineSeries::new([(p[0], p[1]), tip], GREEN.stroke_width(3)))
+                .map_err(|e| fail(&e))?;
+            chart
+                .draw_series([Circle::new(tip, 3, GREEN.filled())])
+                .map_err(|e| fail(&e))?;
+        }
+        area.present().map_err(|e| fail(&e))?;
     }
+    Ok(rgb)
+}
+
+/// Copies a panel into its place `c` in a frame `width` pixels wide.
+fn put_panel(frame: &mut [u8], panel: &[u8], c: usize, width: usize) {
+    let row = 3 * PANEL.0;
+    for (y, source) in panel.chunks_exact(row).enumerate() {
+        let at = 3 * (y * width + c * PANEL.0);
+        frame[at..at + row].copy_from_slice(source);
+    }
+}
+
+/// Where a new panel differs from what the frame holds at place `c`: the
+/// rectangle in panel pixels (`None` when nothing changed).
+fn changed_panel_rectangle(
+    frame: &[u8],
+    panel: &[u8],
+    c: usize,
+    width: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let row = 3 * PANEL.0;
+    let held = |y: usize| {
+        let at = 3 * (y * width + c * PANEL.0);
+        &frame[at..at + row]
+    };
+    changed_rows_rectangle(held, |y| &panel[y * row..(y + 1) * row], PANEL.0, PANEL.1)
+}
+
+/// The RGB pixels of the rectangle `(x0, y0, x1, y1)` of `rgb` (`width`
+/// pixels wide), row by row.
+fn cut(rgb: &[u8], (x0, y0, x1, y1): (usize, usize, usize, usize), width: usize) -> Vec<u8> {
+    let mut part = Vec::with_capacity(3 * (x1 - x0) * (y1 - y0));
+    for row in rgb.chunks_exact(3 * width).take(y1).skip(y0) {
+        part.extend_from_slice(&row[3 * x0..3 * x1]);
+    }
+    part
+}
+
+/// The GIF frame of the RGB pixels `rgb` of the rectangle
+/// `(x0, y0, x1, y1)`, mapped to [`PALETTE`], not yet compressed.
+fn indexed_part(rgb: &[u8], (x0, y0, x1, y1): (usize, usize, usize, usize)) -> gif::Frame<'static> {
+    let pixels: Vec<u8> = rgb
+        .chunks_exact(3)
+        .map(|c| palette_index(c[0], c[1], c[2]))
+        .collect();
     let mut f = gif::Frame::from_indexed_pixels((x1 - x0) as u16, (y1 - y0) as u16, pixels, None);
     (f.left, f.top) = (x0 as u16, y0 as u16);
     f.dispose = gif::DisposalMethod::Keep;
-    f.make_lzw_pre_encoded();
     f
 }
 
@@ -227,7 +313,19 @@ pub fn changed_rectangle(
     h: usize,
 ) -> Option<(usize, usize, usize, usize)> {
     let row = 3 * w;
-    let differs = |y: usize| a[y * row..(y + 1) * row] != b[y * row..(y + 1) * row];
+    let line = |y: usize| y * row..(y + 1) * row;
+    changed_rows_rectangle(|y| &a[line(y)], |y| &b[line(y)], w, h)
+}
+
+/// [`changed_rectangle`] of two images given by their rows (`3 w` bytes
+/// each).
+fn changed_rows_rectangle<'a, 'b>(
+    a: impl Fn(usize) -> &'a [u8],
+    b: impl Fn(usize) -> &'b [u8],
+    w: usize,
+    h: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let differs = |y: usize| a(y) != b(y);
     let y0 = (0..h).find(|&y| differs(y))?;
     let y1 = (y0..h)
         .rev()
@@ -235,18 +333,39 @@ pub fn changed_rectangle(
         .map_or(y0 + 1, |y| y + 1);
     let (mut x0, mut x1) = (w, 0);
     for y in y0..y1 {
-        let (ra, rb) = (&a[y * row..(y + 1) * row], &b[y * row..(y + 1) * row]);
-        if let Some(x) = (0..x0).find(|&x| ra[3 * x..3 * x + 3] != rb[3 * x..3 * x + 3]) {
-            x0 = x;
+        let (ra, rb) = (a(y), b(y));
+        if let Some(i) = first_difference(&ra[..3 * x0], &rb[..3 * x0]) {
+            x0 = i / 3;
         }
-        if let Some(x) = (x1..w)
-            .rev()
-            .find(|&x| ra[3 * x..3 * x + 3] != rb[3 * x..3 * x + 3])
-        {
-            x1 = x + 1;
+        if let Some(i) = last_difference(&ra[3 * x1..], &rb[3 * x1..]) {
+            x1 = x1 + i / 3 + 1;
         }
     }
     Some((x0, y0, x1.max(x0 + 1), y1))
+}
+
+/// Bytes compared at once (as slices, i.e. by `memcmp`) before the byte
+/// that differs is looked for.
+const BLOCK: usize = 96;
+
+/// The index of the first byte where `a` and `b` differ.
+fn first_difference(a: &[u8], b: &[u8]) -> Option<usize> {
+    let block = a
+        .chunks(BLOCK)
+        .zip(b.chunks(BLOCK))
+        .position(|(x, y)| x != y)?;
+    let at = block * BLOCK;
+    (at..a.len()).find(|&i| a[i] != b[i])
+}
+
+/// The index of the last byte where `a` and `b` differ.
+fn last_difference(a: &[u8], b: &[u8]) -> Option<usize> {
+    let block = a
+        .rchunks(BLOCK)
+        .zip(b.rchunks(BLOCK))
+        .position(|(x, y)| x != y)?;
+    let end = a.len() - block * BLOCK;
+    (0..end).rev().find(|&i| a[i] != b[i])
 }
 
 /// The animation's palette: the 6×6×6 colour cube (indices 0–215) and 40

@@ -24,6 +24,9 @@ pub enum ProductError {
         field: String,
         message: String,
     },
+    /// A scenario that cannot be read or built.
+    #[error("{0}")]
+    Load(Box<crate::scenario::ScenarioError>),
     /// Nothing to run or report.
     #[error("{0}")]
     Nothing(&'static str),

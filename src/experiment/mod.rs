@@ -13,6 +13,7 @@ pub mod sweep;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::{Event, Observer, Recorder, Sample, Summary};
 
 use crate::experiment::animation::{Clip, write_gif};
@@ -48,15 +49,45 @@ pub const PAPER_SCENARIOS: [(&str, &str); 3] = [
 /// at once).
 pub fn paper_scenarios() -> Result<Vec<Scenario>, crate::scenario::ScenarioError> {
     use rayon::prelude::*;
+    paper_scenario_loads()
+        .into_par_iter()
+        .map(|load| (load.build)())
+        .collect()
+}
+
+/// A scenario to run, built (its pre-landing searched) as the run's first
+/// step: [`run_loading`] runs each as soon as it is built.
+pub struct Load {
+    /// Whether building it searches a pre-landing (the slow part of a
+    /// build): the loads that do not are started first.
+    pub searches: bool,
+    pub build: Box<dyn FnOnce() -> Result<Scenario, crate::scenario::ScenarioError> + Send>,
+}
+
+impl Load {
+    /// A scenario already built.
+    pub fn built(scenario: Scenario) -> Self {
+        Load {
+            searches: false,
+            build: Box::new(move || Ok(scenario)),
+        }
+    }
+}
+
+/// The built-in paper scenarios, to be built by [`run_loading`].
+pub fn paper_scenario_loads() -> Vec<Load> {
     PAPER_SCENARIOS
-        .par_iter()
-        .map(|(name, text)| {
-            Scenario::parse(
-                text,
-                &format!("scenarios/{name}.ron"),
-                name,
-                Path::new("scenarios"),
-            )
+        .iter()
+        .map(|&(name, text)| Load {
+            searches: text.contains("PreLanding("),
+            build: Box::new(move || {
+                Scenario::parse(
+                    text,
+                    &format!("scenarios/{name}.ron"),
+                    name,
+                    Path::new("scenarios"),
+                )
+            }),
         })
         .collect()
 }
@@ -444,19 +475,32 @@ pub fn write_products(
     Ok(written)
 }
 
-/// The animation clips of the landings side by side.
-/// The animation's clips, longest run first: the panels still moving in a
+/// How long the animation goes on showing a landing after it settled, s
+/// (the figures show the whole run).
+pub const ANIMATED_AFTER_SETTLING: f64 = 0.3;
+
+/// The animation's clips, longest first, each until
+/// [`ANIMATED_AFTER_SETTLING`] after it settled: the panels still moving in a
 /// frame are then side by side, and the frame's changed rectangle
 /// ([`crate::experiment::animation::write_gif`]) covers only them.
 fn clips<'a>(landings: &[&'a Landing]) -> Vec<Clip<'a>> {
-    let end = |l: &Landing| l.samples.last().map_or(0.0, |s| s.t);
+    let shown = |l: &'a Landing| -> &'a [Sample] {
+        match l.summary.outcome {
+            Outcome::Landed { settled_at, .. } | Outcome::TippedOver { settled_at, .. } => {
+                let end = settled_at + ANIMATED_AFTER_SETTLING;
+                &l.samples[..l.samples.partition_point(|s| s.t <= end + 1e-12)]
+            }
+            _ => &l.samples,
+        }
+    };
+    let end = |l: &'a Landing| shown(l).last().map_or(0.0, |s| s.t);
     let mut by_length = landings.to_vec();
     by_length.sort_by(|a, b| end(b).total_cmp(&end(a)));
     by_length
         .iter()
         .map(|l| Clip {
             title: format!("{} ({})", l.scenario.name, l.surface()),
-            samples: &l.samples,
+            samples: shown(l),
             level: l.scenario.surface.as_ref().map_or(0.0, |s| s.level()),
             color: match line_kind(l) {
                 LineKind::Rigid => plotters::style::RED,
@@ -500,6 +544,20 @@ pub fn limits_text(l: &Landing) -> String {
     s
 }
 
+/// One scenario of [`run_loading`]: built, run into `out/<scenario>/`
+/// and, when it does not land, run from its lower heights.
+fn run_one(load: Load, out: &Path) -> Result<(Landing, Option<(Landing, String)>), ProductError> {
+    let scenario = (load.build)().map_err(|e| ProductError::Load(Box::new(e)))?;
+    let dir = out.join(&scenario.name);
+    let landing = land(scenario, &dir).map_err(file(&dir))?;
+    let lower = if landing.summary.outcome.is_landed() {
+        None
+    } else {
+        highest_landing(&landing.scenario, &landing.summary.outcome, out)?
+    };
+    Ok((landing, lower))
+}
+
 /// What [`run`] did.
 pub struct Experiment {
     pub landings: Vec<Landing>,
@@ -513,22 +571,27 @@ pub struct Experiment {
 /// Runs the landing scenarios into `out/<scenario>/` and writes the
 /// figures, the animation and the report into `out`.
 pub fn run(scenarios: Vec<Scenario>, out: &Path) -> Result<Experiment, ProductError> {
+    run_loading(scenarios.into_iter().map(Load::built).collect(), out)
+}
+
+/// [`run`] of scenarios still to be built: each is built, run and, when
+/// it does not land, run from its lower heights, as one task, so that a
+/// scenario without a pre-landing search runs while the others search
+/// (those are started first).
+pub fn run_loading(scenarios: Vec<Load>, out: &Path) -> Result<Experiment, ProductError> {
     use rayon::prelude::*;
     // The scenarios are independent: all at once (each into its own
     // directory), in their order afterwards.
-    let ran: Vec<Result<_, ProductError>> = scenarios
+    let mut order: Vec<(usize, Load)> = scenarios.into_iter().enumerate().collect();
+    order.sort_by_key(|(_, load)| load.searches);
+    let mut ran: Vec<(usize, Result<_, ProductError>)> = order
         .into_par_iter()
-        .map(|scenario| {
-            let dir = out.join(&scenario.name);
-            let landing = land(scenario, &dir).map_err(file(&dir))?;
-            let lower = if landing.summary.outcome.is_landed() {
-                None
-            } else {
-                highest_landing(&landing.scenario, &landing.summary.outcome, out)?
-            };
-            Ok((landing, lower))
-        })
+        .with_max_len(1)
+        .map(|(i, load)| (i, run_one(load, out)))
         .collect();
+    ran.sort_by_key(|(i, _)| *i);
+    let ran = ran.into_iter().map(|(_, r)| r);
+
     let mut landings = Vec::new();
     let mut tried = Vec::new();
     for result in ran {

@@ -24,6 +24,8 @@ pub const UPDATES: &str = "controller.jsonl";
 /// Writes samples as CSV rows and events as JSON lines.
 pub struct RunFiles {
     csv: BufWriter<File>,
+    /// The row being written (kept to reuse its allocation).
+    row: String,
     events: BufWriter<File>,
     dir: PathBuf,
 }
@@ -79,16 +81,29 @@ pub fn csv_header(info: &ModelInfo, tips: &[usize]) -> Vec<String> {
     h
 }
 
-fn csv_row(s: &Sample) -> String {
-    let mut cells: Vec<String> = vec![format!("{}", s.t)];
-    let num = |v: &f64| format!("{v}");
+/// One CSV row of a sample, appended to `row` (without the line end).
+/// Numbers are written in their shortest form that reads back exactly.
+fn csv_row(s: &Sample, row: &mut String) {
+    let mut digits = zmij::Buffer::new();
+    let mut num = |row: &mut String, v: f64| {
+        row.push_str(digits.format(v));
+        row.push(',');
+    };
+    num(row, s.t);
     for v in [&s.q, &s.qd, &s.qdd, &s.torque, &s.command, &s.reference] {
-        cells.extend(v.iter().map(num));
+        for &x in v.iter() {
+            num(row, x);
+        }
     }
     for i in 0..s.contact_force.len() {
         let (f, p, v) = (s.contact_force[i], s.tip_position[i], s.tip_velocity[i]);
-        cells.extend([num(&f[0]), num(&f[1]), s.contact_mode[i].to_string()]);
-        cells.extend([p[0], p[1], v[0], v[1]].iter().map(num));
+        num(row, f[0]);
+        num(row, f[1]);
+        row.push_str(s.contact_mode[i]);
+        row.push(',');
+        for x in [p[0], p[1], v[0], v[1]] {
+            num(row, x);
+        }
     }
     let w = s.work;
     for v in [
@@ -110,20 +125,25 @@ fn csv_row(s: &Sample) -> String {
         s.released_elastic,
         s.drift,
     ] {
-        cells.push(num(&v));
+        num(row, v);
     }
-    cells.push(s.active.join("|"));
+    // Names go in one cell each, joined by `|`: commas would split it.
+    let names = |row: &mut String, v: &[String]| {
+        for (i, name) in v.iter().enumerate() {
+            if i > 0 {
+                row.push('|');
+            }
+            row.extend(name.chars().map(|c| if c == ',' { ';' } else { c }));
+        }
+        row.push(',');
+    };
+    names(row, &s.active);
     let c = &s.controller;
-    // Names go in one cell each: commas would split it.
-    let text = |v: &[String]| v.join("|").replace(',', ";");
-    cells.extend([
-        c.phase.replace(',', ";"),
-        text(&c.active),
-        text(&c.dropped),
-        text(&c.clamped),
-        num(&c.max_residual),
-    ]);
-    cells.join(",")
+    names(row, std::slice::from_ref(&c.phase));
+    names(row, &c.active);
+    names(row, &c.dropped);
+    names(row, &c.clamped);
+    row.push_str(digits.format(c.max_residual));
 }
 
 impl RunFiles {
@@ -136,6 +156,7 @@ impl RunFiles {
         let events = create(&dir.join(EVENTS))?;
         Ok(RunFiles {
             csv,
+            row: String::new(),
             events,
             dir: dir.to_path_buf(),
         })
@@ -163,7 +184,10 @@ impl RunFiles {
 
 impl Observer for RunFiles {
     fn sample(&mut self, sample: &Sample) -> std::io::Result<()> {
-        writeln!(self.csv, "{}", csv_row(sample))
+        self.row.clear();
+        csv_row(sample, &mut self.row);
+        self.row.push('\n');
+        self.csv.write_all(self.row.as_bytes())
     }
 
     fn event(&mut self, event: &Event) -> std::io::Result<()> {

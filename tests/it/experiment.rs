@@ -134,6 +134,18 @@ fn land_runs_the_experiment_and_writes_every_file() {
     }
     let gif = std::fs::read(results.join("landing.gif")).unwrap();
     assert_eq!(&gif[..6], b"GIF89a");
+    // The animation runs to the settle: until 0.3 s after the last landing
+    // settled (the deformable one, about 2.2 s after its touchdown), one
+    // frame every 0.02 s, not to the end of its 3 s run.
+    let settled_at = soft["outcome"]["settled_at"].as_f64().unwrap();
+    let end = settled_at + catland::experiment::ANIMATED_AFTER_SETTLING;
+    let decoder = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(&gif)).unwrap();
+    use image::AnimationDecoder;
+    assert_eq!(
+        decoder.into_frames().count(),
+        (end / 0.02 + 1e-9).floor() as usize + 1,
+        "settled at {settled_at} s"
+    );
     // The report is one self-contained page: no external references, every
     // embedded image decodes to its format's signature.
     let html = std::fs::read_to_string(results.join("report.html")).unwrap();
