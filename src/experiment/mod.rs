@@ -398,7 +398,8 @@ pub fn write_products(
     std::fs::create_dir_all(&figures_dir).map_err(file(&figures_dir))?;
     let mut written = Vec::new();
     let mut pngs = Vec::new();
-    let figures = landing_figures(info, &tips, info.weight(), &runs);
+    let mut figures = landing_figures(info, &tips, info.weight(), &runs);
+    figures.extend(prelanding_figure(landings));
     // The figures and the animation are independent: drawn at once.
     let gif = out.join("landing.gif");
     let clips = clips(landings);
@@ -418,46 +419,6 @@ pub fn write_products(
         pngs.push((title, png.clone()));
         written.extend([png, svg]);
     }
-    if let Some(p) = landings
-        .iter()
-        .filter_map(|l| l.scenario.prelanding.as_ref())
-        .find(|p| !p.cost_curve.is_empty())
-    {
-        let feasible: Vec<_> = p.cost_curve.iter().filter(|c| c.feasible).collect();
-        let line = |f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Line {
-            label: "pre-landing".into(),
-            kind: LineKind::Rigid,
-            points: feasible
-                .iter()
-                .map(|c| (c.inclination.to_degrees(), f(&c.terms)))
-                .collect(),
-        };
-        let panel =
-            |title: &str,
-             unit: &str,
-             f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Panel {
-                title: title.into(),
-                y_label: unit.into(),
-                lines: vec![line(f)],
-            };
-        let figure = Figure {
-            name: "prelanding_cost".into(),
-            title: format!(
-                "Pre-landing cost (feasible inclinations; optimum {:.2}°)",
-                p.optimum.inclination.to_degrees()
-            ),
-            x_label: "front-body inclination (deg)".into(),
-            panels: vec![
-                panel("weighted cost", "", &|t| t.cost),
-                panel("stability index", "", &|t| t.stability_index),
-                panel("tip speed", "m/s", &|t| t.tip_speed),
-                panel("harmful in-joint impulse", "N·s", &|t| t.harmful_impulse),
-            ],
-        };
-        let [png, svg] = write_figure(&figure, &figures_dir)?;
-        pngs.push((figure.title.clone(), png.clone()));
-        written.extend([png, svg]);
-    }
     animated?;
     written.push(gif.clone());
     let report = out.join("report.html");
@@ -473,6 +434,46 @@ pub fn write_products(
     )?;
     written.push(report);
     Ok(written)
+}
+
+/// The pre-landing's cost curve over the inclinations it tried (the
+/// first landing whose search scanned them), as a figure.
+fn prelanding_figure(landings: &[&Landing]) -> Option<Figure> {
+    let p = landings
+        .iter()
+        .filter_map(|l| l.scenario.prelanding.as_ref())
+        .find(|p| !p.cost_curve.is_empty())?;
+    let feasible: Vec<_> = p.cost_curve.iter().filter(|c| c.feasible).collect();
+    let line = |f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Line {
+        label: "pre-landing".into(),
+        kind: LineKind::Rigid,
+        points: feasible
+            .iter()
+            .map(|c| (c.inclination.to_degrees(), f(&c.terms)))
+            .collect(),
+    };
+    let panel =
+        |title: &str,
+         unit: &str,
+         f: &dyn Fn(&catland_runtime::plan::prelanding::CostTerms) -> f64| Panel {
+            title: title.into(),
+            y_label: unit.into(),
+            lines: vec![line(f)],
+        };
+    Some(Figure {
+        name: "prelanding_cost".into(),
+        title: format!(
+            "Pre-landing cost (feasible inclinations; optimum {:.2}°)",
+            p.optimum.inclination.to_degrees()
+        ),
+        x_label: "front-body inclination (deg)".into(),
+        panels: vec![
+            panel("weighted cost", "", &|t| t.cost),
+            panel("stability index", "", &|t| t.stability_index),
+            panel("tip speed", "m/s", &|t| t.tip_speed),
+            panel("harmful in-joint impulse", "N·s", &|t| t.harmful_impulse),
+        ],
+    })
 }
 
 /// How long the animation goes on showing a landing after it settled, s
