@@ -366,22 +366,33 @@ fn sweep(heights: &[f64], paths: &[PathBuf], out: &Path) -> Result<(), CliError>
             "--heights: {h} is not a height ≥ 0"
         )));
     }
-    let specs: Vec<(String, ScenarioSpec)> = if paths.is_empty() {
-        experiment::paper_scenarios().map(|v| v.into_iter().map(|s| (s.name, s.spec)).collect())
+    // Each scenario is read and checked (searched at its own height)
+    // before anything runs; the sweep reuses that search at that height.
+    let scenarios: Vec<Scenario> = if paths.is_empty() {
+        experiment::paper_scenarios()
     } else {
+        use rayon::prelude::*;
         paths
-            .iter()
-            .map(|p| Scenario::load(p).map(|s| (s.name, s.spec)))
+            .par_iter()
+            .map(|p| Scenario::load(p))
             .collect::<Result<_, _>>()
     }
     .map_err(|e| CliError::Scenario(Box::new(e)))?;
+    let searched: Vec<_> = scenarios.iter().map(|s| s.prelanding.clone()).collect();
+    let specs: Vec<(String, ScenarioSpec)> =
+        scenarios.into_iter().map(|s| (s.name, s.spec)).collect();
     let base = paths
         .first()
         .and_then(|p| p.parent())
         .unwrap_or(Path::new("scenarios"));
     let start = std::time::Instant::now();
-    let points =
-        crate::experiment::sweep::sweep(&specs, heights, base, std::io::stderr().is_terminal())?;
+    let points = crate::experiment::sweep::sweep_reusing(
+        &specs,
+        &searched,
+        heights,
+        base,
+        std::io::stderr().is_terminal(),
+    )?;
     crate::experiment::sweep::write(&points, out)?;
     let mut text = format!(
         "{:<24} {:<11} {:<12} {:>6} {:<12} {:>10} {:>9} {:>10} {:>10}  detail\n",

@@ -5,6 +5,7 @@
 
 use std::path::Path;
 
+use catland_runtime::plan::prelanding::PreLandingResult;
 use catland_runtime::sim::record::Recorder;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
@@ -145,8 +146,26 @@ pub fn sweep(
     base: &Path,
     progress: bool,
 ) -> Result<Vec<SweepPoint>, ProductError> {
+    sweep_reusing(specs, &[], heights, base, progress)
+}
+
+/// [`sweep`], given the pre-landing already searched for some specs at
+/// their own height (`searched[i]` for `specs[i]`; missing or `None`: not
+/// searched): a sweep height equal to that height takes it instead of
+/// searching again (`land sweep` has searched each scenario it loaded).
+pub fn sweep_reusing(
+    specs: &[(String, ScenarioSpec)],
+    searched: &[Option<PreLandingResult>],
+    heights: &[f64],
+    base: &Path,
+    progress: bool,
+) -> Result<Vec<SweepPoint>, ProductError> {
     let mut jobs = Vec::new();
-    for (name, spec) in specs {
+    for (i, (name, spec)) in specs.iter().enumerate() {
+        let own = match &spec.initial {
+            InitialSpec::PreLanding(p) => Some(p.height),
+            _ => None,
+        };
         let gravity = crate::generated_model(&spec.model)
             .ok_or_else(|| ProductError::Scenario {
                 name: name.clone(),
@@ -164,10 +183,14 @@ pub fn sweep(
                 .chain(with_paper_solver(spec))
                 .map(|s| at_height(&s, h, gravity))
                 .collect();
-            jobs.push((name.clone(), variants, h));
+            let known = match searched.get(i) {
+                Some(Some(result)) if own == Some(h) => Some(result.clone()),
+                _ => None,
+            };
+            jobs.push((name.clone(), variants, h, known));
         }
     }
-    let landings: usize = jobs.iter().map(|(_, v, _)| v.len()).sum();
+    let landings: usize = jobs.iter().map(|(_, v, _, _)| v.len()).sum();
     let bar = if progress {
         ProgressBar::new(landings as u64)
     } else {
@@ -179,8 +202,7 @@ pub fn sweep(
     );
     let points: Result<Vec<Vec<SweepPoint>>, ProductError> = jobs
         .into_par_iter()
-        .map(|(name, variants, h)| {
-            let mut known = None;
+        .map(|(name, variants, h, mut known)| {
             let mut points = Vec::new();
             for spec in variants {
                 let solver = solver_name(&spec);

@@ -75,3 +75,39 @@ fn both_solves_land_from_the_same_searched_touchdown() {
     assert_eq!(shared.prelanding, searched.prelanding);
     assert_ne!(shared.qd0, s.qd0, "the height changed the fall");
 }
+
+/// `land sweep` has searched each scenario it loaded at the scenario's own
+/// height; at that height the sweep takes that search instead of running
+/// it again, and lands exactly as a sweep that searches; at another
+/// height it searches.
+#[test]
+fn the_sweep_reuses_the_search_of_the_loaded_scenario_at_its_height() {
+    use catland::experiment::sweep::sweep_reusing;
+    let text = std::fs::read_to_string("scenarios/paper_rigid_rear_first.ron")
+        .unwrap()
+        .replace("height: 5.0, // m, paper", "height: 0.25,")
+        .replace("duration: 1.5,", "duration: 0.3,");
+    let s = Scenario::parse(&text, "rear_first_0.25m", "r", Path::new("scenarios")).unwrap();
+    let specs = vec![("r".to_string(), s.spec.clone())];
+    let searched = vec![s.prelanding.clone()];
+    assert!(searched[0].is_some());
+    let base = Path::new("scenarios");
+    let reused = sweep_reusing(&specs, &searched, &[0.25], base, false).unwrap();
+    let fresh = sweep(&specs, &[0.25], base, false).unwrap();
+    assert_eq!(csv(&reused), csv(&fresh));
+    // Another height's search given as the scenario's own is taken at its
+    // height (that is the reuse, and it changes the landing); at another
+    // height it is not.
+    let higher = at_height(&s.spec, 0.5, 9.81);
+    let wrong = Scenario::from_spec(higher, "r", base)
+        .unwrap()
+        .prelanding
+        .unwrap();
+    let other = sweep_reusing(&specs, &[Some(wrong.clone())], &[0.3], base, false).unwrap();
+    assert_eq!(
+        csv(&other),
+        csv(&sweep(&specs, &[0.3], base, false).unwrap())
+    );
+    let taken = sweep_reusing(&specs, &[Some(wrong)], &[0.25], base, false).unwrap();
+    assert_ne!(csv(&taken), csv(&fresh));
+}
