@@ -123,27 +123,14 @@ pub fn write_gif(
             .par_iter()
             .map(|&(k, c)| draw_panel(model, &clips[c], shown[k][c], force_scale, path))
             .collect::<Result<_, ProductError>>()?;
-        let mut parts = Vec::with_capacity(range.len());
-        for k in range {
-            let mut changed: Option<(usize, usize, usize, usize)> = None;
-            for ((_, c), panel) in jobs.iter().zip(&drawn).filter(|((j, _), _)| *j == k) {
-                let rect = if k == 0 {
-                    Some((0, 0, PANEL.0, PANEL.1))
-                } else {
-                    changed_panel_rectangle(&canvas, panel, *c, size.0 as usize)
-                };
-                put_panel(&mut canvas, panel, *c, size.0 as usize);
-                let Some((x0, y0, x1, y1)) = rect else {
-                    continue;
-                };
-                let (x0, x1) = (x0 + c * PANEL.0, x1 + c * PANEL.0);
-                changed = Some(changed.map_or((x0, y0, x1, y1), |(a, b, c, d)| {
-                    (a.min(x0), b.min(y0), c.max(x1), d.max(y1))
-                }));
-            }
-            let rect = changed.unwrap_or((0, 0, 1, 1));
-            parts.push((rect, cut(&canvas, rect, size.0 as usize)));
-        }
+        let parts: Vec<_> = range
+            .map(|k| {
+                let panels = jobs.iter().zip(&drawn).filter(|((j, _), _)| *j == k);
+                let panels = panels.map(|(&(_, c), panel)| (c, &panel[..]));
+                let rect = put_panels(&mut canvas, panels, k == 0, size.0 as usize);
+                (rect, cut(&canvas, rect, size.0 as usize))
+            })
+            .collect();
         let encoded: Vec<gif::Frame<'static>> = parts
             .into_par_iter()
             .map(|(rect, rgb)| {
@@ -254,6 +241,35 @@ pub fn draw_panel(
         area.present().map_err(|e| fail(&e))?;
     }
     Ok(rgb)
+}
+
+/// Puts the new `panels` (place, pixels) of a frame into `canvas` (`width`
+/// pixels wide, holding the frame before) and returns the rectangle that
+/// changed: all of it for the `first` frame, a single pixel when nothing
+/// did.
+fn put_panels<'a>(
+    canvas: &mut [u8],
+    panels: impl Iterator<Item = (usize, &'a [u8])>,
+    first: bool,
+    width: usize,
+) -> (usize, usize, usize, usize) {
+    let mut changed: Option<(usize, usize, usize, usize)> = None;
+    for (c, panel) in panels {
+        let rect = if first {
+            Some((0, 0, PANEL.0, PANEL.1))
+        } else {
+            changed_panel_rectangle(canvas, panel, c, width)
+        };
+        put_panel(canvas, panel, c, width);
+        let Some((x0, y0, x1, y1)) = rect else {
+            continue;
+        };
+        let (x0, x1) = (x0 + c * PANEL.0, x1 + c * PANEL.0);
+        changed = Some(changed.map_or((x0, y0, x1, y1), |(a, b, c, d)| {
+            (a.min(x0), b.min(y0), c.max(x1), d.max(y1))
+        }));
+    }
+    changed.unwrap_or((0, 0, 1, 1))
 }
 
 /// Copies a panel into its place `c` in a frame `width` pixels wide.

@@ -59,7 +59,8 @@ pub fn paper_scenarios() -> Result<Vec<Scenario>, crate::scenario::ScenarioError
 /// step: [`run_loading`] runs each as soon as it is built.
 pub struct Load {
     /// Whether building it searches a pre-landing (the slow part of a
-    /// build): the loads that do not are started first.
+    /// build): the loads that do not are started first. Only an order:
+    /// a wrong hint costs time, not results.
     pub searches: bool,
     pub build: Box<dyn FnOnce() -> Result<Scenario, crate::scenario::ScenarioError> + Send>,
 }
@@ -79,6 +80,8 @@ pub fn paper_scenario_loads() -> Vec<Load> {
     PAPER_SCENARIOS
         .iter()
         .map(|&(name, text)| Load {
+            // The built-in files start from a search exactly when their
+            // `initial` is a `PreLanding(..)`.
             searches: text.contains("PreLanding("),
             build: Box::new(move || {
                 Scenario::parse(
