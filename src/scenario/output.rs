@@ -31,8 +31,13 @@ pub struct RunFiles {
 }
 
 fn create(path: &Path) -> std::io::Result<BufWriter<File>> {
+    create_with(path, 8 << 10)
+}
+
+/// [`create`] with a buffer of `capacity` bytes.
+fn create_with(path: &Path, capacity: usize) -> std::io::Result<BufWriter<File>> {
     File::create(path)
-        .map(BufWriter::new)
+        .map(|f| BufWriter::with_capacity(capacity, f))
         .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display())))
 }
 
@@ -151,7 +156,9 @@ impl RunFiles {
     pub fn create(dir: &Path, info: &ModelInfo, tips: &[usize]) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)
             .map_err(|e| std::io::Error::new(e.kind(), format!("{}: {e}", dir.display())))?;
-        let mut csv = create(&dir.join(TIMESERIES))?;
+        // Rows of 1–2 kB: a buffer of a few hundred rows writes the file in
+        // few system calls (the rows are flushed when the run ends or fails).
+        let mut csv = create_with(&dir.join(TIMESERIES), 512 << 10)?;
         writeln!(csv, "{}", csv_header(info, tips).join(","))?;
         let events = create(&dir.join(EVENTS))?;
         Ok(RunFiles {
