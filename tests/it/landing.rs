@@ -31,17 +31,22 @@ fn outcome(mut s: Scenario) -> Outcome {
     if let Some(e) = &error {
         assert!(matches!(summary.outcome, Outcome::Crashed { .. }), "{e}");
     }
+    assert_balanced_and_stopped(&summary);
+    summary.outcome
+}
+
+/// A run's invariants: the energy balance closed to 1e-6 of E₀, and the
+/// stops held to 1e-6 rad (before their events were `Entering`, a front
+/// knee released a rounding past its stop sank 1.5e-3 rad past it
+/// unnoticed in the 0.1 m landing; 0.012 rad under a held posture).
+fn assert_balanced_and_stopped(summary: &catland_runtime::sim::record::Summary) {
     let relative = summary.energy_balance_residual.abs() / summary.energy_start;
     assert!(relative < 1e-6, "balance {relative:e}");
-    // The stops hold: before their events were `Entering`, a front knee
-    // released a rounding past its stop sank 1.5e-3 rad past it unnoticed
-    // in the 0.1 m landing (0.012 rad under a held posture).
     assert!(
         summary.max_stop_violation < 1e-6,
         "a joint {:e} rad past its stop",
         summary.max_stop_violation
     );
-    summary.outcome
 }
 
 /// `text` with `from` replaced by `to`; `from` must be there (a test on an
@@ -382,13 +387,7 @@ fn run_to_its_outcome(s: &mut Scenario) -> Recorder {
         "{:?} {error:?}",
         summary.outcome
     );
-    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-    assert!(relative < 1e-6, "balance {relative:e}");
-    assert!(
-        summary.max_stop_violation < 1e-6,
-        "a joint {:e} rad past its stop",
-        summary.max_stop_violation
-    );
+    assert_balanced_and_stopped(&summary);
     rec
 }
 
