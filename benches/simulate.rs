@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use catland::scenario::Scenario;
 use catland_runtime::sim::record::{Discard, Recorder, event_difference};
-use catland_runtime::sim::simulate::Method;
+use catland_runtime::sim::simulate::{ErrorNorm, Method};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 
 /// `paper_deformable_0.5m`: the deformable landing `land` shows (the
@@ -27,15 +27,19 @@ const SCENARIOS: [&str; 5] = [
     "paper_deformable_0.5m",
 ];
 
-/// The two paths compared: today's RK4 at 5e-5 s, and the default.
-fn methods() -> [(&'static str, Method, f64); 2] {
+/// The paths compared: the old RK4 at 5e-5 s, the default, and the
+/// default with the speeds' errors weighed by inertia
+/// (`integrator.error_norm: Inertia`).
+fn methods() -> [(&'static str, Method, f64, ErrorNorm); 3] {
+    let ark = (Method::Ark436, Method::Ark436.default_step());
     [
-        ("rk4", Method::Rk4, 5e-5),
-        ("ark436", Method::Ark436, Method::Ark436.default_step()),
+        ("rk4", Method::Rk4, 5e-5, ErrorNorm::Uniform),
+        ("ark436", ark.0, ark.1, ErrorNorm::Uniform),
+        ("inertia", ark.0, ark.1, ErrorNorm::Inertia),
     ]
 }
 
-fn load(name: &str, method: Method, step: f64) -> Scenario {
+fn load(name: &str, method: Method, step: f64, norm: ErrorNorm) -> Scenario {
     let shipped = |name: &str| Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
     let mut s = match name.strip_suffix("_0.5m") {
         // As `land` runs its lower falls (`highest_landing`).
@@ -49,6 +53,7 @@ fn load(name: &str, method: Method, step: f64) -> Scenario {
     };
     s.config.method = method;
     s.config.step = step;
+    s.config.error_norm = norm;
     s
 }
 
@@ -67,17 +72,17 @@ fn report() {
     );
     for name in SCENARIOS {
         let mut ref_events = Recorder::default();
-        load(name, Method::Rk4, 5e-6).run(&mut ref_events);
-        for (label, method, step) in methods() {
+        load(name, Method::Rk4, 5e-6, ErrorNorm::Uniform).run(&mut ref_events);
+        for (label, method, step, norm) in methods() {
             let mut rec = Recorder::default();
-            let (summary, _) = load(name, method, step).run(&mut rec);
+            let (summary, _) = load(name, method, step, norm).run(&mut rec);
             let runs = 3;
             let mut walls = Vec::new();
             let mut control = 0.0;
             for _ in 0..runs {
                 // A fresh scenario each run: the semi-flat controller
                 // keeps its phase from one run to the next.
-                let mut s = load(name, method, step);
+                let mut s = load(name, method, step, norm);
                 let clock = Instant::now();
                 let (summary, _) = s.run(&mut Discard);
                 walls.push(clock.elapsed().as_secs_f64());
@@ -113,10 +118,10 @@ fn landings(c: &mut Criterion) {
     let mut group = c.benchmark_group("simulate");
     group.sample_size(10);
     for name in SCENARIOS {
-        for (label, method, step) in methods() {
+        for (label, method, step, norm) in methods() {
             group.bench_function(format!("{name}/{label}"), |b| {
                 b.iter_batched(
-                    || load(name, method, step),
+                    || load(name, method, step, norm),
                     |mut s| s.run(&mut Discard).0,
                     BatchSize::PerIteration,
                 )

@@ -1,7 +1,7 @@
 //! The step study of the README (*Integrator and step study*): each
 //! scenario with each integrator setting against a reference run (RK4 at
 //! a tenth of the shipped step, 5e-6 s): energy-balance residual relative
-//! to E₀, outcome, largest event-time difference, events without a
+//! to E₀, outcome, largest event-time difference and its event, events without a
 //! counterpart (run/reference), wall time (median of 3).
 //!
 //! ```sh
@@ -11,15 +11,18 @@
 //! `rk4:STEP` sets RK4's step; `ark436:TOL`, `ark324:TOL`, `imex_euler:TOL`
 //! an adaptive method's tolerance (largest step 1e-2 s); a third field
 //! `:explicit_ground` keeps the deformable ground out of the adaptive
-//! methods' implicit part (`integrator.implicit_ground: false`). Defaults:
+//! methods' implicit part (`integrator.implicit_ground: false`), `:inertia`
+//! weighs the speeds' error estimates by inertia (`integrator.error_norm:
+//! Inertia`). Scenario `NAME_0.5m` is NAME from 0.5 m, as `land` runs its
+//! lower falls. Defaults:
 //! every shipped landing and stand, `rk4:5e-5` and `ark436:1e-8`.
 
 use std::path::Path;
 use std::time::Instant;
 
 use catland::scenario::Scenario;
-use catland_runtime::sim::record::{Discard, Recorder, event_difference};
-use catland_runtime::sim::simulate::Method;
+use catland_runtime::sim::record::{Discard, Recorder, event_difference, farthest_event};
+use catland_runtime::sim::simulate::{ErrorNorm, Method};
 use rayon::prelude::*;
 
 const SHIPPED: [&str; 10] = [
@@ -35,32 +38,64 @@ const SHIPPED: [&str; 10] = [
     "stand_rigid_semiflat",
 ];
 
-/// A run's integrator: method, largest step, tolerance, implicit ground.
-type Setting = (Method, f64, Option<f64>, bool);
+/// A run's integrator: method, largest step, tolerance, implicit ground,
+/// the speeds' error norm.
+#[derive(Clone, Copy)]
+struct Setting {
+    method: Method,
+    step: f64,
+    tolerance: Option<f64>,
+    implicit_ground: bool,
+    error_norm: ErrorNorm,
+}
 
-fn load(name: &str, (method, step, tolerance, implicit_ground): Setting) -> Scenario {
-    let mut s = Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
-    s.config.method = method;
-    s.config.step = step;
-    s.config.implicit_ground = implicit_ground;
-    if let Some(t) = tolerance {
+fn load(name: &str, setting: Setting) -> Scenario {
+    let mut s = match name.strip_suffix("_0.5m") {
+        // As `land` runs its lower falls (`highest_landing`).
+        Some(base) => {
+            let s = Scenario::load(Path::new(&format!("scenarios/{base}.ron"))).unwrap();
+            let gravity = s.model.info().gravity;
+            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
+            Scenario::from_spec(spec, name, &s.base).unwrap()
+        }
+        None => Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap(),
+    };
+    s.config.method = setting.method;
+    s.config.step = setting.step;
+    s.config.implicit_ground = setting.implicit_ground;
+    s.config.error_norm = setting.error_norm;
+    if let Some(t) = setting.tolerance {
         s.config.tolerance = t;
     }
     s
 }
 
+/// `METHOD:VALUE[:explicit_ground][:inertia]`.
 fn parse(setting: &str) -> (Setting, String) {
-    let (setting, implicit_ground) = match setting.strip_suffix(":explicit_ground") {
-        Some(s) => (s, false),
-        None => (setting, true),
+    let mut rest = setting;
+    let mut implicit_ground = true;
+    let mut error_norm = ErrorNorm::Uniform;
+    let mut notes = String::new();
+    loop {
+        if let Some(s) = rest.strip_suffix(":explicit_ground") {
+            (rest, implicit_ground) = (s, false);
+            notes.insert_str(0, ", explicit ground");
+        } else if let Some(s) = rest.strip_suffix(":inertia") {
+            (rest, error_norm) = (s, ErrorNorm::Inertia);
+            notes.insert_str(0, ", inertia norm");
+        } else {
+            break;
+        }
+    }
+    let (method, step, tolerance, label) = parse_method(rest);
+    let setting = Setting {
+        method,
+        step,
+        tolerance,
+        implicit_ground,
+        error_norm,
     };
-    let ((method, step, tolerance, label), ground) = (parse_method(setting), implicit_ground);
-    let label = if ground {
-        label
-    } else {
-        format!("{label}, explicit ground")
-    };
-    ((method, step, tolerance, ground), label)
+    (setting, format!("{label}{notes}"))
 }
 
 fn parse_method(setting: &str) -> (Method, f64, Option<f64>, String) {
@@ -101,7 +136,17 @@ fn main() {
         .par_iter()
         .map(|name| {
             let mut rec = Recorder::default();
-            let (summary, error) = load(name, (Method::Rk4, 5e-6, None, true)).run(&mut rec);
+            let (summary, error) = load(
+                name,
+                Setting {
+                    method: Method::Rk4,
+                    step: 5e-6,
+                    tolerance: None,
+                    implicit_ground: true,
+                    error_norm: ErrorNorm::Uniform,
+                },
+            )
+            .run(&mut rec);
             let outcome = match error {
                 Some(e) => format!("failed: {e}"),
                 None => summary.outcome.name().to_string(),
@@ -110,9 +155,9 @@ fn main() {
         })
         .collect();
     println!(
-        "| scenario | integrator | residual / E₀ | outcome | max event Δt (s) | unmatched | steps | wall (ms) | real-time factor |"
+        "| scenario | integrator | residual / E₀ | outcome | max event Δt (s) | its event | unmatched | steps | wall (ms) | real-time factor |"
     );
-    println!("|---|---|---:|---|---:|---:|---:|---:|---:|");
+    println!("|---|---|---:|---|---:|---|---:|---:|---:|---:|");
     for (name, (reference, reference_outcome)) in names.iter().zip(&references) {
         for setting in &settings {
             let (run, label) = parse(setting);
@@ -129,6 +174,10 @@ fn main() {
             walls.sort_by(f64::total_cmp);
             let wall = walls[1];
             let (dt, unmatched, missing) = event_difference(&rec.events, &reference.events);
+            let farthest = match farthest_event(&rec.events, &reference.events) {
+                Some((_, e)) => format!("{} {} at {:.3} s", e.kind, e.subject, e.t),
+                None => String::new(),
+            };
             let mut outcome = match &error {
                 Some(e) => format!("failed: {e}"),
                 None => summary.outcome.name().to_string(),
@@ -137,7 +186,7 @@ fn main() {
                 outcome += &format!(" (reference: {reference_outcome})");
             }
             println!(
-                "| {name} | {label} | {:.1e} | {outcome} | {dt:.1e} | {unmatched}/{missing} | {} | {:.1} | {:.0} |",
+                "| {name} | {label} | {:.1e} | {outcome} | {dt:.1e} | {farthest} | {unmatched}/{missing} | {} | {:.1} | {:.0} |",
                 summary.energy_balance_residual / summary.energy_start,
                 summary.steps,
                 1e3 * wall,

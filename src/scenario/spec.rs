@@ -8,7 +8,7 @@ use catland_codegen::model::Angle;
 use catland_runtime::contact::Friction;
 use catland_runtime::control::semiflat::{PhaseSpec, SemiFlatConfig};
 use catland_runtime::plan::prelanding::PreLandingSpec;
-use catland_runtime::sim::simulate::{Method, SimConfig};
+use catland_runtime::sim::simulate::{ErrorNorm, Method, SimConfig};
 use serde::Deserialize;
 
 /// The scenario file as written.
@@ -252,6 +252,10 @@ pub struct IntegratorSpec {
     /// relative to 1 + |y|).
     #[serde(default = "default_tolerance")]
     pub tolerance: f64,
+    /// How the speeds' error estimates are weighed: `Uniform` (default)
+    /// or `Inertia` (ours; README, *Integrator and step study*).
+    #[serde(default = "default_error_norm")]
+    pub error_norm: ErrorNorm,
     /// Event location bracket, s.
     #[serde(default = "default_event_tolerance")]
     pub event_tolerance: f64,
@@ -275,6 +279,10 @@ fn default_tolerance() -> f64 {
     SimConfig::default().tolerance
 }
 
+fn default_error_norm() -> ErrorNorm {
+    SimConfig::default().error_norm
+}
+
 fn default_jam_force() -> f64 {
     50.0
 }
@@ -293,6 +301,7 @@ impl Default for IntegratorSpec {
             method: default_method(),
             step: None,
             tolerance: default_tolerance(),
+            error_norm: default_error_norm(),
             energy_tolerance: default_energy_tolerance(),
             event_tolerance: default_event_tolerance(),
             locate_saturation: true,

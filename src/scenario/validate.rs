@@ -436,6 +436,7 @@ fn sim_config(
         method,
         step,
         tolerance,
+        error_norm: spec.integrator.error_norm,
         event_tolerance,
         output_interval: positive(sub("output", "interval"), spec.output.interval)?,
         control_period: period,

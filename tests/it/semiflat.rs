@@ -612,6 +612,7 @@ fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
         method: catland_runtime::sim::simulate::Method::Rk4,
         step,
         tolerance: 1e-8,
+        error_norm: catland_runtime::sim::simulate::ErrorNorm::Uniform,
         event_tolerance: 1e-9,
         output_interval: 0.01,
         control_period: H,

@@ -443,3 +443,57 @@ fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
         explicit.steps
     );
 }
+
+/// Issue 11: `integrator.error_norm: Inertia` weighs each speed's error
+/// estimate by √(M̄_kk / max M̄_jj), so the shanks' fast servo modes (a
+/// few grams at their radius of gyration) no longer set the step. The
+/// shipped rigid drop takes under half the steps (546 against 1 830 in
+/// the README's step study) to the same landing: the balance closed, the
+/// touchdowns and impacts where the uniform norm puts them. Events that
+/// are ill-conditioned (a stop's multiplier crossing zero at a graze) may
+/// move more; every event stays within 1e-5 s.
+#[test]
+fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
+    use catland_runtime::sim::record::event_difference;
+    let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
+    let drop = |norm: &str| {
+        let edited = text.replace(
+            "integrator: (event_tolerance: 1e-9)",
+            &format!("integrator: (event_tolerance: 1e-9, error_norm: {norm})"),
+        );
+        assert_ne!(edited, text, "the shipped drop's integrator line moved");
+        let (summary, error, rec) = run(&mut scenario(&edited));
+        assert!(error.is_none(), "{norm}: {error:?}");
+        assert!(matches!(
+            summary.outcome,
+            catland_runtime::sim::outcome::Outcome::Landed { .. }
+        ));
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+        assert!(relative < 1e-6, "{norm}: balance {relative:e}");
+        (summary, rec)
+    };
+    let (uniform, by_uniform) = drop("Uniform");
+    let (inertia, by_inertia) = drop("Inertia");
+    let contacts = |rec: &Recorder| -> Vec<_> {
+        rec.events
+            .iter()
+            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "leave"))
+            .cloned()
+            .collect()
+    };
+    let (a, b) = (contacts(&by_inertia), contacts(&by_uniform));
+    assert!(!a.is_empty());
+    let (dt, unmatched, missing) = event_difference(&a, &b);
+    assert!(
+        dt < 1e-6 && unmatched == 0 && missing == 0,
+        "contact events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
+    );
+    let (dt, _, _) = event_difference(&by_inertia.events, &by_uniform.events);
+    assert!(dt < 1e-5, "an event moved by {dt:e} s");
+    assert!(
+        (inertia.steps as f64) < 0.5 * uniform.steps as f64,
+        "{} steps under the inertia norm, {} uniform",
+        inertia.steps,
+        uniform.steps
+    );
+}

@@ -6,7 +6,8 @@
 //! output instead of ending steps.
 //!
 //! A step of h is accepted when its embedded error estimate is within
-//! `tolerance · (1 + |y|)` on every coordinate and speed and its change of
+//! `tolerance · (1 + |y|)` on every coordinate and speed (the speeds
+//! weighed by `error_norm`, [`crate::sim::config::ErrorNorm`]) and its change of
 //! the energy balance within its share `energy_tolerance · E_ref · h /
 //! (2 · duration)` (the same share as RK4's, [`Sim::energy_check`]); the
 //! next step is `0.9 h · min(err^(−1/p̂), (ΔE/share)^(−1/p))` clamped to
@@ -208,7 +209,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let scale_qd = tol * (1.0 + self.x.qd[k].abs().max(step.x.qd[k].abs()));
             err = err
                 .max(step.error_q[k].abs() / scale_q)
-                .max(step.error_qd[k].abs() / scale_qd);
+                .max(self.speed_weights[k] * step.error_qd[k].abs() / scale_qd);
         }
         let energy = self.energy_check(h, &step.x, &flow);
         let ratio = if energy.error <= energy.rounding {

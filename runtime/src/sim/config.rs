@@ -21,6 +21,21 @@ pub enum SpeedLimit {
     Off,
 }
 
+/// How the adaptive methods weigh a step's error estimate on the speeds
+/// (scenario `integrator.error_norm`; the coordinates are weighed alike
+/// under both).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum ErrorNorm {
+    /// Every speed within `tolerance · (1 + |q̇_k|)` (m/s, rad/s alike).
+    Uniform,
+    /// Speed k's error weighted by `√(M̄_kk / max_j M̄_jj)` at the run's
+    /// start (ours): a rotation's error as the speed of its distal mass at
+    /// its radius of gyration, in m/s, so a light shank's fast servo mode
+    /// is held to the accuracy its kinetic energy needs, not to that of
+    /// the body's translation (README, *Integrator and step study*).
+    Inertia,
+}
+
 /// The numbers of a run that are not in the model.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SimConfig {
@@ -32,8 +47,10 @@ pub struct SimConfig {
     pub step: f64,
     /// Local error tolerance of the adaptive methods: each step's embedded
     /// error estimate must stay within `tolerance · (1 + |y|)` on every
-    /// coordinate and speed (m, rad, m/s, rad/s). Unused by RK4.
+    /// coordinate and speed (m, rad, m/s, rad/s), the speeds weighed by
+    /// `error_norm`. Unused by RK4.
     pub tolerance: f64,
+    pub error_norm: ErrorNorm,
     /// The energy balance's tolerance, relative to the run's energy scale
     /// E_ref = max(|E₀|, m g · 0.01 m): each step's share of it is
     /// `energy_tolerance · E_ref · h / duration`; a step that misses its
@@ -82,6 +99,7 @@ impl Default for SimConfig {
             method: Method::Ark436,
             step: Method::Ark436.default_step(),
             tolerance: 1e-7,
+            error_norm: ErrorNorm::Uniform,
             energy_tolerance: 1e-6,
             event_tolerance: 1e-9,
             output_interval: 1e-3,

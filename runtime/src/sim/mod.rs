@@ -16,4 +16,4 @@ mod sample;
 pub mod servo;
 pub mod simulate;
 
-pub use simulate::{SimConfig, SimError, SpeedLimit, simulate};
+pub use simulate::{ErrorNorm, SimConfig, SimError, SpeedLimit, simulate};

@@ -251,23 +251,41 @@ impl Observer for Discard {
 /// events of `run` without a counterpart, events of `reference` without
 /// one). The step study and the simulate benchmark compare runs with it.
 pub fn event_difference(run: &[Event], reference: &[Event]) -> (f64, usize, usize) {
+    let (pairs, missing) = matched_events(run, reference);
+    let largest = pairs.iter().flatten().fold(0.0, |m: f64, (d, _)| m.max(*d));
+    let unmatched = pairs.iter().filter(|p| p.is_none()).count();
+    (largest, unmatched, missing)
+}
+
+/// The event of `run` farthest in time from its counterpart in
+/// `reference` (matched as [`event_difference`] does), with the difference.
+pub fn farthest_event<'a>(run: &'a [Event], reference: &[Event]) -> Option<(f64, &'a Event)> {
+    let (pairs, _) = matched_events(run, reference);
+    run.iter()
+        .zip(pairs)
+        .filter_map(|(e, p)| p.map(|(d, _)| (d, e)))
+        .max_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+/// Per event of `run`: (time difference, index) of its counterpart in
+/// `reference`, if any; and how many of `reference` were left over.
+fn matched_events(run: &[Event], reference: &[Event]) -> (Vec<Option<(f64, usize)>>, usize) {
     let mut used = vec![false; reference.len()];
-    let (mut largest, mut unmatched): (f64, usize) = (0.0, 0);
-    for e in run {
-        let nearest = reference
-            .iter()
-            .enumerate()
-            .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
-            .map(|(i, r)| ((r.t - e.t).abs(), i))
-            .filter(|(d, _)| *d < 1e-3)
-            .min_by(|a, b| a.0.total_cmp(&b.0));
-        match nearest {
-            Some((d, i)) => {
+    let pairs = run
+        .iter()
+        .map(|e| {
+            let nearest = reference
+                .iter()
+                .enumerate()
+                .filter(|(i, r)| !used[*i] && r.kind == e.kind && r.subject == e.subject)
+                .map(|(i, r)| ((r.t - e.t).abs(), i))
+                .filter(|(d, _)| *d < 1e-3)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((_, i)) = nearest {
                 used[i] = true;
-                largest = largest.max(d);
             }
-            None => unmatched += 1,
-        }
-    }
-    (largest, unmatched, used.iter().filter(|u| !**u).count())
+            nearest
+        })
+        .collect();
+    (pairs, used.iter().filter(|u| !**u).count())
 }

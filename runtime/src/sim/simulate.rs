@@ -31,7 +31,7 @@ use crate::sim::outcome::{Outcome, OutcomeTracker};
 use crate::sim::record::{Dissipation, Observer, Summary};
 use crate::sim::servo::{CommandSchedule, Servo};
 
-pub use crate::sim::config::{SimConfig, SimError, SpeedLimit};
+pub use crate::sim::config::{ErrorNorm, SimConfig, SimError, SpeedLimit};
 
 /// Limits below which a state counts as "at" a surface or limit.
 pub(super) const POSITION_TOLERANCE: f64 = 1e-9;
@@ -71,6 +71,8 @@ pub(super) struct Sim<'a, M, const N: usize> {
     pub(super) scratch: [EventValues; 4],
     /// Reused list of crossed events.
     pub(super) crossed: Vec<EventKind>,
+    /// Per speed, the weight of its error estimate ([`ErrorNorm`]).
+    pub(super) speed_weights: SVector<f64, N>,
 }
 
 /// A step's energy-balance change and what it may be, J.
@@ -93,6 +95,26 @@ pub(super) const MIN_STEP: f64 = 1e-9;
 /// inaccurate can show the jam at its end too (a crash read off one such
 /// step was reported at 9e23 m/s).
 pub(super) const JAM_STEP: f64 = 10.0 * MIN_STEP;
+
+/// The weights of the speeds' error estimates ([`ErrorNorm`]), from M̄(q0).
+fn speed_weights<M: Model<N>, const N: usize>(
+    model: &M,
+    q0: &SVector<f64, N>,
+    norm: ErrorNorm,
+) -> SVector<f64, N> {
+    match norm {
+        ErrorNorm::Uniform => SVector::repeat(1.0),
+        ErrorNorm::Inertia => {
+            let m = model.mass_matrix(q0);
+            let largest = (0..N).map(|k| m[(k, k)]).fold(0.0, f64::max);
+            if largest > 0.0 && largest.is_finite() {
+                SVector::from_fn(|k, _| (m[(k, k)].max(0.0) / largest).sqrt())
+            } else {
+                SVector::repeat(1.0)
+            }
+        }
+    }
+}
 
 /// Simulates `model` from (q0, q̇0) and reports to `observer`. The summary
 /// is returned in every case; `summary.failure` says why a run stopped
@@ -200,6 +222,7 @@ pub fn simulate<M: Model<N>, const N: usize>(
         tracker: OutcomeTracker::default(),
         scratch: Default::default(),
         crossed: Vec::new(),
+        speed_weights: speed_weights(model, q0, config.error_norm),
     };
     sim.summary.energy_start = sim.energy();
     sim.energy_scale = sim

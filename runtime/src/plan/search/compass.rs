@@ -179,6 +179,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             method,
             step,
             tolerance: self.spec.horizon_tolerance,
+            error_norm: self.spec.horizon_error_norm,
             ..self.config.clone()
         };
         let q = SVector::<f64, N>::from_column_slice(&c.q);

@@ -39,7 +39,7 @@ use crate::contact::{Friction, Surface};
 use crate::model::{Model, PointRole};
 use crate::numerics::Angle;
 use crate::sim::integrator::Method;
-use crate::sim::simulate::SimConfig;
+use crate::sim::simulate::{ErrorNorm, SimConfig};
 
 /// Which feet touch first.
 #[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
@@ -155,6 +155,11 @@ pub struct PostureSearch {
     /// run's energy and event tolerances still apply.
     #[serde(default = "default_horizon_tolerance")]
     pub horizon_tolerance: f64,
+    /// How the horizon weighs its speeds' error estimates (ours; the
+    /// run's `integrator.error_norm` does not apply): `Inertia` by
+    /// default, the question being only whether a protected point lands.
+    #[serde(default = "default_horizon_error_norm")]
+    pub horizon_error_norm: ErrorNorm,
     /// `BothAtOnce`: the landing posture's stance load
     /// ([`crate::dynamics::stance`]: the least max |τ_j| / T_lim,j that
     /// holds it at rest on both feet) must not exceed this; `None`: not
@@ -191,6 +196,9 @@ fn default_horizon_method() -> Option<Method> {
 fn default_horizon_tolerance() -> f64 {
     1e-6
 }
+fn default_horizon_error_norm() -> ErrorNorm {
+    ErrorNorm::Inertia
+}
 fn default_margin() -> Angle {
     Angle::Deg(0.0)
 }
@@ -217,6 +225,7 @@ impl Default for PostureSearch {
             horizon: default_horizon(),
             horizon_method: default_horizon_method(),
             horizon_tolerance: default_horizon_tolerance(),
+            horizon_error_norm: default_horizon_error_norm(),
             stance_load: None,
             limit_margin: default_margin(),
             weights: SearchWeights::default(),
