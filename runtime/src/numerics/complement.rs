@@ -14,11 +14,14 @@ use nalgebra::{DMatrix, DVector};
 pub fn within(z: &DMatrix<f64>, w: &DVector<f64>) -> DMatrix<f64> {
     let k = w.len();
     let u = w / w.norm();
-    let mut v = u.clone();
-    v[0] += if u[0] >= 0.0 { 1.0 } else { -1.0 };
-    let vv = v.norm_squared();
-    let h = DMatrix::<f64>::identity(k, k) - (&v * v.transpose()) * (2.0 / vv);
-    z * h.columns(1, k - 1)
+    let mut v = u;
+    v[0] += if v[0] >= 0.0 { 1.0 } else { -1.0 };
+    let scale = 2.0 / v.norm_squared();
+    // Z H[:, 1..] = Z[:, 1..] − (Z v) (2/vᵀv) v[1..]ᵀ, without forming H.
+    let zv = z * &v;
+    let mut out = z.columns(1, k - 1).into_owned();
+    out.ger(-scale, &zv, &v.rows(1, k - 1), 1.0);
+    out
 }
 
 /// An orthonormal basis of the orthogonal complement of the orthonormal

@@ -160,6 +160,9 @@ pub(super) fn apply_level(
 
 /// The regularisation's minimiser in `set`.
 pub(super) fn regularised(p: &Program, mut set: Affine, s: &Settings) -> DVector<f64> {
+    if let Some(x) = weighted_minimiser(p, &set) {
+        return x;
+    }
     let unit: Vec<DVector<f64>> = (0..p.n)
         .filter(|&i| p.weights[i] != 0.0)
         .map(|i| {
@@ -171,6 +174,39 @@ pub(super) fn regularised(p: &Program, mut set: Affine, s: &Settings) -> DVector
     let rows: Vec<(&DVector<f64>, f64)> = unit.iter().map(|e| (e, 0.0)).collect();
     set.least_squares(&rows, s.rank);
     set.x
+}
+
+/// Most spread of the weights, min |w| / max |w|, for which the normal
+/// equations of [`weighted_minimiser`] are used (their condition number is
+/// at most the inverse square: 1e8 here).
+const NORMAL_EQUATIONS_SPREAD: f64 = 1e-4;
+
+/// `min Σ (w_i x_i)²` over `x + Z y` by its normal equations, `y = −(Zᵀ W²
+/// Z)⁻¹ Zᵀ W² x`, when every weight is non-zero and they spread less than
+/// [`NORMAL_EQUATIONS_SPREAD`]: Z has orthonormal columns, so the k × k
+/// matrix is positive definite and the minimiser unique, the one the
+/// rank-revealing path finds, for one small Cholesky factorisation instead
+/// of an SVD and k complement updates. `None` otherwise.
+fn weighted_minimiser(p: &Program, set: &Affine) -> Option<DVector<f64>> {
+    if set.z.ncols() == 0 {
+        return Some(set.x.clone());
+    }
+    let (lo, hi) = p
+        .weights
+        .iter()
+        .fold((f64::INFINITY, 0.0_f64), |(lo, hi), w| {
+            (lo.min(w.abs()), hi.max(w.abs()))
+        });
+    if !(lo > 0.0 && lo >= NORMAL_EQUATIONS_SPREAD * hi && hi.is_finite()) {
+        return None;
+    }
+    let mut wz = set.z.clone();
+    for (mut row, w) in wz.row_iter_mut().zip(p.weights.iter()) {
+        row *= w * w;
+    }
+    let gram = set.z.tr_mul(&wz);
+    let y = gram.cholesky()?.solve(&wz.tr_mul(&set.x));
+    Some(&set.x - &set.z * y)
 }
 
 pub(super) fn outcome(
