@@ -29,10 +29,12 @@ pub enum ErrorNorm {
     /// Every speed within `tolerance · (1 + |q̇_k|)` (m/s, rad/s alike).
     Uniform,
     /// Speed k's error weighted by `√(M̄_kk / max_j M̄_jj)` at the run's
-    /// start (ours): a rotation's error as the speed of its distal mass at
-    /// its radius of gyration, in m/s, so a light shank's fast servo mode
-    /// is held to the accuracy its kinetic energy needs, not to that of
-    /// the body's translation (README, *Integrator and step study*).
+    /// start (ours): each speed's error as the speed at which the whole
+    /// mass would carry the same kinetic energy, in m/s, so a light
+    /// shank's fast servo mode is held to the accuracy its energy needs,
+    /// not to that of the body's translation. Ill-conditioned events (a
+    /// stop's multiplier crossing zero) may then move by a few µs (README,
+    /// *Integrator and step study*).
     Inertia,
 }
 
