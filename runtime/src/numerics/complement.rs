@@ -1,10 +1,11 @@
 //! Orthonormal bases of orthogonal complements, the two forms the
 //! prioritized solves need ([`super::priority`]): [`within`] shrinks a
-//! null-space basis by one direction (one Householder reflection, the
-//! paper solve's row-by-row cascade and the QP's equality sets), [`of`]
-//! completes a set of orthonormal columns to all of R^dim (Gram–Schmidt,
-//! the pre-landing's level cascade). They are different algorithms on
-//! purpose: each keeps its caller's numbers bit for bit.
+//! null-space basis by one direction (one Householder reflection, applied
+//! without forming it: the paper solve's row-by-row cascade and the QP's
+//! equality sets), [`of`] completes a set of orthonormal columns to all of
+//! R^dim (Gram–Schmidt, the pre-landing's level cascade). They are
+//! different algorithms on purpose: `of` keeps the pre-landing's numbers
+//! bit for bit.
 
 use nalgebra::{DMatrix, DVector};
 

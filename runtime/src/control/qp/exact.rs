@@ -297,6 +297,47 @@ mod tests {
         assert_eq!(set.z.ncols(), 1);
     }
 
+    /// The regularisation by its normal equations is the minimiser the
+    /// rank-revealing least-squares path finds, to rounding, in a set left
+    /// by a few equality rows, with weights spread 1 : 0.1 : 0.01 as the
+    /// semi-flat solve's are; with one weight zero it is not used.
+    #[test]
+    fn the_normal_equations_give_the_least_squares_minimiser() {
+        let n = 9;
+        let mut set = Affine::new(n);
+        let a: Vec<DVector<f64>> = (0..4)
+            .map(|i| DVector::from_fn(n, |j, _| ((i * 5 + j * 3) % 7) as f64 * 0.4 - 1.1))
+            .collect();
+        let rows: Vec<(&DVector<f64>, f64)> = a.iter().zip([0.3, -1.2, 0.7, 2.0]).collect();
+        set.least_squares(&rows, 1e-10);
+        let weights = DVector::from_fn(n, |i, _| [1.0, 0.1, 0.01][i % 3]);
+        let p = Program {
+            n,
+            hard: vec![],
+            levels: vec![],
+            weights: weights.clone(),
+        };
+        let fast = weighted_minimiser(&p, &set).expect("every weight non-zero");
+        let units: Vec<DVector<f64>> = (0..n)
+            .map(|i| {
+                let mut e = DVector::zeros(n);
+                e[i] = weights[i];
+                e
+            })
+            .collect();
+        let unit_rows: Vec<(&DVector<f64>, f64)> = units.iter().map(|e| (e, 0.0)).collect();
+        let mut slow = set.clone();
+        slow.least_squares(&unit_rows, 1e-10);
+        let gap = (&fast - &slow.x).amax();
+        assert!(gap < 1e-12 * slow.x.amax().max(1.0), "{gap:e}");
+        for (a, b) in &rows {
+            assert!((a.dot(&fast) - b).abs() < 1e-12);
+        }
+        let mut zero = p.clone();
+        zero.weights[2] = 0.0;
+        assert!(weighted_minimiser(&zero, &set).is_none());
+    }
+
     /// Four rows in a five-dimensional set, the fourth dependent (zero):
     /// the three others are met to rounding (a zero-padded square SVD
     /// missed them by 1e-8 here).
