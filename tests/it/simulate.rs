@@ -445,13 +445,13 @@ fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
 }
 
 /// Issue 11: `integrator.error_norm: Inertia` weighs each speed's error
-/// estimate by √(M̄_kk / max M̄_jj), so the shanks' fast servo modes (a
-/// few grams at their radius of gyration) no longer set the step. The
+/// estimate by √(M̄_kk / m), so the shanks' fast servo modes (60–70 g
+/// links, weights 0.008–0.011) no longer set the step. The
 /// shipped rigid drop takes under half the steps (546 against 1 830 in
 /// the README's step study) to the same landing: the balance closed, the
-/// touchdowns and impacts where the uniform norm puts them. Events that
-/// are ill-conditioned (a stop's multiplier crossing zero at a graze) may
-/// move more; every event stays within 1e-5 s.
+/// touchdowns, impacts and lift-offs where the uniform norm puts them.
+/// Events that are ill-conditioned (a stop's multiplier crossing zero at a
+/// graze) may move more; every event stays within 1e-5 s, none unmatched.
 #[test]
 fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
     use catland_runtime::sim::record::event_difference;
@@ -477,7 +477,7 @@ fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
     let contacts = |rec: &Recorder| -> Vec<_> {
         rec.events
             .iter()
-            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "leave"))
+            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "liftoff"))
             .cloned()
             .collect()
     };
@@ -488,8 +488,11 @@ fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
         dt < 1e-6 && unmatched == 0 && missing == 0,
         "contact events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
     );
-    let (dt, _, _) = event_difference(&by_inertia.events, &by_uniform.events);
-    assert!(dt < 1e-5, "an event moved by {dt:e} s");
+    let (dt, unmatched, missing) = event_difference(&by_inertia.events, &by_uniform.events);
+    assert!(
+        dt < 1e-5 && unmatched == 0 && missing == 0,
+        "events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
+    );
     assert!(
         (inertia.steps as f64) < 0.5 * uniform.steps as f64,
         "{} steps under the inertia norm, {} uniform",

@@ -11,8 +11,9 @@
 //!
 //! They stay two functions: merged, one of them would change its numbers
 //! (the padded SVD of the first was seen to lose accuracy on the second's
-//! systems, see `level_step`), and both the controller's records and the
-//! pre-landing optimum are kept bit for bit.
+//! systems, see `level_step`); the pre-landing optimum is kept bit for
+//! bit (the paper solve's numbers moved by rounding when
+//! [`complement::within`] stopped forming its reflection).
 
 use nalgebra::{DMatrix, DVector};
 

@@ -206,10 +206,12 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let mut err: f64 = 0.0;
         for k in 0..N {
             let scale_q = tol * (1.0 + self.x.q[k].abs().max(step.x.q[k].abs()));
-            let scale_qd = tol * (1.0 + self.x.qd[k].abs().max(step.x.qd[k].abs()));
+            // Speed k as w_k q̇_k (`ErrorNorm`): its error and its size alike.
+            let w = self.speed_weights[k];
+            let scale_qd = tol * (1.0 + w * self.x.qd[k].abs().max(step.x.qd[k].abs()));
             err = err
                 .max(step.error_q[k].abs() / scale_q)
-                .max(self.speed_weights[k] * step.error_qd[k].abs() / scale_qd);
+                .max(w * step.error_qd[k].abs() / scale_qd);
         }
         let energy = self.energy_check(h, &step.x, &flow);
         let ratio = if energy.error <= energy.rounding {

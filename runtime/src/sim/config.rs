@@ -26,15 +26,19 @@ pub enum SpeedLimit {
 /// under both).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ErrorNorm {
-    /// Every speed within `tolerance · (1 + |q̇_k|)` (m/s, rad/s alike).
+    /// Every speed's error within `tolerance · (1 + |q̇_k|)` (m/s, rad/s
+    /// alike).
     Uniform,
-    /// Speed k's error weighted by `√(M̄_kk / max_j M̄_jj)` at the run's
-    /// start (ours): each speed's error as the speed at which the whole
-    /// mass would carry the same kinetic energy, in m/s, so a light
-    /// shank's fast servo mode is held to the accuracy its energy needs,
-    /// not to that of the body's translation. Ill-conditioned events (a
-    /// stop's multiplier crossing zero) may then move by a few µs (README,
-    /// *Integrator and step study*).
+    /// Speed k taken as `w_k q̇_k` with `w_k = √(M̄_kk / m)` at the run's
+    /// start, m the mobile mass (ours): its error `w_k e_k` within
+    /// `tolerance · (1 + w_k |q̇_k|)`. `w_k q̇_k` is the speed (m/s) at
+    /// which the whole mass would carry the kinetic energy of q̇_k alone
+    /// with the other joints locked (M̄'s diagonal, not the full quadratic
+    /// form); a floating base's translations keep weight 1. A light
+    /// shank's fast servo mode is then held to the accuracy its energy
+    /// needs, not to that of the body's translation; the positions are not
+    /// weighted. Ill-conditioned events (a stop's multiplier crossing zero)
+    /// may move by a few µs (README, *Integrator and step study*).
     Inertia,
 }
 
@@ -52,6 +56,7 @@ pub struct SimConfig {
     /// coordinate and speed (m, rad, m/s, rad/s), the speeds weighed by
     /// `error_norm`. Unused by RK4.
     pub tolerance: f64,
+    /// How the speeds' error estimates are weighed ([`ErrorNorm`]).
     pub error_norm: ErrorNorm,
     /// The energy balance's tolerance, relative to the run's energy scale
     /// E_ref = max(|E₀|, m g · 0.01 m): each step's share of it is

@@ -96,23 +96,29 @@ pub(super) const MIN_STEP: f64 = 1e-9;
 /// step was reported at 9e23 m/s).
 pub(super) const JAM_STEP: f64 = 10.0 * MIN_STEP;
 
-/// The weights of the speeds' error estimates ([`ErrorNorm`]), from M̄(q0).
+/// The weights of the speeds' error estimates ([`ErrorNorm`]): under
+/// `Inertia`, `√(M̄_kk(q0) / m)` with m the robot's mobile mass (1 for a
+/// floating base's translations), 1 where M̄_kk is not a finite
+/// non-negative number.
 fn speed_weights<M: Model<N>, const N: usize>(
     model: &M,
     q0: &SVector<f64, N>,
     norm: ErrorNorm,
 ) -> SVector<f64, N> {
+    let mass = model.info().mobile_mass;
     match norm {
-        ErrorNorm::Uniform => SVector::repeat(1.0),
-        ErrorNorm::Inertia => {
+        ErrorNorm::Inertia if mass > 0.0 && mass.is_finite() => {
             let m = model.mass_matrix(q0);
-            let largest = (0..N).map(|k| m[(k, k)]).fold(0.0, f64::max);
-            if largest > 0.0 && largest.is_finite() {
-                SVector::from_fn(|k, _| (m[(k, k)].max(0.0) / largest).sqrt())
-            } else {
-                SVector::repeat(1.0)
-            }
+            SVector::from_fn(|k, _| {
+                let inertia = m[(k, k)];
+                if inertia.is_finite() && inertia >= 0.0 {
+                    (inertia / mass).sqrt()
+                } else {
+                    1.0
+                }
+            })
         }
+        _ => SVector::repeat(1.0),
     }
 }
 

@@ -160,7 +160,7 @@ pub(super) fn apply_level(
 
 /// The regularisation's minimiser in `set`.
 pub(super) fn regularised(p: &Program, mut set: Affine, s: &Settings) -> DVector<f64> {
-    if let Some(x) = weighted_minimiser(p, &set) {
+    if let Some(x) = weighted_minimiser(p, &set, s.rank) {
         return x;
     }
     let unit: Vec<DVector<f64>> = (0..p.n)
@@ -177,17 +177,20 @@ pub(super) fn regularised(p: &Program, mut set: Affine, s: &Settings) -> DVector
 }
 
 /// Most spread of the weights, min |w| / max |w|, for which the normal
-/// equations of [`weighted_minimiser`] are used (their condition number is
-/// at most the inverse square: 1e8 here).
-const NORMAL_EQUATIONS_SPREAD: f64 = 1e-4;
+/// equations of [`weighted_minimiser`] are used: their condition number is
+/// at most the inverse square, 1e6, so they lose at most ~1e-10 relative
+/// (the semi-flat solve's weights spread 1e-2).
+const NORMAL_EQUATIONS_SPREAD: f64 = 1e-3;
 
 /// `min Σ (w_i x_i)²` over `x + Z y` by its normal equations, `y = −(Zᵀ W²
-/// Z)⁻¹ Zᵀ W² x`, when every weight is non-zero and they spread less than
-/// [`NORMAL_EQUATIONS_SPREAD`]: Z has orthonormal columns, so the k × k
-/// matrix is positive definite and the minimiser unique, the one the
-/// rank-revealing path finds, for one small Cholesky factorisation instead
-/// of an SVD and k complement updates. `None` otherwise.
-fn weighted_minimiser(p: &Program, set: &Affine) -> Option<DVector<f64>> {
+/// Z)⁻¹ Zᵀ W² x`, when every weight is non-zero, they spread less than
+/// [`NORMAL_EQUATIONS_SPREAD`] and more than the rank cut `rank`: Z has
+/// orthonormal columns, so every singular value of W Z is at least min
+/// |w|, above the cut `rank · max |w|` of the rank-revealing path, the
+/// k × k matrix is positive definite and the minimiser unique — the one
+/// that path finds, for one small Cholesky factorisation instead of an SVD
+/// and k complement updates. `None` otherwise.
+fn weighted_minimiser(p: &Program, set: &Affine, rank: f64) -> Option<DVector<f64>> {
     if set.z.ncols() == 0 {
         return Some(set.x.clone());
     }
@@ -197,7 +200,8 @@ fn weighted_minimiser(p: &Program, set: &Affine) -> Option<DVector<f64>> {
         .fold((f64::INFINITY, 0.0_f64), |(lo, hi), w| {
             (lo.min(w.abs()), hi.max(w.abs()))
         });
-    if !(lo > 0.0 && lo >= NORMAL_EQUATIONS_SPREAD * hi && hi.is_finite()) {
+    let spread = NORMAL_EQUATIONS_SPREAD.max(rank);
+    if !(lo > 0.0 && lo > spread * hi && hi.is_finite()) {
         return None;
     }
     let mut wz = set.z.clone();
@@ -300,7 +304,8 @@ mod tests {
     /// The regularisation by its normal equations is the minimiser the
     /// rank-revealing least-squares path finds, to rounding, in a set left
     /// by a few equality rows, with weights spread 1 : 0.1 : 0.01 as the
-    /// semi-flat solve's are; with one weight zero it is not used.
+    /// semi-flat solve's are; with one weight zero, or a rank cut above
+    /// the spread, it is not used.
     #[test]
     fn the_normal_equations_give_the_least_squares_minimiser() {
         let n = 9;
@@ -317,7 +322,7 @@ mod tests {
             levels: vec![],
             weights: weights.clone(),
         };
-        let fast = weighted_minimiser(&p, &set).expect("every weight non-zero");
+        let fast = weighted_minimiser(&p, &set, 1e-10).expect("every weight non-zero");
         let units: Vec<DVector<f64>> = (0..n)
             .map(|i| {
                 let mut e = DVector::zeros(n);
@@ -335,7 +340,9 @@ mod tests {
         }
         let mut zero = p.clone();
         zero.weights[2] = 0.0;
-        assert!(weighted_minimiser(&zero, &set).is_none());
+        assert!(weighted_minimiser(&zero, &set, 1e-10).is_none());
+        // A rank cut above the spread: the rank-revealing path's business.
+        assert!(weighted_minimiser(&p, &set, 0.05).is_none());
     }
 
     /// Four rows in a five-dimensional set, the fourth dependent (zero):

@@ -25,7 +25,9 @@
 //! projection): the hard equalities, the hard inequalities held at a bound,
 //! then per level its rows held at a bound (one at a time: they are
 //! consistent) and its violated and equality rows in the least-squares
-//! sense, then the regularisation. Before a level's interior-point solve
+//! sense, then the regularisation (by its normal equations, one Cholesky,
+//! when every weight is non-zero and they spread less than 1e3:
+//! `exact::weighted_minimiser`). Before a level's interior-point solve
 //! such a candidate is built on the active set known so far, going on from
 //! the levels met before it; if it satisfies every row and meets the level
 //! exactly it is that level's optimum and the solve is skipped — a
