@@ -22,8 +22,8 @@ pub enum SpeedLimit {
 }
 
 /// How the adaptive methods weigh a step's error estimate on the speeds
-/// (scenario `integrator.error_norm`; the coordinates are weighed alike
-/// under both).
+/// (scenario `integrator.error_norm`; under both the coordinates q are held
+/// to `tolerance · (1 + |q_k|)` unweighted).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ErrorNorm {
     /// Every speed's error within `tolerance · (1 + |q̇_k|)` (m/s, rad/s
