@@ -112,6 +112,11 @@ enum Command {
         /// the torque–speed envelope.
         #[arg(long, value_enum, default_value = "constraint")]
         speed_limit: SpeedLimitArg,
+        /// The integrator's error norm (`integrator.error_norm`): every
+        /// speed alike, or the speeds weighed by inertia (README,
+        /// *The speeds' error norm*).
+        #[arg(long, value_enum, default_value = "uniform")]
+        error_norm: ErrorNormArg,
         #[arg(long, default_value = "out/drops")]
         out: PathBuf,
     },
@@ -310,8 +315,9 @@ fn run(cli: Cli) -> Result<(), CliError> {
         Some(Command::Drops {
             heights,
             speed_limit,
+            error_norm,
             out,
-        }) => drops(&heights, speed_limit, &out),
+        }) => drops(&heights, speed_limit, error_norm, &out),
         Some(Command::Sweep {
             heights,
             scenario,
@@ -327,12 +333,28 @@ enum SpeedLimitArg {
     Envelope,
 }
 
-fn drops(heights: &[f64], speed_limit: SpeedLimitArg, out: &Path) -> Result<(), CliError> {
+/// `land drops --error-norm`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum ErrorNormArg {
+    Uniform,
+    Inertia,
+}
+
+fn drops(
+    heights: &[f64],
+    speed_limit: SpeedLimitArg,
+    error_norm: ErrorNormArg,
+    out: &Path,
+) -> Result<(), CliError> {
     let speed_limit = match speed_limit {
         SpeedLimitArg::Constraint => "Constraint",
         SpeedLimitArg::Envelope => "Envelope",
     };
-    let cases: Vec<_> = crate::experiment::drops::matrix(speed_limit)
+    let error_norm = match error_norm {
+        ErrorNormArg::Uniform => "Uniform",
+        ErrorNormArg::Inertia => "Inertia",
+    };
+    let cases: Vec<_> = crate::experiment::drops::matrix(speed_limit, error_norm)
         .into_iter()
         .filter(|c| heights.is_empty() || heights.contains(&c.height))
         .collect();

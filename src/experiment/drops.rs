@@ -31,6 +31,8 @@ pub struct DropCase {
     pub friction: &'static str,
     /// `Constraint` (the paper's switching constraint) or `Envelope`.
     pub speed_limit: &'static str,
+    /// `Uniform` or `Inertia` (`integrator.error_norm`).
+    pub error_norm: &'static str,
 }
 
 /// What became of it.
@@ -71,8 +73,9 @@ pub const INCLINATIONS: [f64; 5] = [-60.0, -30.0, 0.0, 30.0, 60.0];
 /// Friction, as written in a scenario file.
 pub const FRICTIONS: [&str; 3] = ["Coulomb(0.3)", "Coulomb(0.8)", "NoSlip"];
 
-/// The whole matrix, in a fixed order, with one speed-limit model.
-pub fn matrix(speed_limit: &'static str) -> Vec<DropCase> {
+/// The whole matrix, in a fixed order, with one speed-limit model and one
+/// error norm of the integrator.
+pub fn matrix(speed_limit: &'static str, error_norm: &'static str) -> Vec<DropCase> {
     let mut cases = Vec::new();
     for &height in &HEIGHTS {
         for ground in ["rigid", "deformable"] {
@@ -88,6 +91,7 @@ pub fn matrix(speed_limit: &'static str) -> Vec<DropCase> {
                                 inclination,
                                 friction,
                                 speed_limit,
+                                error_norm,
                             });
                         }
                     }
@@ -156,11 +160,13 @@ pub fn scenario_text(case: &DropCase) -> String {
     let duration = (2.0 * case.height / 9.81).sqrt() + 2.0;
     format!(
         "Scenario(model: \"cat7\", initial: Drop(clearance: {h:?}, posture: {{ {p} }}, inclination: Deg({i:?})), \
-         ground: {ground}, controller: {controller}, motors: (speed_limit: {s}), duration: {duration:?}, output: (interval: {duration:?}))",
+         ground: {ground}, controller: {controller}, motors: (speed_limit: {s}), duration: {duration:?}, output: (interval: {duration:?}), \
+         integrator: (error_norm: {e}))",
         h = case.height,
         p = posture.join(", "),
         i = case.inclination,
         s = case.speed_limit,
+        e = case.error_norm,
     )
 }
 
