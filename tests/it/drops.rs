@@ -2,9 +2,10 @@
 //! or ends in a crash — no chatter stop, no solver error, no non-finite
 //! state — and closes its energy balance to 1e-6 of its initial energy.
 //!
-//! The whole matrix (1440 runs per speed-limit model) runs in release from
-//! `.ci/run` (`cargo test --release --test it drops:: -- --ignored`); the
-//! default test run takes two heights of it.
+//! The whole matrix (1440 runs per speed-limit model, and once more under
+//! the inertia error norm) runs in release from `.ci/run` (`cargo test
+//! --release --test it drops:: -- --ignored`); the default test run takes
+//! two heights of it, and one under the inertia norm.
 
 use catland::experiment::drops::{DropCase, DropResult, matrix, run, run_all, table};
 
@@ -94,8 +95,12 @@ fn land_drops_takes_the_error_norm() {
 #[test]
 #[ignore = "the whole matrix: run in release (`.ci/run`)"]
 fn the_whole_drop_matrix_completes_or_crashes() {
-    for speed_limit in ["Constraint", "Envelope"] {
-        let cases = matrix(speed_limit, "Uniform");
+    for (speed_limit, error_norm) in [
+        ("Constraint", "Uniform"),
+        ("Envelope", "Uniform"),
+        ("Constraint", "Inertia"),
+    ] {
+        let cases = matrix(speed_limit, error_norm);
         assert_eq!(cases.len(), 8 * 2 * 2 * 3 * 5 * 3);
         check(&run_all(&cases));
     }
