@@ -158,28 +158,26 @@ fn searched_inclination(h: f64) -> f64 {
 }
 
 /// The chest 10° off the searched inclination, the legs re-levelled for
-/// it: lands from 0.05–0.25 m and from 1 m nose up or down, and from 0.5 m
-/// nose down, each settled within 0.5 s. (0.5 m nose up does not settle
-/// in 1.5 s: see the ignored test below. Neighbouring angles differ — in
-/// the README's scan 1 m +6° does not settle — so a rounding change can
-/// move a case: these are measured outcomes, not a guarantee.)
+/// it: lands from 0.05, 0.1, 0.25, 0.5 and 1 m, nose up and nose down.
+/// Nose down and from the other heights it settles within 0.5 s; from
+/// 0.5 m nose up the rear foot skips for about 0.5 s before the held rear
+/// hip loads it, and it settles after about 1 s. (At the last stops, when
+/// the stand phase only stopped the joints' rates, 0.5 m nose up sat down
+/// on its rump or did not settle. Neighbouring angles differ, so a
+/// rounding change can move a case: these are measured outcomes, not a
+/// guarantee; README, "How the cat lands", the scan.)
 #[test]
 fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
-    for (h, signs) in [
-        (0.05, &[-1.0, 1.0][..]),
-        (0.1, &[-1.0, 1.0]),
-        (0.25, &[-1.0, 1.0]),
-        (0.5, &[-1.0]),
-        (1.0, &[-1.0, 1.0]),
-    ] {
+    for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
         let free = searched_inclination(h);
-        for sign in signs {
+        for sign in [-1.0, 1.0] {
             let theta = free + sign * f64::to_radians(10.0);
             let s = relevelled(h, theta);
             assert!((s.q0[2] - theta).abs() < 1e-12, "the given inclination");
+            let limit = if h == 0.5 && sign > 0.0 { 1.2 } else { 0.5 };
             match outcome(s) {
                 Outcome::Landed { settle_time, .. } => {
-                    assert!(settle_time < 0.5, "H = {h} m, {sign}·10°: {settle_time}")
+                    assert!(settle_time < limit, "H = {h} m, {sign}·10°: {settle_time}")
                 }
                 other => panic!("H = {h} m, {sign}·10°: {other:?}"),
             }
@@ -205,27 +203,21 @@ fn turned_10_degrees_nose_up_it_lands_up_to_half_a_metre() {
     }
 }
 
-/// Issue 10's robustness requirement, not met yet (README, "How the cat
-/// lands", robustness):
-/// - with the legs re-levelled, 0.5 m nose up does not settle within the
-///   1.5 s of the run;
-/// - with the whole searched contact state turned 10° about the COM, nose
-///   down crashes on the nose from every height (the front foot touches
-///   first 1.3 cm ahead of the COM, and the COM's forward speed after the
-///   impact puts its capture point beyond the foot: the cat tips over the
-///   front foot whatever the joints do, unless it steps), and nose up
-///   crashes on the nose from 1 m.
+/// Issue 10's robustness requirement where it is not met yet (README,
+/// "How the cat lands", robustness): with the whole searched contact state
+/// turned 10° about the COM, nose down crashes on the nose from every
+/// height (the front foot touches first 1.3 cm ahead of the COM, and the
+/// COM's forward speed after the impact puts its capture point beyond the
+/// foot: the cat tips over the front foot whatever the joints do, unless
+/// it steps), and nose up crashes on the nose from 1 m (the front pair's
+/// impact sends the body back over the front foot at 0.5 m/s with the rear
+/// pair in the air, and the front thigh's servo, saturated, cannot stop
+/// the leg folding under it). The re-levelled legs land (the test above).
 ///
 /// Run it with `cargo test --release --test it landing:: -- --ignored`.
 #[test]
-#[ignore = "issue 10 open: a touchdown turned 10° nose down, and 0.5 m re-levelled nose up, do not land yet"]
+#[ignore = "issue 10 open: a touchdown turned 10° nose down, and nose up from 1 m, do not land yet"]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
-    let theta = searched_inclination(0.5) + f64::to_radians(10.0);
-    let outcome_relevelled = outcome(relevelled(0.5, theta));
-    assert!(
-        matches!(outcome_relevelled, Outcome::Landed { .. }),
-        "re-levelled, H = 0.5 m, 10°: {outcome_relevelled:?}"
-    );
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
         let s = scenario(height(h), "paper_rigid");
         for degrees in [-10.0, 10.0] {
