@@ -107,18 +107,21 @@ fn the_whole_drop_matrix_completes_or_crashes() {
 }
 
 /// A contact set that is consistent only to rounding is taken, not a
-/// failure: the 0.3 m drop from rest, servos holding the paper posture,
+/// failure: the 0.1 m drop from rest, servos holding the paper posture,
 /// chest at 60°, μ = 0.8, reaches an instant where every assignment of the
 /// contact and limit problem misses the strict consistency tolerance
 /// (1e-9) in every round. The last round takes the least violating
 /// assignment within 1e-6, the run completes with its balance closed, and
-/// the summary's complementarity residual shows it. (First found on a
-/// re-levelled 1 m landing, 2–7e-8; these runs are chaotic: should this
-/// one stop reaching such an instant, the test needs another case.)
+/// the summary's complementarity residual shows it (2.4e-8). (First found
+/// on a re-levelled 1 m landing, 2–7e-8, then on the 0.3 m drop until the
+/// servos' saturation became a frozen mode; these runs are chaotic:
+/// should this one stop reaching such an instant, the test needs another
+/// case — the whole matrix, scanned, has one such run per speed-limit
+/// model under the uniform norm.)
 #[test]
 fn a_contact_set_consistent_to_rounding_is_taken() {
     let case = DropCase {
-        height: 0.3,
+        height: 0.1,
         ground: "rigid",
         controller: "hold",
         posture: "paper",

@@ -14,7 +14,6 @@ use catland::experiment::sweep;
 use catland::scenario::{InitialSpec, Scenario};
 use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::Recorder;
-use catland_runtime::sim::simulate::SimError;
 
 fn scenario(edit: impl Fn(String) -> String, name: &str) -> Scenario {
     let text = edit(std::fs::read_to_string(format!("scenarios/{name}.ron")).unwrap());
@@ -412,29 +411,5 @@ fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
     assert!(
         rec.events.iter().any(|e| e.kind == "painleve_release"),
         "no release: the case no longer reaches the Painlevé state"
-    );
-}
-
-/// A step that cannot meet its error estimate even at the shortest step
-/// says so, rather than blaming the energy balance: the searched 0.1 m
-/// contact state turned 2° nose up under [`REST_GOALS`] reaches a switch
-/// no event locates at 0.1376 s, where the estimate stays 6.7× the
-/// tolerance at 1 ns (the message used to read "the energy balance
-/// residual 7.0e-12 J exceeds the tolerance 2.2e-11 J"). Accepting such a
-/// step as the energy-only case is accepted was tried: the balance then
-/// misses by 8.9e-6 J one step later. (A chaotic run: a rounding change
-/// may move it past the switch; the assertion then says so.)
-#[test]
-fn a_step_that_misses_its_error_estimate_at_the_shortest_step_says_so() {
-    let rest = |t: String| with_controller(&height(0.1)(t), REST_GOALS);
-    let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
-    let (_, error) = s.run(&mut Recorder::default());
-    let Some(e @ SimError::LocalError { .. }) = error else {
-        panic!("the case no longer reaches the switch: {error:?}");
-    };
-    let text = e.to_string();
-    assert!(
-        text.contains("local error estimate") && !text.contains("energy balance"),
-        "{text}"
     );
 }

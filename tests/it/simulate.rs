@@ -500,3 +500,74 @@ fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
         uniform.steps
     );
 }
+
+/// Issue 11: a servo's saturation is a mode frozen over a step
+/// (`ServoMode`), switched at its located event, as the contacts and the
+/// stops are: the flow a step integrates has no kink at the torque bound,
+/// so the steps need not be refined onto it. The shipped rigid drop
+/// saturates its servos at the impacts; every sample's torque stays within
+/// the motor's ±T_lim, the run lands with its balance closed, and against
+/// the per-state clamp (`locate_saturation: false`, the kink inside the
+/// steps) the contact events agree to 1e-6 s with fewer refused steps.
+#[test]
+fn a_saturated_servo_is_a_mode_switched_at_its_event() {
+    use catland_runtime::sim::record::event_difference;
+    let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
+    let drop = |locate: bool| {
+        let edited = text.replace(
+            "integrator: (event_tolerance: 1e-9)",
+            &format!("integrator: (event_tolerance: 1e-9, locate_saturation: {locate})"),
+        );
+        assert_ne!(edited, text, "the shipped drop's integrator line moved");
+        let mut s = scenario(&edited);
+        let limits: Vec<f64> = s.model.info().joints.iter().map(|j| j.max_torque).collect();
+        let (summary, error, rec) = run(&mut s);
+        assert!(error.is_none(), "{error:?}");
+        assert!(matches!(
+            summary.outcome,
+            catland_runtime::sim::outcome::Outcome::Landed { .. }
+        ));
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+        assert!(relative < 1e-6, "balance {relative:e}");
+        for sample in &rec.samples {
+            for (tau, limit) in sample.torque.iter().zip(&limits) {
+                assert!(
+                    tau.abs() <= limit * (1.0 + 1e-12),
+                    "t = {}: torque {tau} beyond ±{limit}",
+                    sample.t
+                );
+            }
+        }
+        (summary, rec)
+    };
+    let (frozen, by_mode) = drop(true);
+    let (clamped, by_clamp) = drop(false);
+    let saturations = by_mode
+        .events
+        .iter()
+        .filter(|e| e.kind == "saturation")
+        .count();
+    assert!(saturations >= 3, "{saturations} saturation events");
+    let contacts = |rec: &Recorder| -> Vec<_> {
+        rec.events
+            .iter()
+            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "liftoff"))
+            .cloned()
+            .collect()
+    };
+    let (dt, unmatched, missing) = event_difference(&contacts(&by_mode), &contacts(&by_clamp));
+    assert!(
+        dt < 1e-6 && unmatched == 0 && missing == 0,
+        "contact events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
+    );
+    eprintln!(
+        "frozen: {} steps, {} refused; clamped: {} steps, {} refused",
+        frozen.steps, frozen.rejected_steps, clamped.steps, clamped.rejected_steps
+    );
+    assert!(
+        frozen.rejected_steps < clamped.rejected_steps,
+        "{} refused steps with the mode frozen, {} with the clamp",
+        frozen.rejected_steps,
+        clamped.rejected_steps
+    );
+}

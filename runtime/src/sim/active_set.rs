@@ -229,6 +229,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 }
                 self.impact(&candidates, &before)?;
             }
+            self.servo_modes();
             // Last resort: the motor's speed limit yields (it is a motor
             // model, not a contact; the joint runs free until its next
             // event).
@@ -510,6 +511,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let mut modes = Modes {
             contacts: self.modes.contacts.clone(),
             joints: vec![JointMode::Free; self.modes.joints.len()],
+            servos: self.modes.servos.clone(),
         };
         if self.rigid() {
             for m in modes.contacts.iter_mut() {

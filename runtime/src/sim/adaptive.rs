@@ -55,7 +55,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let stop = self.next_hard_stop().min(end);
             let mut g0 = std::mem::take(&mut self.scratch[0]);
             self.values_into(&self.x, &self.flow, &mut g0);
-            let mut split = self.system.servo_split(&self.flow, &self.x, &self.schedule);
+            let mut split =
+                self.system
+                    .servo_split(&self.flow, &self.x, &self.modes, &self.schedule);
             split.ground = self.system.ground_split(&self.x, &self.modes);
             let result = self.adaptive_step(tableau, &split, stop, &g0);
             self.scratch[0] = g0;
@@ -120,7 +122,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // The interpolated event state misses the balance the step
             // met: take a shorter step instead.
             self.summary.rejected_steps += 1;
-            self.h = (0.5 * (t1 - t0)).max(MIN_STEP);
+            // Integrate to the event instead: a step that ends just past
+            // it reads the event state off its end, not its interpolant.
+            let to_event = tau + self.config.event_tolerance;
+            let h = t1 - t0;
+            self.h = if to_event < 0.9 * h {
+                to_event
+            } else {
+                0.5 * h
+            }
+            .max(MIN_STEP);
             return Ok(());
         }
         self.balance_drift += check.change;
@@ -186,6 +197,17 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         });
         self.summary.time_split.integration += clock.elapsed().as_secs_f64();
         let (step, flow) = match ended {
+            // A servo beyond its bound at a stage but back inside at the
+            // end crossed its saturation event twice within the step (the
+            // frozen linear law then gave more than the motor can): refine.
+            Ok((s, f))
+                if s.beyond_bounds & !self.system.beyond_bounds(&f, &s.x, &self.modes) != 0
+                    && h > MIN_STEP =>
+            {
+                self.summary.rejected_steps += 1;
+                self.h = (0.5 * h).max(MIN_STEP);
+                return Ok(None);
+            }
             Ok(ended) => ended,
             Err(failure) if h <= MIN_STEP => {
                 return Err(match failure {
@@ -247,31 +269,32 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // rest goals, 6.7× the tolerance at 1 ns, then missed its
             // balance by 8.9e-6 J a step later.)
             let whole = (self.balance_drift + energy.change).abs();
-            if h <= MIN_STEP
-                && err <= 1.0
-                && whole <= 0.5 * self.config.energy_tolerance * self.energy_scale
-            {
-                self.balance_drift += energy.change;
-                self.h = MIN_STEP;
-                return Ok(Some((step.x, flow, false)));
-            }
-            if h <= MIN_STEP && (err > 1.0 || err.is_nan()) {
+            let within = whole <= 0.5 * self.config.energy_tolerance * self.energy_scale;
+            match (h <= MIN_STEP).then(|| at_shortest_step(err, within)) {
+                Some(Shortest::AcceptEnergyOnly) => {
+                    self.balance_drift += energy.change;
+                    self.h = MIN_STEP;
+                    return Ok(Some((step.x, flow, false)));
+                }
                 // The error estimate, not the balance, is what misses (it
                 // used to be reported as an energy residual below its
                 // tolerance).
-                return Err(SimError::LocalError {
-                    t: self.t,
-                    estimate: err,
-                    step: h,
-                });
-            }
-            if h <= MIN_STEP {
-                return Err(SimError::Accuracy {
-                    t: self.t,
-                    residual: energy.error,
-                    limit: energy.share,
-                    advice: "the steps cannot be refined further: raise `integrator.energy_tolerance`, or check the model and scenario",
-                });
+                Some(Shortest::LocalError) => {
+                    return Err(SimError::LocalError {
+                        t: self.t,
+                        estimate: err,
+                        step: h,
+                    });
+                }
+                Some(Shortest::Accuracy) => {
+                    return Err(SimError::Accuracy {
+                        t: self.t,
+                        residual: energy.error,
+                        limit: energy.share,
+                        advice: "the steps cannot be refined further: raise `integrator.energy_tolerance`, or check the model and scenario",
+                    });
+                }
+                None => {}
             }
             self.summary.rejected_steps += 1;
             self.h = (h * factor.clamp(0.1, 0.5)).max(MIN_STEP);
@@ -382,5 +405,66 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             self.next_output += 1;
             self.record_at(at, x, flow)?;
         }
+    }
+}
+
+/// What a refused step at the shortest step ([`MIN_STEP`]) means.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Shortest {
+    /// Only its energy share misses, with the run's whole balance within
+    /// half its tolerance: accepted (a kink no event locates).
+    AcceptEnergyOnly,
+    /// The local error estimate misses (or is NaN): the flow is not smooth
+    /// there.
+    LocalError,
+    /// The energy balance misses beyond what the run allows.
+    Accuracy,
+}
+
+/// [`Shortest`] from the step's scaled error estimate `err` (≤ 1 meets
+/// the tolerance) and whether the run's whole balance stays `within` half
+/// its tolerance.
+fn at_shortest_step(err: f64, within: bool) -> Shortest {
+    if err <= 1.0 && within {
+        Shortest::AcceptEnergyOnly
+    } else if err > 1.0 || err.is_nan() {
+        Shortest::LocalError
+    } else {
+        Shortest::Accuracy
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// At the shortest step a missed error estimate is reported as such,
+    /// not as an energy residual below its tolerance; a step whose only
+    /// miss is its energy share is accepted while the run's balance holds.
+    /// (The run that first showed it, the searched 0.1 m contact state
+    /// turned 2° under the earlier rest goals, 6.7× the tolerance at 1 ns
+    /// at 0.1376 s, no longer reaches that switch since the servos'
+    /// saturation became a frozen mode and a refused event state a step to
+    /// the event: it runs on to a rump crash at 0.84 s with its balance
+    /// closed. No run we know reaches the verdict now, so it is tested
+    /// here.)
+    #[test]
+    fn a_missed_error_estimate_at_the_shortest_step_is_a_local_error() {
+        assert_eq!(at_shortest_step(6.7, true), Shortest::LocalError);
+        assert_eq!(at_shortest_step(f64::NAN, true), Shortest::LocalError);
+        assert_eq!(at_shortest_step(6.7, false), Shortest::LocalError);
+        assert_eq!(at_shortest_step(0.5, true), Shortest::AcceptEnergyOnly);
+        assert_eq!(at_shortest_step(1.0, true), Shortest::AcceptEnergyOnly);
+        assert_eq!(at_shortest_step(0.5, false), Shortest::Accuracy);
+        let text = SimError::LocalError {
+            t: 0.1376,
+            estimate: 6.7,
+            step: MIN_STEP,
+        }
+        .to_string();
+        assert!(
+            text.contains("local error estimate") && !text.contains("energy balance"),
+            "{text}"
+        );
     }
 }

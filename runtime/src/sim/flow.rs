@@ -127,12 +127,26 @@ pub enum JointMode {
     },
 }
 
+/// A powered servo's torque law between events (ours, SPEC.md §6): as
+/// contacts and stops, frozen over a step. `Linear` gives the PD law's
+/// demanded torque as it is, `AtBound` the motor's bound at the current
+/// speed; the saturation event (the demanded torque through a bound) is
+/// where the mode switches, so that the flow a step integrates has no kink
+/// at the bound and the step need not be refined onto it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ServoMode {
+    Linear,
+    AtBound { upper: bool },
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct Modes {
     /// One per contact tip, in the order of [`System::tips`].
     pub contacts: Vec<ContactMode>,
     /// One per revolute joint.
     pub joints: Vec<JointMode>,
+    /// One per revolute joint (used when [`System::frozen_saturation`]).
+    pub servos: Vec<ServoMode>,
 }
 
 /// Baumgarte stabilisation of the closed constraints:
@@ -160,6 +174,10 @@ pub struct System<'a, M, const N: usize> {
     /// The adaptive methods' implicit part takes the deformable ground
     /// ([`crate::sim::integrator::GroundSplit`]).
     pub implicit_ground: bool,
+    /// The servos' saturation follows [`Modes::servos`] (switched at the
+    /// located saturation events) instead of clamping each state's torque:
+    /// on when the saturation events are located and the servos powered.
+    pub frozen_saturation: bool,
 }
 
 /// What the flow knows of one tip.
@@ -262,10 +280,15 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                     q[c],
                     qd[c],
                 );
-                forces[c] += tau.applied;
-                flow.work_rate.servo += tau.applied * qd[c];
+                let applied = if self.frozen_saturation {
+                    self.servos[j].frozen(tau.demanded, qd[c], modes.servos[j])
+                } else {
+                    tau.applied
+                };
+                forces[c] += applied;
+                flow.work_rate.servo += applied * qd[c];
                 flow.demanded[j] = tau.demanded;
-                flow.applied[j] = tau.applied;
+                flow.applied[j] = applied;
             }
         }
         let mu = self.friction();

@@ -59,7 +59,7 @@ use nalgebra::{SMatrix, SVector};
 
 use crate::dynamics::constrained::{ConstrainedFactor, ConstraintRows, SolveError, solve};
 use crate::model::Model;
-use crate::sim::flow::{ContactMode, Continuous, Flow, Modes, System, Work};
+use crate::sim::flow::{ContactMode, Continuous, Flow, Modes, ServoMode, System, Work};
 use crate::sim::servo::CommandSchedule;
 
 /// The integration method between events (scenario `integrator.method`).
@@ -326,6 +326,7 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
         &self,
         flow: &Flow<N>,
         x: &Continuous<N>,
+        modes: &Modes,
         schedule: &CommandSchedule,
     ) -> ServoSplit<N> {
         let mut split = ServoSplit {
@@ -343,7 +344,15 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
             let servo = &self.servos[j];
             let (lo, hi) = servo.torque_bounds(x.qd[c]);
             let tau = flow.demanded[j];
-            if tau > lo && tau < hi {
+            let (linear, upper) = if self.frozen_saturation {
+                match modes.servos[j] {
+                    ServoMode::Linear => (true, false),
+                    ServoMode::AtBound { upper } => (false, upper),
+                }
+            } else {
+                (tau > lo && tau < hi, tau >= hi)
+            };
+            if linear {
                 split.kp[c] = servo.kp;
                 split.kd[c] = servo.kd;
                 split.velocity[c] = schedule
@@ -354,7 +363,7 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
                 // On the envelope's sloped part the bound is ±T(1 ∓ q̇/u):
                 // a damping T/u about q̇ = 0, the rest is constant.
                 let r = x.qd[c] / servo.max_speed;
-                let sloped = if tau >= hi {
+                let sloped = if upper {
                     (1.0 - r).abs() < 1.0
                 } else {
                     (1.0 + r).abs() < 1.0
@@ -429,6 +438,26 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
         s
     }
 
+    /// Bit j set for each servo j that is linear in `modes` but whose
+    /// demanded torque in `flow` (at `x`) lies beyond its bounds: past its
+    /// saturation event (0 unless [`System::frozen_saturation`]).
+    pub fn beyond_bounds(&self, flow: &Flow<N>, x: &Continuous<N>, modes: &Modes) -> u64 {
+        if !self.frozen_saturation {
+            return 0;
+        }
+        let mut bits = 0;
+        for (j, joint) in self.info.joints.iter().enumerate() {
+            let servo = &self.servos[j];
+            let linear = modes.servos[j] == ServoMode::Linear;
+            if linear
+                && servo.mode_of(flow.demanded[j], x.qd[joint.coordinate]) != ServoMode::Linear
+            {
+                bits |= 1 << j;
+            }
+        }
+        bits
+    }
+
     /// The implicit part's matrices at the step's start `q`: M̄(q) and
     /// the closed rows of `modes` (right-hand sides zero).
     fn implicit_matrices(
@@ -449,6 +478,9 @@ pub struct ArkStep<const N: usize> {
     /// Flow evaluations, constrained solves and factorisations made (a
     /// stage's product with the step's factorisation is not counted).
     pub flows: usize,
+    /// Bit j: servo j, linear in the step's frozen modes, demanded a torque
+    /// beyond its bounds at some stage ([`System::beyond_bounds`]).
+    pub beyond_bounds: u64,
 }
 
 /// One additive Runge–Kutta step of `h` from `x` at `t` (flow `k1` there)
@@ -472,6 +504,7 @@ pub fn ark_step<M: Model<N>, const N: usize>(
     let mut fi = [SVector::<f64, N>::zeros(); MAX_STAGES];
     let mut w = [Work::default(); MAX_STAGES];
     let mut flows = 0;
+    let mut beyond_bounds = 0;
     v[0] = x.qd;
     a[0] = k1.qdd;
     w[0] = k1.work_rate;
@@ -519,6 +552,7 @@ pub fn ark_step<M: Model<N>, const N: usize>(
         };
         let f = system.flow(ti, &stage, modes, schedule)?;
         flows += 1;
+        beyond_bounds |= system.beyond_bounds(&f, &stage, modes);
         a[i] = f.qdd;
         w[i] = f.work_rate;
     }
@@ -551,5 +585,6 @@ pub fn ark_step<M: Model<N>, const N: usize>(
         error_q,
         error_qd,
         flows,
+        beyond_bounds,
     })
 }

@@ -9,6 +9,7 @@ use std::collections::VecDeque;
 
 use crate::control::controller::Command;
 use crate::model::JointInfo;
+use crate::sim::flow::ServoMode;
 
 /// The reference a servo tracks, piecewise linear in time.
 #[derive(Clone, Debug)]
@@ -125,6 +126,32 @@ impl Servo {
             -self.max_torque * (1.0 + r).clamp(-1.0, 1.0),
             self.max_torque * (1.0 - r).clamp(-1.0, 1.0),
         )
+    }
+
+    /// The mode a demanded torque is in at speed `qd`: linear strictly
+    /// inside the bounds (where the saturation event's function is
+    /// positive), else at the bound it passed.
+    pub fn mode_of(&self, demanded: f64, qd: f64) -> ServoMode {
+        let (lo, hi) = self.torque_bounds(qd);
+        if demanded > lo && demanded < hi {
+            ServoMode::Linear
+        } else {
+            ServoMode::AtBound {
+                upper: demanded >= hi,
+            }
+        }
+    }
+
+    /// The torque a frozen `mode` gives: the demanded one when linear, the
+    /// bound at speed `qd` when saturated.
+    pub fn frozen(&self, demanded: f64, qd: f64, mode: ServoMode) -> f64 {
+        match mode {
+            ServoMode::Linear => demanded,
+            ServoMode::AtBound { upper } => {
+                let (lo, hi) = self.torque_bounds(qd);
+                if upper { hi } else { lo }
+            }
+        }
     }
 
     /// τ = sat(τ_ff + Kp (q_d − q) + Kd (q̇_d − q̇), [τ_min(q̇), τ_max(q̇)])

@@ -24,7 +24,7 @@ use crate::sim::events::{
     EventKind, EventSwitches, EventValues, event_values, event_values_into, jam_crossed,
 };
 use crate::sim::flow::{
-    ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, System, Work, rk4_step,
+    ContactMode, Continuous, Flow, JointMode, MAX_TIPS, Modes, ServoMode, System, Work, rk4_step,
 };
 pub use crate::sim::integrator::Method;
 use crate::sim::outcome::{Outcome, OutcomeTracker};
@@ -166,11 +166,13 @@ pub fn simulate<M: Model<N>, const N: usize>(
         powered: controller.powered(),
         stabilization: config.stabilization,
         implicit_ground: config.implicit_ground,
+        frozen_saturation: config.locate_saturation && controller.powered(),
     };
     let posture: Vec<f64> = info.joints.iter().map(|j| q0[j.coordinate]).collect();
     let modes = Modes {
         contacts: vec![ContactMode::Open; config.tips.len()],
         joints: vec![JointMode::Free; info.joints.len()],
+        servos: vec![ServoMode::Linear; info.joints.len()],
     };
     let summary = Summary {
         model: info.name.to_string(),
@@ -504,6 +506,27 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         self.system
             .flow(t, x, &self.modes, &self.schedule)
             .map_err(|source| SimError::Solve { t, source })
+    }
+
+    /// Each servo's [`ServoMode`] from its demanded torque at the current
+    /// state and command (the flow is not refreshed): after an impact, a
+    /// command change or a saturation event, before the modes are settled.
+    pub(super) fn servo_modes(&mut self) {
+        if !self.system.frozen_saturation {
+            return;
+        }
+        for (j, joint) in self.system.info.joints.iter().enumerate() {
+            let c = joint.coordinate;
+            let servo = &self.system.servos[j];
+            let tau = servo.torque(
+                self.schedule.feedforward(j),
+                self.schedule.reference(j, self.t),
+                self.schedule.velocity(j),
+                self.x.q[c],
+                self.x.qd[c],
+            );
+            self.modes.servos[j] = servo.mode_of(tau.demanded, self.x.qd[c]);
+        }
     }
 
     /// The flow at the current state and modes.
