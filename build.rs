@@ -7,7 +7,13 @@ use std::path::Path;
 fn generate(dir: &str, file: &str) {
     let models = Path::new(dir);
     println!("cargo::rerun-if-changed={dir}");
-    match catland_codegen::compile_dir(models, &catland_codegen::Config::default()) {
+    let config = catland_codegen::Config {
+        // The runtime's sines and cosines (libm's), faster than the
+        // platform's (README, *Performance*).
+        trig_path: Some("::catland_runtime::numerics::trig".into()),
+        ..catland_codegen::Config::default()
+    };
+    match catland_codegen::compile_dir(models, &config) {
         Ok(generated) => {
             for input in &generated.inputs {
                 println!("cargo::rerun-if-changed={}", input.display());

@@ -20,7 +20,9 @@ fn state() -> (SVector<f64, 8>, SVector<f64, 8>) {
 
 fn interpreter() -> Interpreter {
     let src = catland::generated_source("cat7").expect("cat7 is generated");
+    // With the generated code's sines and cosines: the ratio is the code's.
     Interpreter::new(Model::parse(src, "models/cat7.ron").expect("cat7 is valid"))
+        .with_trig(catland::cli::interpreted::RUNTIME_TRIG)
 }
 
 fn mass_matrix_and_d_eom(c: &mut Criterion) {
@@ -122,10 +124,14 @@ fn trigonometry(c: &mut Criterion) {
     g.bench_function("six_sin_cos", |b| {
         b.iter(|| absolute_angles(black_box(&q)).map(f64::sin_cos))
     });
+    g.bench_function("six_sin_cos_libm", |b| {
+        // What the generated code calls (`numerics::trig`, libm's kernels).
+        b.iter(|| absolute_angles(black_box(&q)).map(catland_runtime::numerics::trig::sin_cos))
+    });
     #[cfg(target_os = "linux")]
     g.bench_function("six_sincos_glibc", |b| {
         // glibc's fused sincos (one range reduction per angle), for
-        // comparison only: the generated code keeps Rust's `sin_cos`.
+        // comparison only.
         unsafe extern "C" {
             fn sincos(x: f64, s: *mut f64, c: *mut f64);
         }

@@ -28,6 +28,25 @@ struct Tape {
     outputs: Vec<u32>,
 }
 
+/// The sine and cosine an [`Interpreter`] evaluates with: f64's own by
+/// default; the functions the generated code calls
+/// ([`Config::trig_path`](crate::Config::trig_path)) make the two agree to
+/// the bit ([`Interpreter::with_trig`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Trig {
+    pub sin: fn(f64) -> f64,
+    pub cos: fn(f64) -> f64,
+}
+
+impl Default for Trig {
+    fn default() -> Self {
+        Trig {
+            sin: f64::sin,
+            cos: f64::cos,
+        }
+    }
+}
+
 impl Tape {
     fn compile(graph: &Graph, roots: &[Id]) -> Tape {
         let order = graph.reachable(roots);
@@ -66,7 +85,7 @@ impl Tape {
     }
 
     /// Runs the tape; `regs` holds the 2·dof variables on entry.
-    fn run(&self, regs: &mut Vec<f64>, out: &mut Vec<f64>) {
+    fn run(&self, trig: Trig, regs: &mut Vec<f64>, out: &mut Vec<f64>) {
         let vars = regs.len();
         regs.reserve(self.instrs.len());
         for ins in &self.instrs {
@@ -78,8 +97,8 @@ impl Tape {
                 Instr::Sub(a, b) => r[a as usize] - r[b as usize],
                 Instr::Mul(a, b) => r[a as usize] * r[b as usize],
                 Instr::Neg(a) => -r[a as usize],
-                Instr::Sin(a) => r[a as usize].sin(),
-                Instr::Cos(a) => r[a as usize].cos(),
+                Instr::Sin(a) => (trig.sin)(r[a as usize]),
+                Instr::Cos(a) => (trig.cos)(r[a as usize]),
             };
             regs.push(v);
         }
@@ -93,6 +112,7 @@ pub struct Interpreter {
     pub model: Model,
     tmt: Tmt,
     tapes: Vec<Tape>,
+    trig: Trig,
 }
 
 impl Interpreter {
@@ -103,7 +123,17 @@ impl Interpreter {
             .iter()
             .map(|f| Tape::compile(&tmt.graph, &f.outputs))
             .collect();
-        Interpreter { model, tmt, tapes }
+        Interpreter {
+            model,
+            tmt,
+            tapes,
+            trig: Trig::default(),
+        }
+    }
+
+    /// The same interpreter evaluating its sines and cosines with `trig`.
+    pub fn with_trig(self, trig: Trig) -> Interpreter {
+        Interpreter { trig, ..self }
     }
 
     /// Loads and validates a model file, then builds its expressions.
@@ -164,7 +194,7 @@ impl Interpreter {
         regs.extend_from_slice(q);
         regs.extend_from_slice(qd);
         regs.resize(2 * n, 0.0);
-        tape.run(regs, out);
+        tape.run(self.trig, regs, out);
     }
 
     /// Evaluates a function by name; panics on an unknown name.

@@ -22,6 +22,6 @@ pub mod urdf;
 
 pub use compile::{Generated, compile_dir};
 pub use emit::Config;
-pub use interp::Interpreter;
+pub use interp::{Interpreter, Trig};
 pub use model::{Model, ModelError};
 pub use tmt::Tmt;

@@ -2,11 +2,18 @@
 //! so `land dynamics --file … --interpreted` and the cross-check tests use
 //! the same report code as the generated models.
 
-use catland_codegen::Interpreter;
 use catland_codegen::model::{Attachment, PointRole, Root};
+use catland_codegen::{Interpreter, Trig};
 use catland_runtime::model::{BodyInfo, JointInfo, JointKind, PointInfo, PointRole as Role};
 use catland_runtime::{DynModel, ModelInfo};
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
+
+/// The sines and cosines the generated code calls (`build.rs`'s
+/// `trig_path`), for an interpreter.
+pub const RUNTIME_TRIG: Trig = Trig {
+    sin: catland_runtime::numerics::trig::sin,
+    cos: catland_runtime::numerics::trig::cos,
+};
 
 /// A model file evaluated at run time, without a rebuild.
 pub struct InterpretedModel {
@@ -19,10 +26,14 @@ impl InterpretedModel {
     /// `'static` like a generated model's, so this leaks a few hundred bytes
     /// per model: meant for tools that load a handful of models, not for a
     /// loop. `functions` (operation counts) is left empty: `land check` has
-    /// them.
+    /// them. It evaluates sines and cosines as the generated code does
+    /// ([`RUNTIME_TRIG`]), so that the two agree to the bit.
     pub fn new(interpreter: Interpreter) -> Self {
         let info = Box::leak(Box::new(model_info(&interpreter.model)));
-        InterpretedModel { interpreter, info }
+        InterpretedModel {
+            interpreter: interpreter.with_trig(RUNTIME_TRIG),
+            info,
+        }
     }
 
     pub fn interpreter(&self) -> &Interpreter {

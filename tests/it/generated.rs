@@ -1059,7 +1059,8 @@ fn generated_and_interpreted_agree_to_the_bit() {
     use catland_runtime::Model as _;
     let src = catland::generated_source("cat7").unwrap();
     let interp =
-        catland_codegen::Interpreter::new(catland_codegen::Model::parse(src, "cat7").unwrap());
+        catland_codegen::Interpreter::new(catland_codegen::Model::parse(src, "cat7").unwrap())
+            .with_trig(catland::cli::interpreted::RUNTIME_TRIG);
     let model = catland::models::cat7::Model;
     // A fixed linear congruential sequence: deterministic states in [-2, 2].
     let mut seed: u64 = 0x2545_f491_4f6c_dd1d;

@@ -392,8 +392,9 @@ fn with_controller(text: &str, controller: &str) -> String {
 }
 
 /// A Painlevé case that no round of impacts resolves is released into its
-/// impact, not the end of the run. The searched 1 m contact state turned
-/// 9° nose down under [`REST_GOALS`] slides the front tip into states
+/// impact, not the end of the run. The searched 0.05 m contact state
+/// turned 4° nose up under [`REST_GOALS`] (until this stop's rounding
+/// changes the 1 m one turned 9° nose down) slides a tip into states
 /// where every assignment of the acceleration problem fails in every
 /// round and the cone-bound impact of each round releases the tip (such a
 /// state used to stop the run: "no consistent contact and limit set after
@@ -401,12 +402,14 @@ fn with_controller(text: &str, controller: &str) -> String {
 /// 1.8e-2). The last round takes the release, whose free motion drives the
 /// tip into the ground, and its touchdown's impact resolves the case at
 /// the velocity level (the `painleve_release` event); the run goes on to
-/// its outcome with the balance closed. (A chaotic run: a rounding change
-/// may move the case; the last assertion then says so.)
+/// its outcome with the balance closed (a crash on the rump at 0.40 s).
+/// (A chaotic run: a rounding change may move the case; the last assertion
+/// then says so. Of the 125 runs of 0.05–1 m turned −12° … +12° under these
+/// goals, this one reached two releases in each build of this stop.)
 #[test]
 fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
-    let rest = |t: String| with_controller(&height(1.0)(t), REST_GOALS);
-    let mut s = turned(&scenario(rest, "paper_rigid"), -9.0);
+    let rest = |t: String| with_controller(&height(0.05)(t), REST_GOALS);
+    let mut s = turned(&scenario(rest, "paper_rigid"), 4.0);
     let rec = run_to_its_outcome(&mut s);
     assert!(
         rec.events.iter().any(|e| e.kind == "painleve_release"),

@@ -4,7 +4,8 @@
 //! once gets one `let`; nodes used once are inlined with the parentheses their
 //! precedence needs (so the evaluation order, and the floating-point result,
 //! is exactly the DAG's); `sin`/`cos` of the same angle become one
-//! `sin_cos()`. The output is formatted with prettyplease and meant to be
+//! `sin_cos(x)` call, of f64's own or of the module [`Config::trig_path`]
+//! names. The output is formatted with prettyplease and meant to be
 //! read (in the style of Robotran's symbolic output):
 //!
 //! - nodes are named after what they are where the TMT build knows it
@@ -48,12 +49,18 @@ pub struct Config {
     /// Path of the crate that defines the model trait (`Model`, `ModelInfo`,
     /// and a re-export of `nalgebra`).
     pub runtime_path: String,
+    /// Path of a module with `sin_cos(f64) -> (f64, f64)`, `sin(f64) -> f64`
+    /// and `cos(f64) -> f64` that the emitted code calls for its sines and
+    /// cosines (a faster implementation than the platform's); `None`: f64's
+    /// own methods.
+    pub trig_path: Option<String>,
 }
 
 impl Default for Config {
     fn default() -> Self {
         Config {
             runtime_path: "::catland_runtime".into(),
+            trig_path: None,
         }
     }
 }
@@ -63,6 +70,37 @@ impl Config {
         self.runtime_path
             .parse()
             .expect("runtime_path must be a Rust path")
+    }
+
+    /// The module's `sin_cos`, `sin` and `cos`, which the functions call.
+    fn trig(&self) -> TokenStream {
+        let (sin_cos, sin, cos) = match &self.trig_path {
+            Some(path) => {
+                let path: TokenStream = path.parse().expect("trig_path must be a Rust path");
+                (
+                    quote! { #path::sin_cos(x) },
+                    quote! { #path::sin(x) },
+                    quote! { #path::cos(x) },
+                )
+            }
+            None => (
+                quote! { x.sin_cos() },
+                quote! { x.sin() },
+                quote! { x.cos() },
+            ),
+        };
+        quote! {
+            /// Sine and cosine of one angle.
+            #[inline(always)]
+            #[allow(dead_code)]
+            fn sin_cos(x: f64) -> (f64, f64) { #sin_cos }
+            #[inline(always)]
+            #[allow(dead_code)]
+            fn sin(x: f64) -> f64 { #sin }
+            #[inline(always)]
+            #[allow(dead_code)]
+            fn cos(x: f64) -> f64 { #cos }
+        }
     }
 }
 
@@ -79,6 +117,7 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         .collect();
     let info = info(model, tmt, &counts);
     let imp = trait_impl(model, tmt);
+    let trig = config.trig();
     let head: syn::File = parse(quote! {
         use #rt::model as rt;
         use #rt::nalgebra::{ArrayStorage, SMatrix, SVector, Vector2, Vector3};
@@ -90,6 +129,10 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         #imp
     });
     let mut items = head.items;
+    items.push(section_item(
+        "Sines and cosines, of f64 or of the configured module",
+    ));
+    items.extend(parse::<syn::File>(trig).items);
     let inputs = input_names(&model.coordinate_names());
     let mut consts = Consts::default();
     let mut functions = Vec::new();

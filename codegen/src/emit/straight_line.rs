@@ -8,7 +8,7 @@ use proc_macro2::{Ident, Span};
 use super::constants::Consts;
 use super::format::section_stmt;
 use super::names::node_name;
-use super::syntax::{Code, Prec, binary, let_stmt, method, pat, path, unary_neg};
+use super::syntax::{Code, Prec, binary, call_named, let_stmt, pat, path, unary_neg};
 use crate::expr::{Graph, Id, Node};
 
 /// The body of one function: `let` bindings and the output expressions.
@@ -141,7 +141,7 @@ pub(super) fn straight_line(
                 if let Some(&(s, c)) = pairs.get(&a) {
                     // The first of the pair emits one sin_cos() for both.
                     if id == s.min(c) {
-                        let x = method(take(&mut pending, &bound, a), "sin_cos");
+                        let x = call_named("sin_cos", take(&mut pending, &bound, a));
                         let (sn, cn) = (node_name(graph, s), node_name(graph, c));
                         let names = syn::Pat::Tuple(syn::PatTuple {
                             attrs: vec![],
@@ -159,7 +159,7 @@ pub(super) fn straight_line(
                 } else {
                     "cos"
                 };
-                let code = method(take(&mut pending, &bound, a), name);
+                let code = call_named(name, take(&mut pending, &bound, a));
                 lets.push(let_stmt(pat(node_name(graph, id)), code.expr));
                 bound.insert(id, node_name(graph, id));
                 continue;

@@ -105,16 +105,9 @@ pub(super) fn binary(l: Code, op: syn::BinOp, r: Code, prec: Prec) -> Code {
     }
 }
 
-pub(super) fn method(receiver: Code, name: &str) -> Code {
-    Code::atom(syn::Expr::MethodCall(syn::ExprMethodCall {
-        attrs: vec![],
-        receiver: Box::new(receiver.at_least(Prec::Atom)),
-        dot_token: Default::default(),
-        method: Ident::new(name, Span::call_site()),
-        turbofish: None,
-        paren_token: Default::default(),
-        args: Default::default(),
-    }))
+/// `name(arg)`: a call of a function in scope, as an atom.
+pub(super) fn call_named(name: &str, arg: Code) -> Code {
+    Code::atom(call(path(Ident::new(name, Span::call_site())), arg.expr))
 }
 
 pub(super) fn pat(name: Ident) -> syn::Pat {

@@ -61,6 +61,7 @@ fn runtime_path_is_configurable() {
     let tmt = Tmt::build(&model);
     let config = Config {
         runtime_path: "crate::rt".into(),
+        ..Config::default()
     };
     let text = emit::model_file(&model, &tmt, &config);
     assert!(text.contains("use crate::rt::nalgebra::{"), "{text}");
@@ -73,7 +74,9 @@ fn functions(file: &syn::File) -> Vec<&syn::ItemFn> {
     file.items
         .iter()
         .filter_map(|item| match item {
-            syn::Item::Fn(f) => Some(f),
+            // The public ones: the private `sin_cos`, `sin` and `cos` are
+            // the module's trigonometry, not quantities.
+            syn::Item::Fn(f) if matches!(f.vis, syn::Visibility::Public(_)) => Some(f),
             _ => None,
         })
         .collect()
@@ -90,17 +93,18 @@ fn idents(tokens: TokenStream, out: &mut Vec<String>) {
     }
 }
 
-/// The trig `let`s of a function: (method, receiver).
+/// The trig `let`s of a function: (function called, its argument).
 fn trig_lets(f: &syn::ItemFn) -> Vec<(String, String)> {
     let mut out = Vec::new();
     for stmt in &f.block.stmts {
         if let syn::Stmt::Local(local) = stmt
             && let Some(init) = &local.init
-            && let syn::Expr::MethodCall(call) = &*init.expr
+            && let syn::Expr::Call(call) = &*init.expr
+            && let syn::Expr::Path(func) = &*call.func
         {
-            let method = call.method.to_string();
-            if ["sin", "cos", "sin_cos"].contains(&method.as_str()) {
-                out.push((method, call.receiver.to_token_stream().to_string()));
+            let name = func.path.to_token_stream().to_string();
+            if ["sin", "cos", "sin_cos"].contains(&name.as_str()) {
+                out.push((name, call.args.to_token_stream().to_string()));
             }
         }
     }
@@ -238,7 +242,7 @@ fn model_module_wraps_items() {
     let items = &m.content.as_ref().unwrap().1;
     let fns = items
         .iter()
-        .filter(|i| matches!(i, syn::Item::Fn(_)))
+        .filter(|i| matches!(i, syn::Item::Fn(f) if matches!(f.vis, syn::Visibility::Public(_))))
         .count();
     assert_eq!(fns, tmt.functions.len());
 }
@@ -284,4 +288,29 @@ proptest! {
         let back: f64 = text.parse().unwrap();
         prop_assert_eq!(back.to_bits(), if c == 0.0 { 0 } else { c.to_bits() }, "{}", text);
     }
+}
+
+/// The emitted functions call the module's `sin_cos`, `sin` and `cos`,
+/// which are f64's own by default and the configured module's otherwise
+/// (`Config::trig_path`; `build.rs` sets the runtime's).
+#[test]
+fn trigonometry_is_configurable() {
+    let model = Model::parse(PENDULUM1, "pendulum1.ron").unwrap();
+    let tmt = Tmt::build(&model);
+    let own = emit::model_file(&model, &tmt, &Config::default());
+    assert!(own.contains("let (s_q1, c_q1) = sin_cos(q_q1);"), "{own}");
+    assert!(
+        own.contains("x.sin_cos()") && !own.contains("::trig"),
+        "{own}"
+    );
+    let config = Config {
+        trig_path: Some("crate::fast::trig".into()),
+        ..Config::default()
+    };
+    let text = emit::model_file(&model, &tmt, &config);
+    assert!(text.contains("crate::fast::trig::sin_cos(x)"), "{text}");
+    assert!(
+        text.contains("crate::fast::trig::sin(x)") && text.contains("crate::fast::trig::cos(x)")
+    );
+    assert!(!text.contains("x.sin_cos()"), "{text}");
 }

@@ -3,13 +3,15 @@
 //! ([`complement`]) and the two prioritized (lexicographic) least-squares
 //! solves of paper Eq. 7 and 9 ([`priority`]), golden-section search
 //! ([`golden`]), the fixed-size Cholesky factor of the per-step solves
-//! ([`cholesky`]). The controller
+//! ([`cholesky`]), the sines and cosines of the generated code
+//! ([`trig`]). The controller
 //! ([`crate::control`]) and the pre-landing ([`crate::plan`]) both use them.
 
 pub mod cholesky;
 pub mod complement;
 pub mod golden;
 pub mod priority;
+pub mod trig;
 
 use serde::{Deserialize, Serialize};
 
