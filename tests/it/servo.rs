@@ -117,3 +117,48 @@ fn envelope_bounds_fall_linearly_with_speed() {
     // Without the envelope the limit is ±T_lim at every speed.
     assert!(close(servo().torque_bounds(2.0 * u), (-t, t)));
 }
+
+/// A command equal to the one in effect changes nothing (the hold
+/// controllers send the same one every update, and the simulator then
+/// does not settle its modes again); a different speed, feed-forward or
+/// reference does.
+#[test]
+fn the_same_command_again_is_no_change() {
+    let mut sched = CommandSchedule::holding(&[0.3, -0.2]);
+    sched.push(0.01, Command::zero(2));
+    assert!(!sched.advance_to(0.01), "zero speed again");
+    assert_eq!(sched.reference(0, 0.5), 0.3);
+    sched.push(
+        0.02,
+        Command {
+            reference: Some(vec![0.3, -0.2]),
+            ..Command::zero(2)
+        },
+    );
+    assert!(!sched.advance_to(0.02), "the reference it already has");
+    sched.push(
+        0.03,
+        Command {
+            reference: Some(vec![0.3, -0.1]),
+            ..Command::zero(2)
+        },
+    );
+    assert!(sched.advance_to(0.03), "another reference");
+    sched.push(
+        0.04,
+        Command {
+            feedforward: vec![0.0, 0.1],
+            ..Command::zero(2)
+        },
+    );
+    assert!(sched.advance_to(0.04), "another feed-forward");
+    sched.push(0.05, command_2(0.5));
+    assert!(sched.advance_to(0.05), "another speed");
+}
+
+fn command_2(v: f64) -> Command {
+    Command {
+        velocity: vec![v, 0.0],
+        ..Command::zero(2)
+    }
+}

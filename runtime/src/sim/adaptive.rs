@@ -401,8 +401,11 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 return Ok(());
             }
             let x = dense.at((at - dense.t0).max(0.0));
-            let flow = self.flow_at(at, &x)?;
             self.next_output += 1;
+            if self.observed_moving(at, &x) {
+                continue;
+            }
+            let flow = self.flow_at(at, &x)?;
             self.record_at(at, x, flow)?;
         }
     }

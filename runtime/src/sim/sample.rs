@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use nalgebra::Vector2;
+use nalgebra::{SVector, Vector2};
 
 use crate::control::controller::{ContactState, JointLimit};
 use crate::model::Model;
@@ -104,6 +104,27 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let jac = model.com_jacobian(q);
         let v = jac * qd;
         let a = jac * self.flow.qdd + model.com_jdot_qd(q, qd);
+        let (t, q) = (self.t, self.x.q);
+        self.observe_com(t, &q, [v.x, v.y], [a.x, a.y]);
+    }
+
+    /// The outcome's observation of the dense output's state `x` at `t`
+    /// when no observer wants the sample and the COM is at least as fast as
+    /// the calm speed: its acceleration (a flow evaluation) cannot make it
+    /// calm, so it is not computed. `false` (nothing observed) otherwise.
+    pub(super) fn observed_moving(&mut self, t: f64, x: &Continuous<N>) -> bool {
+        if self.observer.wants_samples() {
+            return false;
+        }
+        let v = self.system.model.com_jacobian(&x.q) * x.qd;
+        if v.x.hypot(v.y) < self.config.outcome.speed {
+            return false;
+        }
+        self.observe_com(t, &x.q, [v.x, v.y], [f64::INFINITY; 2]);
+        true
+    }
+
+    fn observe_com(&mut self, t: f64, q: &SVector<f64, N>, v: [f64; 2], a: [f64; 2]) {
         let touching: Vec<bool> = self
             .modes
             .contacts
@@ -115,14 +136,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         } else {
             0.0
         };
-        self.tracker.observe(
-            &self.config.outcome,
-            self.t,
-            [v.x, v.y],
-            [a.x, a.y],
-            &touching,
-            root,
-        );
+        self.tracker
+            .observe(&self.config.outcome, t, v, a, &touching, root);
     }
 
     /// Passes a sample of the current state to the observer.

@@ -48,7 +48,11 @@ impl CommandSchedule {
     }
 
     /// Makes every command due at or before `t` effective. q_d stays
-    /// continuous unless the command brings its own reference.
+    /// continuous unless the command brings its own reference. Whether the
+    /// servo law changed: a command equal to the one in effect (the hold
+    /// controllers send the same one every update), with no reference of
+    /// its own or the one q_d already has, changes nothing, and the
+    /// simulator need not settle its modes again.
     pub fn advance_to(&mut self, t: f64) -> bool {
         let mut changed = false;
         while self.pending.front().is_some_and(|(at, _)| *at <= t) {
@@ -58,11 +62,12 @@ impl CommandSchedule {
             }
             self.since = at;
             if let Some(reference) = command.reference {
+                changed |= reference != self.reference;
                 self.reference = reference;
             }
+            changed |= command.velocity != self.velocity || command.feedforward != self.feedforward;
             self.velocity = command.velocity;
             self.feedforward = command.feedforward;
-            changed = true;
         }
         changed
     }

@@ -666,8 +666,10 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             let command = command.map_err(|source| SimError::Controller { t, source })?;
             self.schedule.push(t + self.config.control_delay, command);
         }
-        if self.schedule.next_change().is_some_and(|at| due(at, t)) {
-            self.schedule.advance_to(t + 1e-12);
+        // A command equal to the one in effect leaves the flow as it is.
+        if self.schedule.next_change().is_some_and(|at| due(at, t))
+            && self.schedule.advance_to(t + 1e-12)
+        {
             self.refresh()?;
             self.settle(&[], &[])?;
         }
