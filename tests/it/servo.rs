@@ -154,6 +154,28 @@ fn the_same_command_again_is_no_change() {
     assert!(sched.advance_to(0.04), "another feed-forward");
     sched.push(0.05, command_2(0.5));
     assert!(sched.advance_to(0.05), "another speed");
+    // Moving at 0.5 rad/s: the same speed again, with no reference or with
+    // the one q_d has reached (0.3 + 0.5 · 0.01 at 0.06), is no change; the
+    // reference it had when the speed took effect is.
+    sched.push(0.06, command_2(0.5));
+    assert!(!sched.advance_to(0.06), "the same speed");
+    let reached = sched.reference(0, 0.07);
+    sched.push(
+        0.07,
+        Command {
+            reference: Some(vec![reached, -0.1]),
+            ..command_2(0.5)
+        },
+    );
+    assert!(!sched.advance_to(0.07), "the reference q_d reached");
+    sched.push(
+        0.08,
+        Command {
+            reference: Some(vec![reached, -0.1]),
+            ..command_2(0.5)
+        },
+    );
+    assert!(sched.advance_to(0.08), "a reference q_d has left behind");
 }
 
 fn command_2(v: f64) -> Command {

@@ -505,8 +505,10 @@ fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
 /// (`ServoMode`), switched at its located event, as the contacts and the
 /// stops are: the flow a step integrates has no kink at the torque bound,
 /// so the steps need not be refined onto it. The shipped rigid drop
-/// saturates its servos at the impacts; every sample's torque stays within
-/// the motor's ±T_lim, the run lands with its balance closed, and against
+/// saturates its servos at the impacts; every sample's torque is the PD
+/// law's demand clamped to the motor's ±T_lim (so no mode is stale: a
+/// saturated servo whose demand left its bound gives the demand), the run
+/// lands with its balance closed, and against
 /// the per-state clamp (`locate_saturation: false`, the kink inside the
 /// steps) the contact events agree to 1e-6 s with fewer refused steps.
 #[test]
@@ -520,7 +522,7 @@ fn a_saturated_servo_is_a_mode_switched_at_its_event() {
         );
         assert_ne!(edited, text, "the shipped drop's integrator line moved");
         let mut s = scenario(&edited);
-        let limits: Vec<f64> = s.model.info().joints.iter().map(|j| j.max_torque).collect();
+        let joints = s.model.info().joints;
         let (summary, error, rec) = run(&mut s);
         assert!(error.is_none(), "{error:?}");
         assert!(matches!(
@@ -530,11 +532,18 @@ fn a_saturated_servo_is_a_mode_switched_at_its_event() {
         let relative = summary.energy_balance_residual.abs() / summary.energy_start;
         assert!(relative < 1e-6, "balance {relative:e}");
         for sample in &rec.samples {
-            for (tau, limit) in sample.torque.iter().zip(&limits) {
+            for (j, joint) in joints.iter().enumerate() {
+                let c = joint.coordinate;
+                let command = sample.command[j].clamp(-joint.max_speed, joint.max_speed);
+                let demanded = joint.kp * (sample.reference[j] - sample.q[c])
+                    + joint.kd * (command - sample.qd[c]);
+                let want = demanded.clamp(-joint.max_torque, joint.max_torque);
+                let tau = sample.torque[j];
                 assert!(
-                    tau.abs() <= limit * (1.0 + 1e-12),
-                    "t = {}: torque {tau} beyond ±{limit}",
-                    sample.t
+                    (tau - want).abs() <= 1e-9 && tau.abs() <= joint.max_torque * (1.0 + 1e-12),
+                    "t = {}, {}: torque {tau}, the clamped law {want}",
+                    sample.t,
+                    joint.name
                 );
             }
         }

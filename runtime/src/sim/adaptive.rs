@@ -197,9 +197,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         });
         self.summary.time_split.integration += clock.elapsed().as_secs_f64();
         let (step, flow) = match ended {
-            // A servo beyond its bound at a stage but back inside at the
-            // end crossed its saturation event twice within the step (the
-            // frozen linear law then gave more than the motor can): refine.
+            // A servo out of its frozen mode at a stage but back in it at
+            // the end crossed its saturation event twice within the step
+            // (the frozen law then gave more than the motor can, or than
+            // the law asks): refine.
             Ok((s, f))
                 if s.beyond_bounds & !self.system.beyond_bounds(&f, &s.x, &self.modes) != 0
                     && h > MIN_STEP =>

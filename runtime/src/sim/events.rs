@@ -7,7 +7,7 @@
 //! bracket's right end, where the crossing has happened.
 
 use crate::model::Model;
-use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode, Modes, System};
+use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode, Modes, ServoMode, System};
 
 /// What a sign change means.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -399,11 +399,16 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
         if switches.saturation && system.powered {
             let (lo, hi) = system.servos[j].torque_bounds(qd);
             let tau = flow.demanded[j];
-            push(
-                EventKind::Saturation(j),
-                (hi - tau).min(tau - lo),
-                Crossing::Either,
-            );
+            // Positive while the demanded torque is inside its bounds; a
+            // saturated servo watches only its own bound (negative beyond
+            // it), so that leaving it, however far the demand goes within
+            // a step, is a crossing too.
+            let g = match modes.servos.get(j) {
+                Some(ServoMode::AtBound { upper: true }) if system.frozen_saturation => hi - tau,
+                Some(ServoMode::AtBound { upper: false }) if system.frozen_saturation => tau - lo,
+                _ => (hi - tau).min(tau - lo),
+            };
+            push(EventKind::Saturation(j), g, Crossing::Either);
         }
     }
 }

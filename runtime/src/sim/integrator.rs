@@ -438,20 +438,22 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
         s
     }
 
-    /// Bit j set for each servo j that is linear in `modes` but whose
-    /// demanded torque in `flow` (at `x`) lies beyond its bounds: past its
-    /// saturation event (0 unless [`System::frozen_saturation`]).
+    /// Bit j set for each servo j whose demanded torque in `flow` (at `x`)
+    /// is in another mode than its frozen one in `modes`: past its
+    /// saturation event (0 unless [`System::frozen_saturation`]). A servo
+    /// whose bounds meet (the envelope beyond twice its speed limit) has
+    /// one torque whatever its mode, and is not counted.
     pub fn beyond_bounds(&self, flow: &Flow<N>, x: &Continuous<N>, modes: &Modes) -> u64 {
         if !self.frozen_saturation {
             return 0;
         }
+        debug_assert!(self.info.joints.len() <= 64, "one bit per joint");
         let mut bits = 0;
         for (j, joint) in self.info.joints.iter().enumerate() {
             let servo = &self.servos[j];
-            let linear = modes.servos[j] == ServoMode::Linear;
-            if linear
-                && servo.mode_of(flow.demanded[j], x.qd[joint.coordinate]) != ServoMode::Linear
-            {
+            let qd = x.qd[joint.coordinate];
+            let (lo, hi) = servo.torque_bounds(qd);
+            if lo < hi && servo.mode_of(flow.demanded[j], qd) != modes.servos[j] {
                 bits |= 1 << j;
             }
         }
@@ -478,8 +480,8 @@ pub struct ArkStep<const N: usize> {
     /// Flow evaluations, constrained solves and factorisations made (a
     /// stage's product with the step's factorisation is not counted).
     pub flows: usize,
-    /// Bit j: servo j, linear in the step's frozen modes, demanded a torque
-    /// beyond its bounds at some stage ([`System::beyond_bounds`]).
+    /// Bit j: servo j's demanded torque was in another mode than its frozen
+    /// one at some stage ([`System::beyond_bounds`]).
     pub beyond_bounds: u64,
 }
 
