@@ -416,3 +416,23 @@ fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
         "no release: the case no longer reaches the Painlevé state"
     );
 }
+
+/// A sliding tip whose normal force falls to zero where sliding on and
+/// lifting off both miss consistency by ~1e-7 (a grazing lift-off) takes
+/// the assignment consistent to rounding at once: each round's cone-bound
+/// impact used to leave it sliding into the same lift-off 5–7 µs later,
+/// until the chatter limit stopped the run (201 events in 1 ms). These
+/// three runs under [`REST_GOALS`] did (the searched contact state
+/// turned, from 0.1, 0.25 and 1 m); each now runs to its outcome with the
+/// balance closed. (Chaotic runs: a rounding change may move them off the
+/// grazing point; the test then passes for the wrong reason, which the
+/// drop matrix and the README's scans would show.)
+#[test]
+fn a_grazing_liftoff_of_a_sliding_tip_does_not_chatter() {
+    for (h, degrees) in [(0.1, 6.0), (0.25, -1.0), (1.0, -9.0)] {
+        let rest = |t: String| with_controller(&height(h)(t), REST_GOALS);
+        let mut s = turned(&scenario(rest, "paper_rigid"), degrees);
+        let rec = run_to_its_outcome(&mut s);
+        assert!(!rec.events.is_empty(), "H = {h} m, {degrees}°");
+    }
+}

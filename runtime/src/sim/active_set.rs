@@ -53,7 +53,8 @@ const MAX_ROUNDS: usize = 4;
 /// the drop matrix's 0.3 m, 60°, μ = 0.8 run under the servo hold, 5e-7
 /// (test `drops::a_contact_set_consistent_to_rounding_is_taken`). Taken in
 /// every round instead, it ends two drop-matrix runs later with no
-/// consistent set at all (violations 0.12 and 0.17).
+/// consistent set at all (violations 0.12 and 0.17); it is taken in the
+/// first round only at a sliding tip's lift-off ([`Sim::settle_with`]).
 const ROUNDING_VIOLATION: f64 = 1e-6;
 
 /// The rows a [`Problem::solve_releasing`] solution releases into their
@@ -157,7 +158,13 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         }
         self.refresh()?;
-        self.settle(&at_rest, &jammed)
+        // A sliding tip whose normal force reached zero: a grazing
+        // lift-off, where sliding on and lifting off can both miss
+        // consistency by rounding.
+        let grazing = kinds.iter().any(|k| {
+            matches!(k, EventKind::Liftoff(i) if matches!(self.modes.contacts[*i], ContactMode::Slide { .. }))
+        });
+        self.settle_with(&at_rest, &jammed, grazing)
     }
 
     pub(super) fn rigid(&self) -> bool {
@@ -212,6 +219,19 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// `jammed`: sliding tips that get a sticking tangential impact in the
     /// first round ([`EventKind::Jam`]).
     pub(super) fn settle(&mut self, at_rest: &[usize], jammed: &[usize]) -> Result<(), SimError> {
+        self.settle_with(at_rest, jammed, false)
+    }
+
+    /// [`Sim::settle`]; `grazing`: the event is a sliding tip's lift-off,
+    /// where an assignment consistent to rounding is taken in the first
+    /// round already (the cone-bound impact of a Painlevé round would leave
+    /// the tip sliding into the same lift-off microseconds later, a chatter).
+    fn settle_with(
+        &mut self,
+        at_rest: &[usize],
+        jammed: &[usize],
+        grazing: bool,
+    ) -> Result<(), SimError> {
         let before = self.modes.clone();
         let mut announced = vec![false; self.modes.contacts.len()];
         let mut failure = None;
@@ -235,7 +255,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // event).
             let speed_limits = round + 2 < MAX_ROUNDS;
             let last = round + 1 == MAX_ROUNDS;
-            match self.decide_modes(at_rest, speed_limits, last) {
+            let rounding = last || (round == 0 && grazing);
+            match self.decide_modes(at_rest, speed_limits, rounding, last) {
                 Ok(released) => {
                     if let Some(rows) = released {
                         self.summary.painleve_releases += 1;
@@ -327,6 +348,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         &mut self,
         at_rest: &[usize],
         speed_limits: bool,
+        take_rounding: bool,
         last_round: bool,
     ) -> Result<Option<String>, Box<(Inconsistent, String)>> {
         let Stabilization {
@@ -450,7 +472,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
                 violation,
                 best: Some(best),
                 ..
-            }) if last_round && violation <= ROUNDING_VIOLATION => Solution {
+            }) if take_rounding && violation <= ROUNDING_VIOLATION => Solution {
                 residual: best.residual.max(violation),
                 ..*best
             },
