@@ -444,6 +444,40 @@ fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
     );
 }
 
+/// The shipped rigid drop with `fields` added to its `integrator`, run:
+/// it must land with its balance closed to 1e-6 of E₀.
+fn shipped_drop_with(fields: &str) -> (Scenario, Summary, Recorder) {
+    let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
+    let edited = text.replace(
+        "integrator: (event_tolerance: 1e-9)",
+        &format!("integrator: (event_tolerance: 1e-9, {fields})"),
+    );
+    assert_ne!(edited, text, "the shipped drop's integrator line moved");
+    let mut s = scenario(&edited);
+    let (summary, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{fields}: {error:?}");
+    assert!(
+        matches!(
+            summary.outcome,
+            catland_runtime::sim::outcome::Outcome::Landed { .. }
+        ),
+        "{fields}: {:?}",
+        summary.outcome
+    );
+    let relative = summary.energy_balance_residual.abs() / summary.energy_start;
+    assert!(relative < 1e-6, "{fields}: balance {relative:e}");
+    (s, summary, rec)
+}
+
+/// A run's touchdowns, impacts and lift-offs.
+fn contact_events(rec: &Recorder) -> Vec<catland_runtime::sim::record::Event> {
+    rec.events
+        .iter()
+        .filter(|e| matches!(e.kind, "touchdown" | "impact" | "liftoff"))
+        .cloned()
+        .collect()
+}
+
 /// Issue 11: `integrator.error_norm: Inertia` weighs each speed's error
 /// estimate by √(M̄_kk / m), so the shanks' fast servo modes (60–70 g
 /// links, weights 0.008–0.011) no longer set the step. The
@@ -455,33 +489,9 @@ fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
 #[test]
 fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
     use catland_runtime::sim::record::event_difference;
-    let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
-    let drop = |norm: &str| {
-        let edited = text.replace(
-            "integrator: (event_tolerance: 1e-9)",
-            &format!("integrator: (event_tolerance: 1e-9, error_norm: {norm})"),
-        );
-        assert_ne!(edited, text, "the shipped drop's integrator line moved");
-        let (summary, error, rec) = run(&mut scenario(&edited));
-        assert!(error.is_none(), "{norm}: {error:?}");
-        assert!(matches!(
-            summary.outcome,
-            catland_runtime::sim::outcome::Outcome::Landed { .. }
-        ));
-        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-        assert!(relative < 1e-6, "{norm}: balance {relative:e}");
-        (summary, rec)
-    };
-    let (uniform, by_uniform) = drop("Uniform");
-    let (inertia, by_inertia) = drop("Inertia");
-    let contacts = |rec: &Recorder| -> Vec<_> {
-        rec.events
-            .iter()
-            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "liftoff"))
-            .cloned()
-            .collect()
-    };
-    let (a, b) = (contacts(&by_inertia), contacts(&by_uniform));
+    let (_, uniform, by_uniform) = shipped_drop_with("error_norm: Uniform");
+    let (_, inertia, by_inertia) = shipped_drop_with("error_norm: Inertia");
+    let (a, b) = (contact_events(&by_inertia), contact_events(&by_uniform));
     assert!(!a.is_empty());
     let (dt, unmatched, missing) = event_difference(&a, &b);
     assert!(
@@ -514,25 +524,10 @@ fn the_inertia_norm_takes_fewer_steps_to_the_same_drop() {
 #[test]
 fn a_saturated_servo_is_a_mode_switched_at_its_event() {
     use catland_runtime::sim::record::event_difference;
-    let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
     let drop = |locate: bool| {
-        let edited = text.replace(
-            "integrator: (event_tolerance: 1e-9)",
-            &format!("integrator: (event_tolerance: 1e-9, locate_saturation: {locate})"),
-        );
-        assert_ne!(edited, text, "the shipped drop's integrator line moved");
-        let mut s = scenario(&edited);
-        let joints = s.model.info().joints;
-        let (summary, error, rec) = run(&mut s);
-        assert!(error.is_none(), "{error:?}");
-        assert!(matches!(
-            summary.outcome,
-            catland_runtime::sim::outcome::Outcome::Landed { .. }
-        ));
-        let relative = summary.energy_balance_residual.abs() / summary.energy_start;
-        assert!(relative < 1e-6, "balance {relative:e}");
+        let (s, summary, rec) = shipped_drop_with(&format!("locate_saturation: {locate}"));
         for sample in &rec.samples {
-            for (j, joint) in joints.iter().enumerate() {
+            for (j, joint) in s.model.info().joints.iter().enumerate() {
                 let c = joint.coordinate;
                 let command = sample.command[j].clamp(-joint.max_speed, joint.max_speed);
                 let demanded = joint.kp * (sample.reference[j] - sample.q[c])
@@ -557,14 +552,8 @@ fn a_saturated_servo_is_a_mode_switched_at_its_event() {
         .filter(|e| e.kind == "saturation")
         .count();
     assert!(saturations >= 3, "{saturations} saturation events");
-    let contacts = |rec: &Recorder| -> Vec<_> {
-        rec.events
-            .iter()
-            .filter(|e| matches!(e.kind, "touchdown" | "impact" | "liftoff"))
-            .cloned()
-            .collect()
-    };
-    let (dt, unmatched, missing) = event_difference(&contacts(&by_mode), &contacts(&by_clamp));
+    let (dt, unmatched, missing) =
+        event_difference(&contact_events(&by_mode), &contact_events(&by_clamp));
     assert!(
         dt < 1e-6 && unmatched == 0 && missing == 0,
         "contact events differ by {dt:e} s ({unmatched}/{missing} unmatched)"
