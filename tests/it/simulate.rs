@@ -569,3 +569,32 @@ fn a_saturated_servo_is_a_mode_switched_at_its_event() {
         clamped.rejected_steps
     );
 }
+
+/// Issue 11: with no observer of the samples, the outcome's calm test
+/// reads a sample's COM acceleration off the step's interpolant unless it
+/// lies within a factor 2 of the threshold (`ACCELERATION_MARGIN`), where
+/// the sample's flow decides. The verdict and the settle instant are those
+/// of the recorded run (every sample's flow evaluated), for fewer flows.
+#[test]
+fn an_unrecorded_run_settles_where_a_recorded_one_does() {
+    use catland_runtime::sim::record::Discard;
+    for name in ["drop_rigid", "drop_deformable", "stand_rigid_semiflat"] {
+        let (recorded, error, _) = run(&mut shipped(name));
+        assert!(error.is_none(), "{name}: {error:?}");
+        let (unrecorded, error) = shipped(name).run(&mut Discard);
+        assert!(error.is_none(), "{name}: {error:?}");
+        assert!(
+            recorded.outcome.is_landed(),
+            "{name}: {:?}",
+            recorded.outcome
+        );
+        assert_eq!(unrecorded.outcome, recorded.outcome, "{name}");
+        assert_eq!(unrecorded.steps, recorded.steps, "{name}: the same steps");
+        assert!(
+            unrecorded.flow_evaluations + 300 < recorded.flow_evaluations,
+            "{name}: {} flows against {}",
+            unrecorded.flow_evaluations,
+            recorded.flow_evaluations
+        );
+    }
+}

@@ -113,11 +113,10 @@ pub fn solve<const N: usize>(
     constraints: &ConstraintRows<N>,
 ) -> Result<ConstrainedAcceleration<N>, SolveError> {
     let chol = Cholesky::new(mass_matrix).ok_or(SolveError::MassMatrix)?;
-    let free = chol.solve(forces);
     let k = constraints.len();
     if k == 0 {
         return Ok(ConstrainedAcceleration {
-            qdd: free,
+            qdd: chol.solve(forces),
             lambda: SVector::zeros(),
             rows: 0,
         });
@@ -130,12 +129,13 @@ pub fn solve<const N: usize>(
     macro_rules! at_size {
         ($($k:literal)*) => {
             match k {
-                $($k if $k <= N => return solve_rows::<N, $k>(&chol, free, constraints),)*
+                $($k if $k <= N => return solve_rows::<N, $k>(&chol, forces, constraints),)*
                 _ => {}
             }
         };
     }
     at_size!(1 2 3 4 5 6 7 8);
+    let free = chol.solve(forces);
     let t = &constraints.jacobian;
     // M̄⁻¹ Fᵀ and the Schur complement T M̄⁻¹ Fᵀ, identity on the padding.
     let m_inv_ft = chol.solve(&constraints.forces.transpose());
@@ -149,23 +149,33 @@ pub fn solve<const N: usize>(
 }
 
 /// [`solve`] with exactly `K` rows (`K = constraints.len() ≤ N`): the same
-/// range-space method on K × N blocks.
+/// range-space method on K × N blocks, through the factor's halves
+/// (M̄ = U D Uᵀ, [`Cholesky`]): with `V = U⁻¹ Tᵀ`, `W = D⁻¹ U⁻¹ Fᵀ`
+/// and `y = D⁻¹ U⁻¹ f`, the Schur complement T M̄⁻¹ Fᵀ is `Vᵀ W`, its
+/// right-hand side `rhs − Vᵀ y`, and `q̈ = U⁻ᵀ (y + W λ)`: one forward
+/// substitution per column (two for a row whose force is not itself) and
+/// a single back substitution.
 fn solve_rows<const N: usize, const K: usize>(
     chol: &Cholesky<N>,
-    free: SVector<f64, N>,
+    forces: &SVector<f64, N>,
     constraints: &ConstraintRows<N>,
 ) -> Result<ConstrainedAcceleration<N>, SolveError> {
-    let t: SMatrix<f64, K, N> = constraints.jacobian.fixed_rows::<K>(0).into_owned();
-    let f: SMatrix<f64, K, N> = constraints.forces.fixed_rows::<K>(0).into_owned();
-    let m_inv_ft: SMatrix<f64, N, K> = chol.solve(&f.transpose());
-    let schur: SMatrix<f64, K, K> = t * m_inv_ft;
-    let rhs: SVector<f64, K> = constraints.rhs.fixed_rows::<K>(0) - t * free;
+    let t: SMatrix<f64, N, K> = constraints.jacobian.fixed_rows::<K>(0).transpose();
+    let y = chol.forward(forces);
+    let v: SMatrix<f64, N, K> = chol.unit_forward(&t);
+    let w: SMatrix<f64, N, K> = if constraints.symmetric {
+        chol.divide_by_pivots(&v)
+    } else {
+        chol.forward(&constraints.forces.fixed_rows::<K>(0).transpose())
+    };
+    let schur: SMatrix<f64, K, K> = v.transpose() * w;
+    let rhs: SVector<f64, K> = constraints.rhs.fixed_rows::<K>(0) - v.transpose() * y;
     let lambda_k = factor_solve(schur, rhs, K, constraints.symmetric)
         .ok_or(SolveError::DependentConstraints(K))?;
     let mut lambda = SVector::<f64, N>::zeros();
     lambda.fixed_rows_mut::<K>(0).copy_from(&lambda_k);
     Ok(ConstrainedAcceleration {
-        qdd: free + m_inv_ft * lambda_k,
+        qdd: chol.backward(&(y + w * lambda_k)),
         lambda,
         rows: K,
     })

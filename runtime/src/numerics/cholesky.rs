@@ -6,66 +6,111 @@
 
 use nalgebra::SMatrix;
 
-/// The lower factor of a symmetric positive definite `N × N` matrix, with
-/// its diagonal's reciprocals.
+/// The factor `A = L Lᵀ` of a symmetric positive definite `N × N` matrix,
+/// kept in its square-root-free form `A = U D Uᵀ` (U unit lower, `L = U
+/// D^½`): no square root, and the substitutions multiply by no diagonal
+/// (U's is one).
 #[derive(Clone, Copy, Debug)]
 pub struct Cholesky<const N: usize> {
-    /// Row-major lower triangle; above the diagonal unused.
-    l: [[f64; N]; N],
-    inverse_diagonal: [f64; N],
+    /// Row-major strict lower triangle of U; on and above the diagonal unused.
+    u: [[f64; N]; N],
+    /// D, the pivots.
+    pivots: [f64; N],
+    /// `D⁻¹`.
+    inverse_pivots: [f64; N],
 }
 
 impl<const N: usize> Cholesky<N> {
     /// Factors the lower triangle of `a`; `None` unless every pivot is
     /// positive (a NaN pivot is not).
     pub fn new(a: &SMatrix<f64, N, N>) -> Option<Self> {
-        let mut l = [[0.0; N]; N];
-        let mut inverse_diagonal = [0.0; N];
+        let mut u = [[0.0; N]; N];
+        // c[i][k] = U[i][k] d_k, the unscaled entries (column k done).
+        let mut c = [[0.0; N]; N];
+        let mut pivots = [0.0; N];
+        let mut inverse_pivots = [0.0; N];
         for j in 0..N {
-            let d = l[j][..j].iter().fold(a[(j, j)], |d, v| d - v * v);
+            let mut d = a[(j, j)];
+            for k in 0..j {
+                d -= c[j][k] * u[j][k];
+            }
             if d.is_nan() || d <= 0.0 {
                 return None;
             }
-            let d = d.sqrt();
-            l[j][j] = d;
+            pivots[j] = d;
             let inv = 1.0 / d;
-            inverse_diagonal[j] = inv;
+            inverse_pivots[j] = inv;
             for i in j + 1..N {
-                let s = l[i][..j]
-                    .iter()
-                    .zip(&l[j][..j])
-                    .fold(a[(i, j)], |s, (x, y)| s - x * y);
-                l[i][j] = s * inv;
+                let mut s = a[(i, j)];
+                for k in 0..j {
+                    s -= c[i][k] * u[j][k];
+                }
+                c[i][j] = s;
+                u[i][j] = s * inv;
             }
         }
         Some(Cholesky {
-            l,
-            inverse_diagonal,
+            u,
+            pivots,
+            inverse_pivots,
         })
     }
 
     /// `L[(i, i)]²`, the i-th pivot.
     pub fn pivot(&self, i: usize) -> f64 {
-        self.l[i][i] * self.l[i][i]
+        self.pivots[i]
     }
 
     /// `A⁻¹ b` for each of b's C columns.
     pub fn solve<const C: usize>(&self, b: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
+        self.backward(&self.forward(b))
+    }
+
+    /// `D⁻¹ U⁻¹ b` for each of b's C columns (forward substitution and the
+    /// pivots): with `A⁻¹ = U⁻ᵀ D⁻¹ U⁻¹`, `bᵀ A⁻¹ c = (U⁻¹ b)ᵀ D⁻¹ (U⁻¹ c)`
+    /// costs one triangular solve per column; see [`Cholesky::unit_forward`].
+    pub fn forward<const C: usize>(&self, b: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
+        self.divide_by_pivots(&self.unit_forward(b))
+    }
+
+    /// `D⁻¹ z`.
+    pub fn divide_by_pivots<const C: usize>(&self, z: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
+        let mut x = *z;
+        for c in 0..C {
+            for i in 0..N {
+                x[(i, c)] *= self.inverse_pivots[i];
+            }
+        }
+        x
+    }
+
+    /// `U⁻¹ b` for each of b's C columns (forward substitution, unit
+    /// diagonal).
+    pub fn unit_forward<const C: usize>(&self, b: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
         let mut x = *b;
         for c in 0..C {
             for i in 0..N {
                 let mut s = x[(i, c)];
                 for k in 0..i {
-                    s -= self.l[i][k] * x[(k, c)];
+                    s -= self.u[i][k] * x[(k, c)];
                 }
-                x[(i, c)] = s * self.inverse_diagonal[i];
+                x[(i, c)] = s;
             }
+        }
+        x
+    }
+
+    /// `U⁻ᵀ y` for each of y's C columns (back substitution, unit diagonal):
+    /// `A⁻¹ b = backward(forward(b))`.
+    pub fn backward<const C: usize>(&self, y: &SMatrix<f64, N, C>) -> SMatrix<f64, N, C> {
+        let mut x = *y;
+        for c in 0..C {
             for i in (0..N).rev() {
                 let mut s = x[(i, c)];
                 for k in i + 1..N {
-                    s -= self.l[k][i] * x[(k, c)];
+                    s -= self.u[k][i] * x[(k, c)];
                 }
-                x[(i, c)] = s * self.inverse_diagonal[i];
+                x[(i, c)] = s;
             }
         }
         x
@@ -96,6 +141,12 @@ mod tests {
         let (x, y) = (ours.solve(&b), theirs.solve(&b));
         assert!((x - y).norm() < 1e-12 * y.norm(), "{x} {y}");
         assert!((a * ours.inverse() - SMatrix::<f64, 5, 5>::identity()).norm() < 1e-12);
+        // The halves: bᵀ A⁻¹ c = (U⁻¹ b)ᵀ D⁻¹ U⁻¹ c, A⁻¹ b = U⁻ᵀ D⁻¹ U⁻¹ b.
+        let c = b.map(|v| v * v - 0.3);
+        let (ub, wc) = (ours.unit_forward(&b), ours.forward(&c));
+        let direct = b.transpose() * theirs.solve(&c);
+        assert!((ub.transpose() * wc - direct).norm() < 1e-12 * direct.norm());
+        assert!((ours.backward(&ours.forward(&b)) - y).norm() < 1e-12 * y.norm());
         for i in 0..5 {
             let l = theirs.l()[(i, i)];
             assert!((ours.pivot(i) - l * l).abs() < 1e-12);

@@ -9,6 +9,7 @@
 
 pub mod cholesky;
 pub mod complement;
+pub mod full_rank;
 pub mod golden;
 pub mod priority;
 pub mod trig;

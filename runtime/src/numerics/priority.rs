@@ -2,8 +2,9 @@
 //! paper's solves.
 //!
 //! - [`prioritized`]: the semi-flat solve (paper Eq. 9/11, the controller's
-//!   `solver: Paper` and its delay prediction): hard rows by one SVD of the
-//!   rows padded to square, then each prioritized *row* in the remaining
+//!   `solver: Paper` and its delay prediction): hard rows by one QR when
+//!   their rank is certified full ([`super::full_rank`]), otherwise by one
+//!   SVD of the rows padded to square, then each prioritized *row* in the remaining
 //!   null space, one Householder step ([`complement::within`]) each.
 //! - [`priority_solve`]: the pre-landing (paper Eq. 7): hard rows, then
 //!   each *level* (a block of rows) as nearly as the levels above allow,
@@ -18,6 +19,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::complement;
+use super::full_rank::full_rank_least_squares;
 
 /// What became of one prioritized row in [`prioritized`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -42,29 +44,15 @@ pub(crate) fn prioritized(
     rank_tolerance: f64,
     consistency_tolerance: f64,
 ) -> Prioritized {
-    let n = hard_a.ncols();
-    let m = hard_a.nrows();
-    // Padding to at least n rows makes the SVD's Vᵀ square, so the null
-    // space is all of it (zero rows add zero singular values).
-    let rows_padded = m.max(n);
-    let mut a = DMatrix::zeros(rows_padded, n);
-    a.rows_mut(0, m).copy_from(hard_a);
-    let mut b = DVector::zeros(rows_padded);
-    b.rows_mut(0, m).copy_from(hard_b);
-    let svd = a.svd(true, true);
-    let largest = svd.singular_values.max();
-    let cut = rank_tolerance * largest.max(f64::MIN_POSITIVE);
-    let mut x = svd.solve(&b, cut).unwrap_or_else(|_| DVector::zeros(n));
-    if !x.iter().all(|v| v.is_finite()) {
-        x = DVector::zeros(n);
-    }
-    let v_t = svd.v_t.as_ref().expect("computed");
-    let null: Vec<usize> = (0..n).filter(|&i| svd.singular_values[i] <= cut).collect();
-    let hard_deficiency = null.len().saturating_sub(n.saturating_sub(m));
-    let mut z = DMatrix::zeros(n, null.len());
-    for (k, &i) in null.iter().enumerate() {
-        z.set_column(k, &v_t.row(i).transpose());
-    }
+    // Of full rank (certified), a QR gives what the SVD below would, to
+    // rounding (more accurately: the padded SVD's reconstruction error was
+    // 5e-12 on a 3 × 7 case, `full_rank`).
+    let fast = full_rank_least_squares(hard_a, hard_b, |norm| rank_tolerance * norm)
+        .filter(|(x, _)| x.iter().all(|v| v.is_finite()));
+    let (mut x, mut z, hard_deficiency) = match fast {
+        Some((x, null)) => (x, null, 0),
+        None => hard_by_svd(hard_a, hard_b, rank_tolerance),
+    };
     let mut status = Vec::with_capacity(rows.len());
     for (r, rhs) in rows {
         let norm = r.norm();
@@ -89,6 +77,39 @@ pub(crate) fn prioritized(
         status,
         hard_deficiency,
     }
+}
+
+/// The hard rows of [`prioritized`] by the SVD of the rows padded to
+/// square: (least-squares solution, null-space basis, rank deficiency).
+fn hard_by_svd(
+    hard_a: &DMatrix<f64>,
+    hard_b: &DVector<f64>,
+    rank_tolerance: f64,
+) -> (DVector<f64>, DMatrix<f64>, usize) {
+    let n = hard_a.ncols();
+    let m = hard_a.nrows();
+    // Padding to at least n rows makes the SVD's Vᵀ square, so the null
+    // space is all of it (zero rows add zero singular values).
+    let rows_padded = m.max(n);
+    let mut a = DMatrix::zeros(rows_padded, n);
+    a.rows_mut(0, m).copy_from(hard_a);
+    let mut b = DVector::zeros(rows_padded);
+    b.rows_mut(0, m).copy_from(hard_b);
+    let svd = a.svd(true, true);
+    let largest = svd.singular_values.max();
+    let cut = rank_tolerance * largest.max(f64::MIN_POSITIVE);
+    let mut x = svd.solve(&b, cut).unwrap_or_else(|_| DVector::zeros(n));
+    if !x.iter().all(|v| v.is_finite()) {
+        x = DVector::zeros(n);
+    }
+    let v_t = svd.v_t.as_ref().expect("computed");
+    let null: Vec<usize> = (0..n).filter(|&i| svd.singular_values[i] <= cut).collect();
+    let hard_deficiency = null.len().saturating_sub(n.saturating_sub(m));
+    let mut z = DMatrix::zeros(n, null.len());
+    for (k, &i) in null.iter().enumerate() {
+        z.set_column(k, &v_t.row(i).transpose());
+    }
+    (x, z, hard_deficiency)
 }
 
 /// space of `a n` inside n: returns (n w, new n). Only tall matrices go

@@ -401,9 +401,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             if at >= until - 1e-12 {
                 return Ok(());
             }
-            let x = dense.at((at - dense.t0).max(0.0));
+            let tau = (at - dense.t0).max(0.0);
+            let x = dense.at(tau);
             self.next_output += 1;
-            if self.observed_moving(at, &x) {
+            if self.observed_without_flow(at, &x, || dense.acceleration_at(tau)) {
                 continue;
             }
             let flow = self.flow_at(at, &x)?;

@@ -8,11 +8,18 @@ use nalgebra::{SVector, Vector2};
 
 use crate::control::controller::{ContactState, JointLimit};
 use crate::model::Model;
-use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode};
+use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode, MAX_TIPS};
 use crate::sim::record::{Event, ImpactRecord, Sample};
 use crate::sim::simulate::SimError;
 
 use super::simulate::Sim;
+
+/// How far an interpolated COM acceleration must be from the outcome's
+/// calm threshold, as a factor either way, to be taken without the
+/// sample's flow ([`Sim::observed_without_flow`]): below half of it or
+/// above twice it. The interpolant's error would have to be half the
+/// threshold (0.05 m/s² for the paper's 0.1) to change a calm verdict.
+pub const ACCELERATION_MARGIN: f64 = 2.0;
 
 impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     pub(super) fn tip_name(&self, i: usize) -> String {
@@ -109,28 +116,43 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     }
 
     /// The outcome's observation of the dense output's state `x` at `t`
-    /// when no observer wants the sample and the COM is at least as fast as
-    /// the calm speed: its acceleration (a flow evaluation) cannot make it
-    /// calm, so it is not computed. `false` (nothing observed) otherwise.
-    pub(super) fn observed_moving(&mut self, t: f64, x: &Continuous<N>) -> bool {
+    /// when no observer wants the sample, without the flow evaluation its
+    /// COM acceleration would cost: when the COM is at least as fast as the
+    /// calm speed (the acceleration cannot make it calm), or when the
+    /// acceleration read off the step's interpolant (`interpolated_qdd`,
+    /// within O(h⁴) of the flow's) is clear of the calm threshold by
+    /// [`ACCELERATION_MARGIN`] either way. `false` (nothing observed)
+    /// otherwise: the sample's flow decides.
+    pub(super) fn observed_without_flow(
+        &mut self,
+        t: f64,
+        x: &Continuous<N>,
+        interpolated_qdd: impl FnOnce() -> SVector<f64, N>,
+    ) -> bool {
         if self.observer.wants_samples() {
             return false;
         }
-        let v = self.system.model.com_jacobian(&x.q) * x.qd;
-        if v.x.hypot(v.y) < self.config.outcome.speed {
-            return false;
+        let model = self.system.model;
+        let jac = model.com_jacobian(&x.q);
+        let v = jac * x.qd;
+        if v.x.hypot(v.y) >= self.config.outcome.speed {
+            self.observe_com(t, &x.q, [v.x, v.y], [f64::INFINITY; 2]);
+            return true;
         }
-        self.observe_com(t, &x.q, [v.x, v.y], [f64::INFINITY; 2]);
-        true
+        let a = jac * interpolated_qdd() + model.com_jdot_qd(&x.q, &x.qd);
+        let (norm, limit) = (a.x.hypot(a.y), self.config.outcome.acceleration);
+        if norm * ACCELERATION_MARGIN < limit || norm > limit * ACCELERATION_MARGIN {
+            self.observe_com(t, &x.q, [v.x, v.y], [a.x, a.y]);
+            return true;
+        }
+        false
     }
 
     fn observe_com(&mut self, t: f64, q: &SVector<f64, N>, v: [f64; 2], a: [f64; 2]) {
-        let touching: Vec<bool> = self
-            .modes
-            .contacts
-            .iter()
-            .map(|m| *m != ContactMode::Open)
-            .collect();
+        let mut touching = [false; MAX_TIPS];
+        for (touches, mode) in touching.iter_mut().zip(&self.modes.contacts) {
+            *touches = *mode != ContactMode::Open;
+        }
         let root = if self.system.info.floating_base {
             q[2]
         } else {

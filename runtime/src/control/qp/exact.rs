@@ -4,6 +4,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use crate::numerics::full_rank::full_rank_least_squares;
+
 use super::levels::{active_set, excesses, norm};
 use super::{Active, ActiveSet, Outcome, Program, Settings, Side};
 
@@ -53,6 +55,12 @@ impl Affine {
             largest = largest.max(a.norm());
         }
         let cut = rank * largest.max(f64::MIN_POSITIVE);
+        // Of full rank (certified), a QR gives what the SVD below would.
+        if let Some((y, null)) = full_rank_least_squares(&az, &r, |_| cut) {
+            self.x += &self.z * y;
+            self.z = &self.z * null;
+            return;
+        }
         // (σ, right vector in R^k, left vector in R^m) of AZ.
         let mut triples: Vec<(f64, DVector<f64>, DVector<f64>)> = Vec::new();
         if m >= k {
