@@ -292,6 +292,53 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     assert!(fast_before, "the COM was fast at touchdown");
 }
 
+/// A phase that holds its posture sends the held angles whatever its
+/// diagnostic solve finds: a touchdown on the springs (0.25 m, the knees
+/// straighter, the chest level) whose first update's interior-point solve
+/// needs 150–200 iterations, run with 100, records the failed solve and
+/// goes on holding, instead of failing the run at 0.01 s as it did.
+#[test]
+fn a_failed_solve_in_a_held_posture_is_recorded_not_fatal() {
+    let edit = |t: String| {
+        let t = replaced(&t, "\"qft\": Deg(10.0)", "\"qft\": Deg(0.0)");
+        let t = replaced(&t, "\"qbt\": Deg(-40.0)", "\"qbt\": Deg(-50.0)");
+        let t = replaced(&t, "inclination: Deg(5.0)", "inclination: Deg(0.0)");
+        replaced(
+            &t,
+            "controller: SemiFlat(\n",
+            "controller: SemiFlat(\n        config: (solver: Constrained((max_iterations: 100))),\n",
+        )
+    };
+    let s = scenario(edit, "paper_deformable");
+    let spec = sweep::at_height(&s.spec, 0.25, s.model.info().gravity);
+    let mut s = Scenario::from_spec(spec, "held", Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"));
+    let (summary, error) = s.run(&mut Recorder::default());
+    if let Some(e) = &error {
+        assert!(!e.to_string().contains("controller"), "{e}");
+    }
+    assert!(summary.duration > 0.1, "ran on: {}", summary.duration);
+    let records = s
+        .records
+        .as_ref()
+        .expect("a semi-flat controller")
+        .lock()
+        .unwrap();
+    let failed: Vec<_> = records.iter().filter(|r| r.failure.is_some()).collect();
+    assert!(
+        !failed.is_empty(),
+        "the solve still fails at 100 iterations"
+    );
+    for r in &failed {
+        assert!(r.posture_held && r.phase == "bounce", "t = {}", r.t);
+        assert!(
+            r.failure.as_ref().unwrap().contains("MaxIterations"),
+            "{:?}",
+            r.failure
+        );
+    }
+}
+
 /// The rest goals `paper_rigid.ron` shipped before the hold-then-stand
 /// controller (chest, COM and hip still from the first touch, every joint
 /// still): the controller the simulator cases below were found under.

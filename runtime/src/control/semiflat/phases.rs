@@ -11,7 +11,7 @@ use crate::control::controller::{Command, ContactState, Controller, Observation}
 use crate::control::goals::{Goal, GoalError, GoalSpec, TipContact};
 use crate::control::semiflat::paper_solve::{predict_state, solve_update};
 use crate::control::semiflat::record::{GoalStatus, Records, UpdateRecord};
-use crate::control::semiflat::rows::{Problem, SemiFlatError, Solution};
+use crate::control::semiflat::rows::{Problem, SemiFlatError, Solution, unsolved_record};
 use crate::control::semiflat::spec::{
     PhaseSpec, PhaseStart, PlannedGround, SemiFlatConfig, Solver,
 };
@@ -304,8 +304,8 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 problem.contacts = &planned;
             }
         }
-        let mut solution = match &self.config.solver {
-            Solver::Paper => solve_update(&self.model, &problem, &self.config)?,
+        let solved = match &self.config.solver {
+            Solver::Paper => solve_update(&self.model, &problem, &self.config),
             Solver::Constrained(options) => {
                 let solve = |problem: &Problem<N>| {
                     crate::control::constrained::solve_update(
@@ -320,20 +320,40 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                     Err(SemiFlatError::NoPlan(why)) if has_slide(problem.contacts) => {
                         let stuck = slides_as_pivots(problem.contacts);
                         let held = held_joints(phase, &stuck);
-                        let mut solution = solve(&Problem {
+                        solve(&Problem {
                             contacts: &stuck,
                             held: &held,
                             ..problem
-                        })?;
-                        if let Some(qp) = &mut solution.record.qp {
-                            qp.warnings
-                                .push(format!("{why}: the sliding tips planned as pivots"));
-                        }
-                        solution
+                        })
+                        .map(|mut solution| {
+                            if let Some(qp) = &mut solution.record.qp {
+                                qp.warnings
+                                    .push(format!("{why}: the sliding tips planned as pivots"));
+                            }
+                            solution
+                        })
                     }
-                    other => other?,
+                    other => other,
                 }
             }
+        };
+        let mut solution = match solved {
+            Ok(solution) => solution,
+            // A phase that holds its posture sends the held angles whatever
+            // the solve finds: a failed solve is recorded, not fatal.
+            Err(e) if phase.hold_posture => Solution {
+                qdd: SVector::zeros(),
+                command: Command::zero(info.joints.len()),
+                record: unsolved_record(
+                    &problem,
+                    match self.config.solver {
+                        Solver::Paper => "paper",
+                        Solver::Constrained(_) => "constrained",
+                    },
+                    e.to_string(),
+                ),
+            },
+            Err(e) => return Err(e),
         };
         solution.record.predicted = predicted.is_some();
         solution.record.phase = phase.name.clone();

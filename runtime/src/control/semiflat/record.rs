@@ -166,6 +166,9 @@ pub struct UpdateRecord {
     pub predicted: bool,
     /// The constrained solve's own record.
     pub qp: Option<QpRecord>,
+    /// Why the solve failed, in a `hold_posture` phase, whose command does
+    /// not depend on it: the held posture was sent, q̈, τ and λ are empty.
+    pub failure: Option<String>,
 }
 
 /// What the constrained solve did at one update.

@@ -122,6 +122,44 @@ pub(crate) fn solution_record<const N: usize>(
         posture_held: false,
         predicted: false,
         qp: None,
+        failure: None,
+    }
+}
+
+/// The record of an update whose solve failed with `why` (a `hold_posture`
+/// phase's: [`UpdateRecord::failure`]): no q̈, λ, τ or goal outcome.
+pub(crate) fn unsolved_record<const N: usize>(
+    problem: &Problem<N>,
+    solver: &'static str,
+    why: String,
+) -> UpdateRecord {
+    UpdateRecord {
+        t: problem.t,
+        phase: String::new(),
+        active: Vec::new(),
+        redundant: Vec::new(),
+        conflicting: Vec::new(),
+        dropped: Vec::new(),
+        not_applicable: Vec::new(),
+        unmet: Vec::new(),
+        goals: Vec::new(),
+        clamped: Vec::new(),
+        held: Vec::new(),
+        solver,
+        solve_time: 0.0,
+        solves: 0,
+        dynamics_residual: 0.0,
+        hard_rank_deficiency: 0,
+        qdd: Vec::new(),
+        lambda: Vec::new(),
+        tau: Vec::new(),
+        command: Vec::new(),
+        feedforward: Vec::new(),
+        stopped: false,
+        posture_held: false,
+        predicted: false,
+        qp: None,
+        failure: Some(why),
     }
 }
 

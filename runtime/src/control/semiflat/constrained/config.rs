@@ -75,7 +75,9 @@ pub struct ConstrainedConfig {
     /// more than the exact optimum gets. Default 1e-4.
     #[serde(default = "default_polish_tolerance")]
     pub polish_tolerance: f64,
-    /// Interior-point iterations per solve. Default 100.
+    /// Interior-point iterations per solve. Default 200, clarabel's own (at
+    /// 100, a deformable touchdown's first update, 0.25 m, converged only
+    /// after 150–200 and failed the run).
     #[serde(default = "default_max_iterations")]
     pub max_iterations: u32,
 }
@@ -120,7 +122,7 @@ fn default_polish_tolerance() -> f64 {
     1e-4
 }
 fn default_max_iterations() -> u32 {
-    100
+    200
 }
 
 impl Default for ConstrainedConfig {
