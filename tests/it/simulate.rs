@@ -598,3 +598,56 @@ fn an_unrecorded_run_settles_where_a_recorded_one_does() {
         );
     }
 }
+
+/// A controller whose every command is the first (`HoldPosture`) is asked
+/// once: its command stays in effect and no control update cuts the steps
+/// after it. The shipped rigid drop (under the inertia norm, whose steps at
+/// rest reach the 10 ms control period) lands as under the same hold asked
+/// at every control period, its contact events within 1e-6 s, every event
+/// matched, in fewer steps (399 against 452 when written).
+#[test]
+fn a_constant_controller_is_asked_once() {
+    use catland_runtime::control::controller::{
+        Command, Controller, ControllerError, HoldPosture, Observation,
+    };
+    use catland_runtime::sim::record::event_difference;
+    /// The hold, asked at every update (`constant` left `false`).
+    struct Asked(HoldPosture);
+    impl Controller for Asked {
+        fn name(&self) -> String {
+            self.0.name()
+        }
+        fn command(&mut self, o: &Observation) -> Result<Command, ControllerError> {
+            self.0.command(o)
+        }
+    }
+    use catland_runtime::sim::simulate::ErrorNorm;
+    let mut once = shipped("drop_rigid");
+    once.config.error_norm = ErrorNorm::Inertia;
+    assert!(once.controller.constant(), "the shipped drop holds");
+    let (by_once, error, once_rec) = run(&mut once);
+    assert!(error.is_none(), "{error:?}");
+    let mut asked = shipped("drop_rigid");
+    asked.config.error_norm = ErrorNorm::Inertia;
+    asked.controller = Box::new(Asked(HoldPosture { joints: 5 }));
+    let (by_asked, error, asked_rec) = run(&mut asked);
+    assert!(error.is_none(), "{error:?}");
+    assert!(by_once.outcome.is_landed() && by_asked.outcome.is_landed());
+    let (dt, unmatched, missing) =
+        event_difference(&contact_events(&once_rec), &contact_events(&asked_rec));
+    assert!(
+        dt < 1e-6 && unmatched == 0 && missing == 0,
+        "{dt:e} ({unmatched}/{missing})"
+    );
+    let (dt, unmatched, missing) = event_difference(&once_rec.events, &asked_rec.events);
+    assert!(
+        dt < 1e-5 && unmatched == 0 && missing == 0,
+        "{dt:e} ({unmatched}/{missing})"
+    );
+    assert!(
+        (by_once.steps as f64) < 0.93 * by_asked.steps as f64,
+        "{} steps asked once, {} asked every period",
+        by_once.steps,
+        by_asked.steps
+    );
+}

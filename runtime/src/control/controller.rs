@@ -125,6 +125,13 @@ pub trait Controller: Send {
     }
     /// The command for the state sampled at `observation.t`.
     fn command(&mut self, observation: &Observation) -> Result<Command, ControllerError>;
+    /// Whether every command is the first one, whatever the observation
+    /// (`HoldPosture`, `Passive`): the simulator then takes the first
+    /// update only, whose command stays in effect, instead of a hard stop
+    /// of the steps at every control period that would change nothing.
+    fn constant(&self) -> bool {
+        false
+    }
     /// About the last update; the simple controllers have only a name.
     fn status(&self) -> ControllerStatus {
         ControllerStatus {
@@ -147,6 +154,9 @@ impl Controller for HoldPosture {
     fn command(&mut self, _: &Observation) -> Result<Command, ControllerError> {
         Ok(Command::zero(self.joints))
     }
+    fn constant(&self) -> bool {
+        true
+    }
 }
 
 /// Motors off: passive joints (the servo applies no torque).
@@ -164,6 +174,9 @@ impl Controller for Passive {
     }
     fn command(&mut self, _: &Observation) -> Result<Command, ControllerError> {
         Ok(Command::zero(self.joints))
+    }
+    fn constant(&self) -> bool {
+        true
     }
 }
 

@@ -665,6 +665,10 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             self.summary.time_split.control += clock.elapsed().as_secs_f64();
             let command = command.map_err(|source| SimError::Controller { t, source })?;
             self.schedule.push(t + self.config.control_delay, command);
+            if self.controller.constant() {
+                // Its first command stays in effect: no more updates.
+                self.next_control = usize::MAX;
+            }
         }
         // A command equal to the one in effect leaves the flow as it is.
         if self.schedule.next_change().is_some_and(|at| due(at, t))
