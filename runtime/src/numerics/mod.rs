@@ -3,7 +3,8 @@
 //! ([`complement`]) and the two prioritized (lexicographic) least-squares
 //! solves of paper Eq. 7 and 9 ([`priority`]), golden-section search
 //! ([`golden`]), the fixed-size Cholesky factor of the per-step solves
-//! ([`cholesky`]), the sines and cosines of the generated code
+//! ([`cholesky`]), least squares by QR where the rank is certified full
+//! ([`full_rank`]), the sines and cosines of the generated code
 //! ([`trig`]). The controller
 //! ([`crate::control`]) and the pre-landing ([`crate::plan`]) both use them.
 
