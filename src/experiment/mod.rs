@@ -539,11 +539,15 @@ pub fn limits_text(l: &Landing) -> String {
         let dropping = records.iter().filter(|r| !r.dropped.is_empty()).count();
         let clamping = records.iter().filter(|r| !r.clamped.is_empty()).count();
         let unmet = records.iter().filter(|r| !r.unmet.is_empty()).count();
+        let failed = records.iter().filter(|r| r.failure.is_some()).count();
         let solver = records.last().map_or("", |r| r.solver);
         s += &format!(
             "; controller ({solver} solve): {} updates, commands clamped in {clamping}, goals dropped in {dropping}, goals unmet in {unmet}",
             records.len()
         );
+        if failed > 0 {
+            s += &format!(", plans failed in {failed} (the posture held)");
+        }
     }
     s
 }

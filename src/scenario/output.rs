@@ -218,8 +218,9 @@ pub fn summary_json(scenario: &Scenario, summary: &Summary) -> serde_json::Value
 }
 
 /// The semi-flat controller's updates in brief: the solver, how often each
-/// goal was dropped, unmet or met, each joint clamped, the phases and the
-/// largest residual of a goal it kept.
+/// goal was dropped, unmet or met, each joint clamped, the phases, the
+/// largest residual of a goal it kept, and the updates whose plan failed
+/// in a phase that holds its posture (their command is the held posture).
 pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
     let mut dropped: BTreeMap<&str, usize> = BTreeMap::new();
     let mut active: BTreeMap<&str, usize> = BTreeMap::new();
@@ -258,5 +259,6 @@ pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
         "solver": records.last().map(|r| r.solver),
         "joint_updates_clamped": clamped,
         "max_active_goal_residual": max_residual,
+        "failed_updates": records.iter().filter(|r| r.failure.is_some()).count(),
     })
 }

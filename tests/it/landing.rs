@@ -336,7 +336,10 @@ fn a_failed_solve_in_a_held_posture_is_recorded_not_fatal() {
             "{:?}",
             r.failure
         );
+        assert!(r.solve_time > 0.0 && r.command.iter().all(|&c| c == 0.0));
     }
+    let summary = catland::scenario::output::controller_summary(&records);
+    assert_eq!(summary["failed_updates"], failed.len());
 }
 
 /// The rest goals `paper_rigid.ron` shipped before the hold-then-stand

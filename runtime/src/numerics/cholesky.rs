@@ -56,7 +56,7 @@ impl<const N: usize> Cholesky<N> {
         })
     }
 
-    /// `L[(i, i)]²`, the i-th pivot.
+    /// d_i, the i-th pivot (`L[(i, i)]²` of the square-root form).
     pub fn pivot(&self, i: usize) -> f64 {
         self.pivots[i]
     }

@@ -3,13 +3,13 @@
 //! QP's equality sets). For an m × k matrix A of full rank the minimum-norm
 //! least-squares solution and an orthonormal basis of A's null space are
 //! those the SVD gives (the same vector and the same subspace, to
-//! rounding), for a QR of the thin orientation instead of an SVD.
+//! rounding), for a QR of the tall orientation (A or Aᵀ) instead of an SVD.
 //!
 //! Full rank is certified, not guessed from R's diagonal: with A's
 //! nonzero singular values those of R, `σ_min(A) = 1 / ‖R⁻¹‖₂ ≥ 1 /
 //! ‖R⁻¹‖_F`, so `1 / ‖R⁻¹‖_F > cut` proves every singular value above the
-//! rank cut the SVD path would apply, and the two paths decide the same
-//! rank. Anything short of that proof — a rank-deficient or nearly
+//! rank cut the SVD path would apply: whenever this path answers, the SVD
+//! would have found full rank too. Anything short of that proof — a rank-deficient or nearly
 //! deficient A — returns `None`, and the caller takes the SVD.
 
 use nalgebra::{DMatrix, DVector};

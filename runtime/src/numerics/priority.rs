@@ -4,8 +4,9 @@
 //! - [`prioritized`]: the semi-flat solve (paper Eq. 9/11, the controller's
 //!   `solver: Paper` and its delay prediction): hard rows by one QR when
 //!   their rank is certified full ([`super::full_rank`]), otherwise by one
-//!   SVD of the rows padded to square, then each prioritized *row* in the remaining
-//!   null space, one Householder step ([`complement::within`]) each.
+//!   SVD of the rows padded to square, then each prioritized *row* in the
+//!   remaining null space, one Householder step ([`complement::within`])
+//!   each.
 //! - [`priority_solve`]: the pre-landing (paper Eq. 7): hard rows, then
 //!   each *level* (a block of rows) as nearly as the levels above allow,
 //!   an SVD of only the tall side per level ([`complement::of`]).
@@ -46,7 +47,8 @@ pub(crate) fn prioritized(
 ) -> Prioritized {
     // Of full rank (certified), a QR gives what the SVD below would, to
     // rounding (more accurately: the padded SVD's reconstruction error was
-    // 5e-12 on a 3 × 7 case, `full_rank`).
+    // measured at 5e-12 on a 3 × 7 matrix; the test below compares the
+    // two paths).
     let fast = full_rank_least_squares(hard_a, hard_b, |norm| rank_tolerance * norm)
         .filter(|(x, _)| x.iter().all(|v| v.is_finite()));
     let (mut x, mut z, hard_deficiency) = match fast {
@@ -187,4 +189,44 @@ pub fn priority_solve(
         n = next;
     }
     z
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows(m: usize, n: usize, seed: usize) -> DMatrix<f64> {
+        DMatrix::from_fn(m, n, |i, j| {
+            (((i * 5 + j * 11 + seed * 3) % 13) as f64 - 6.0) / 4.0 + 2.0 * (i == j) as u8 as f64
+        })
+    }
+
+    /// The hard rows' QR path (full rank certified against the relative
+    /// cut `rank_tolerance · ‖R‖_F`) gives the SVD path's solution and null
+    /// space, wide and tall; a deficient set goes to the SVD and reports
+    /// its deficiency.
+    #[test]
+    fn the_qr_path_gives_the_svd_path_hard_rows() {
+        for (m, n, seed) in [(6, 10, 1), (8, 8, 2), (10, 7, 3)] {
+            let a = rows(m, n, seed);
+            let b = DVector::from_fn(m, |i, _| 0.3 * i as f64 - 1.0);
+            let (x, null) = full_rank_least_squares(&a, &b, |norm| 1e-9 * norm).expect("full rank");
+            let (x_svd, null_svd, deficiency) = hard_by_svd(&a, &b, 1e-9);
+            assert_eq!(deficiency, 0);
+            assert!((&x - &x_svd).norm() < 1e-10 * (1.0 + x.norm()), "{m}×{n}");
+            assert_eq!(null.ncols(), null_svd.ncols(), "{m}×{n}");
+            let projector = |z: &DMatrix<f64>| z * z.transpose();
+            assert!(
+                (projector(&null) - projector(&null_svd)).amax() < 1e-10,
+                "{m}×{n}"
+            );
+        }
+        let mut a = rows(6, 10, 4);
+        let doubled = a.row(1) * 2.0;
+        a.set_row(5, &doubled);
+        let b = DVector::from_element(6, 1.0);
+        assert!(full_rank_least_squares(&a, &b, |norm| 1e-9 * norm).is_none());
+        let solved = prioritized(&a, &b, &[], 1e-9, 1e-9);
+        assert_eq!(solved.hard_deficiency, 1);
+    }
 }

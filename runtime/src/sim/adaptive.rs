@@ -303,9 +303,20 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         }
         self.balance_drift += energy.change;
         self.h = (h * factor.clamp(0.2, 4.0))
-            .min(self.config.step)
+            .min(self.largest_step())
             .max(MIN_STEP);
         Ok(Some((step.x, flow, false)))
+    }
+
+    /// `integrator.step`, and for a constant controller (asked once,
+    /// [`crate::control::controller::Controller::constant`]) at most the
+    /// control period, which bounded the steps as the updates' hard stops.
+    pub(super) fn largest_step(&self) -> f64 {
+        if self.controller.constant() {
+            self.config.step.min(self.config.control_period)
+        } else {
+            self.config.step
+        }
     }
 
     /// The step to restart with: 0.01 (1 + |y|)/|f| (y = (q, q̇), f = (q̇, q̈)).
@@ -317,7 +328,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         } else {
             f64::INFINITY
         };
-        h.min(self.config.step).max(10.0 * MIN_STEP)
+        h.min(self.largest_step()).max(10.0 * MIN_STEP)
     }
 
     /// Locates the first crossing inside an accepted step on its dense
@@ -404,7 +415,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let tau = (at - dense.t0).max(0.0);
             let x = dense.at(tau);
             self.next_output += 1;
-            if self.observed_without_flow(at, &x, || dense.acceleration_at(tau)) {
+            if self.observed_without_flow(at, &x, dense, tau) {
                 continue;
             }
             let flow = self.flow_at(at, &x)?;

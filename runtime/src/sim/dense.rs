@@ -94,6 +94,11 @@ impl<const N: usize> Dense<N> {
         }
     }
 
+    /// The step's two ends: state and (exact) q̈.
+    pub fn ends(&self) -> [(&Continuous<N>, &SVector<f64, N>); 2] {
+        [(&self.x0, &self.a0), (&self.x1, &self.a1)]
+    }
+
     /// The interpolant's q̈ at t0 + τ, 0 ≤ τ ≤ h: the ends' q̈ exactly, inside
     /// the step within O(h⁴) of the flow's (the quintic's second
     /// derivative, a cubic; it reproduces any quintic motion exactly).

@@ -8,6 +8,7 @@ use nalgebra::{SVector, Vector2};
 
 use crate::control::controller::{ContactState, JointLimit};
 use crate::model::Model;
+use crate::sim::dense::Dense;
 use crate::sim::flow::{ContactMode, Continuous, Flow, JointMode, MAX_TIPS};
 use crate::sim::record::{Event, ImpactRecord, Sample};
 use crate::sim::simulate::SimError;
@@ -116,18 +117,20 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     }
 
     /// The outcome's observation of the dense output's state `x` at `t`
-    /// when no observer wants the sample, without the flow evaluation its
-    /// COM acceleration would cost: when the COM is at least as fast as the
-    /// calm speed (the acceleration cannot make it calm), or when the
-    /// acceleration read off the step's interpolant (`interpolated_qdd`,
-    /// within O(h⁴) of the flow's) is clear of the calm threshold by
-    /// [`ACCELERATION_MARGIN`] either way. `false` (nothing observed)
-    /// otherwise: the sample's flow decides.
+    /// (`tau` into the step of `dense`) when no observer wants the sample,
+    /// without the flow evaluation its COM acceleration would cost: when
+    /// the COM is at least as fast as the calm speed (the acceleration
+    /// cannot make it calm), or when the acceleration read off the step's
+    /// interpolant ([`Dense::acceleration_at`]) and the exact ones at the
+    /// step's two ends are all clear of the calm threshold by
+    /// [`ACCELERATION_MARGIN`], on the same side. `false` (nothing
+    /// observed) otherwise: the sample's flow decides.
     pub(super) fn observed_without_flow(
         &mut self,
         t: f64,
         x: &Continuous<N>,
-        interpolated_qdd: impl FnOnce() -> SVector<f64, N>,
+        dense: &Dense<N>,
+        tau: f64,
     ) -> bool {
         if self.observer.wants_samples() {
             return false;
@@ -139,13 +142,31 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             self.observe_com(t, &x.q, [v.x, v.y], [f64::INFINITY; 2]);
             return true;
         }
-        let a = jac * interpolated_qdd() + model.com_jdot_qd(&x.q, &x.qd);
-        let (norm, limit) = (a.x.hypot(a.y), self.config.outcome.acceleration);
-        if norm * ACCELERATION_MARGIN < limit || norm > limit * ACCELERATION_MARGIN {
+        let com_acceleration = |jac: &nalgebra::SMatrix<f64, 2, N>, x: &Continuous<N>, qdd| {
+            jac * qdd + model.com_jdot_qd(&x.q, &x.qd)
+        };
+        let limit = self.config.outcome.acceleration;
+        // Some(calm) when clear of the threshold, None within the margin.
+        let side = |a: nalgebra::Vector2<f64>| {
+            let norm = a.x.hypot(a.y);
+            if norm * ACCELERATION_MARGIN < limit {
+                Some(true)
+            } else if norm > limit * ACCELERATION_MARGIN {
+                Some(false)
+            } else {
+                None
+            }
+        };
+        let a = com_acceleration(&jac, x, dense.acceleration_at(tau));
+        let interior = side(a);
+        let agree = interior.is_some()
+            && dense.ends().iter().all(|&(end, qdd)| {
+                side(com_acceleration(&model.com_jacobian(&end.q), end, *qdd)) == interior
+            });
+        if agree {
             self.observe_com(t, &x.q, [v.x, v.y], [a.x, a.y]);
-            return true;
         }
-        false
+        agree
     }
 
     fn observe_com(&mut self, t: f64, q: &SVector<f64, N>, v: [f64; 2], a: [f64; 2]) {

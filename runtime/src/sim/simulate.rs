@@ -260,7 +260,10 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     fn run_rk4(&mut self) -> Result<(), SimError> {
         let end = self.config.duration;
         while self.t < end - 1e-12 {
-            let t_next = self.next_time_event().min(self.t + self.h).min(end);
+            let t_next = self
+                .next_time_event()
+                .min(self.t + self.h.min(self.largest_step()))
+                .min(end);
             let clock = Instant::now();
             let h = t_next - self.t;
             let (x_end, flow_end) = self.integrate(h)?;
@@ -412,7 +415,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         // RK4's local error grows as h⁵: doubling keeps it within share
         // when it is below share/32 now.
         if (error < share / 32.0 || error <= rounding) && h >= 0.999 * self.h {
-            self.h = (2.0 * self.h).min(self.config.step);
+            self.h = (2.0 * self.h).min(self.largest_step());
         }
         Ok(true)
     }

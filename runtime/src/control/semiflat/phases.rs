@@ -281,17 +281,16 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             level: self.ground.level(),
             ground: deformable,
         };
-        let predicted = if self.config.predict_delay {
-            let h = self.config.control_delay.unwrap_or(info.control_delay);
-            Some(predict_state(
-                &self.model,
-                &problem,
-                &self.previous,
-                h,
-                &self.config,
-            )?)
-        } else {
-            None
+        let started = std::time::Instant::now();
+        let h = self.config.control_delay.unwrap_or(info.control_delay);
+        let (predicted, failed_prediction) = match self
+            .config
+            .predict_delay
+            .then(|| predict_state(&self.model, &problem, &self.previous, h, &self.config))
+            .transpose()
+        {
+            Ok(p) => (p, None),
+            Err(e) => (None, Some(e)),
         };
         let planned;
         if let Some((q_next, qd_next)) = &predicted {
@@ -304,9 +303,10 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 problem.contacts = &planned;
             }
         }
-        let solved = match &self.config.solver {
-            Solver::Paper => solve_update(&self.model, &problem, &self.config),
-            Solver::Constrained(options) => {
+        let solved = match (&self.config.solver, failed_prediction) {
+            (_, Some(e)) => Err(e),
+            (Solver::Paper, None) => solve_update(&self.model, &problem, &self.config),
+            (Solver::Constrained(options), None) => {
                 let solve = |problem: &Problem<N>| {
                     crate::control::constrained::solve_update(
                         &self.model,
@@ -340,17 +340,20 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         let mut solution = match solved {
             Ok(solution) => solution,
             // A phase that holds its posture sends the held angles whatever
-            // the solve finds: a failed solve is recorded, not fatal.
+            // the plan finds: a failed prediction or solve is recorded, not
+            // fatal.
             Err(e) if phase.hold_posture => Solution {
                 qdd: SVector::zeros(),
                 command: Command::zero(info.joints.len()),
                 record: unsolved_record(
+                    info,
                     &problem,
                     match self.config.solver {
                         Solver::Paper => "paper",
                         Solver::Constrained(_) => "constrained",
                     },
                     e.to_string(),
+                    started.elapsed().as_secs_f64(),
                 ),
             },
             Err(e) => return Err(e),

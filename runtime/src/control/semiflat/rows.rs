@@ -126,12 +126,15 @@ pub(crate) fn solution_record<const N: usize>(
     }
 }
 
-/// The record of an update whose solve failed with `why` (a `hold_posture`
-/// phase's: [`UpdateRecord::failure`]): no q̈, λ, τ or goal outcome.
+/// The record of an update whose plan (prediction or solve) failed with
+/// `why` after `solve_time` s (a `hold_posture` phase's:
+/// [`UpdateRecord::failure`]): no q̈, λ, τ or goal outcome.
 pub(crate) fn unsolved_record<const N: usize>(
+    info: &crate::ModelInfo,
     problem: &Problem<N>,
     solver: &'static str,
     why: String,
+    solve_time: f64,
 ) -> UpdateRecord {
     UpdateRecord {
         t: problem.t,
@@ -144,9 +147,13 @@ pub(crate) fn unsolved_record<const N: usize>(
         unmet: Vec::new(),
         goals: Vec::new(),
         clamped: Vec::new(),
-        held: Vec::new(),
+        held: problem
+            .held
+            .iter()
+            .map(|&j| info.joints[j].name.to_string())
+            .collect(),
         solver,
-        solve_time: 0.0,
+        solve_time,
         solves: 0,
         dynamics_residual: 0.0,
         hard_rank_deficiency: 0,
