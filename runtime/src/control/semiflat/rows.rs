@@ -85,6 +85,45 @@ pub(crate) fn solution_record<const N: usize>(
     solver: &'static str,
 ) -> UpdateRecord {
     UpdateRecord {
+        qdd: qdd.as_slice().to_vec(),
+        lambda: layout
+            .lambda
+            .iter()
+            .map(|l| contact_force(info, problem, l, x))
+            .collect(),
+        tau: x
+            .rows(layout.tau, info.joints.len())
+            .iter()
+            .copied()
+            .collect(),
+        ..empty_record(info, problem, solver)
+    }
+}
+
+/// The record of an update whose plan (prediction or solve) failed with
+/// `why` after `solve_time` s (a `hold_posture` phase's:
+/// [`UpdateRecord::failure`]): no q̈, λ, τ or goal outcome.
+pub(crate) fn unsolved_record<const N: usize>(
+    info: &crate::ModelInfo,
+    problem: &Problem<N>,
+    solver: &'static str,
+    why: String,
+    solve_time: f64,
+) -> UpdateRecord {
+    UpdateRecord {
+        solve_time,
+        failure: Some(why),
+        ..empty_record(info, problem, solver)
+    }
+}
+
+/// An update's record with only its time, held joints and solver.
+fn empty_record<const N: usize>(
+    info: &crate::ModelInfo,
+    problem: &Problem<N>,
+    solver: &'static str,
+) -> UpdateRecord {
+    UpdateRecord {
         t: problem.t,
         phase: String::new(),
         active: Vec::new(),
@@ -105,58 +144,6 @@ pub(crate) fn solution_record<const N: usize>(
         solves: 0,
         dynamics_residual: 0.0,
         hard_rank_deficiency: 0,
-        qdd: qdd.as_slice().to_vec(),
-        lambda: layout
-            .lambda
-            .iter()
-            .map(|l| contact_force(info, problem, l, x))
-            .collect(),
-        tau: x
-            .rows(layout.tau, info.joints.len())
-            .iter()
-            .copied()
-            .collect(),
-        command: Vec::new(),
-        feedforward: Vec::new(),
-        stopped: false,
-        posture_held: false,
-        predicted: false,
-        qp: None,
-        failure: None,
-    }
-}
-
-/// The record of an update whose plan (prediction or solve) failed with
-/// `why` after `solve_time` s (a `hold_posture` phase's:
-/// [`UpdateRecord::failure`]): no q̈, λ, τ or goal outcome.
-pub(crate) fn unsolved_record<const N: usize>(
-    info: &crate::ModelInfo,
-    problem: &Problem<N>,
-    solver: &'static str,
-    why: String,
-    solve_time: f64,
-) -> UpdateRecord {
-    UpdateRecord {
-        t: problem.t,
-        phase: String::new(),
-        active: Vec::new(),
-        redundant: Vec::new(),
-        conflicting: Vec::new(),
-        dropped: Vec::new(),
-        not_applicable: Vec::new(),
-        unmet: Vec::new(),
-        goals: Vec::new(),
-        clamped: Vec::new(),
-        held: problem
-            .held
-            .iter()
-            .map(|&j| info.joints[j].name.to_string())
-            .collect(),
-        solver,
-        solve_time,
-        solves: 0,
-        dynamics_residual: 0.0,
-        hard_rank_deficiency: 0,
         qdd: Vec::new(),
         lambda: Vec::new(),
         tau: Vec::new(),
@@ -166,7 +153,7 @@ pub(crate) fn unsolved_record<const N: usize>(
         posture_held: false,
         predicted: false,
         qp: None,
-        failure: Some(why),
+        failure: None,
     }
 }
 
