@@ -407,6 +407,8 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// Output samples due before `until` inside the step of `dense`, each
     /// from the interpolated state and the flow there.
     fn samples_until(&mut self, dense: &Dense<N>, until: f64) -> Result<(), SimError> {
+        // The step's ends' sides of the calm threshold, once per step.
+        let mut ends = None;
         loop {
             let at = self.next_output as f64 * self.config.output_interval;
             if at >= until - 1e-12 {
@@ -415,7 +417,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             let tau = (at - dense.t0).max(0.0);
             let x = dense.at(tau);
             self.next_output += 1;
-            if self.observed_without_flow(at, &x, dense, tau) {
+            if self.observed_without_flow(at, &x, dense, tau, &mut ends) {
                 continue;
             }
             let flow = self.flow_at(at, &x)?;

@@ -123,14 +123,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     /// cannot make it calm), or when the acceleration read off the step's
     /// interpolant ([`Dense::acceleration_at`]) and the exact ones at the
     /// step's two ends are all clear of the calm threshold by
-    /// [`ACCELERATION_MARGIN`], on the same side. `false` (nothing
-    /// observed) otherwise: the sample's flow decides.
+    /// [`ACCELERATION_MARGIN`], on the same side (`ends` keeps the ends'
+    /// sides for the step's other samples). `false` (nothing observed)
+    /// otherwise: the sample's flow decides.
     pub(super) fn observed_without_flow(
         &mut self,
         t: f64,
         x: &Continuous<N>,
         dense: &Dense<N>,
         tau: f64,
+        ends: &mut Option<[Option<bool>; 2]>,
     ) -> bool {
         if self.observer.wants_samples() {
             return false;
@@ -160,9 +162,14 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let a = com_acceleration(&jac, x, dense.acceleration_at(tau));
         let interior = side(a);
         let agree = interior.is_some()
-            && dense.ends().iter().all(|&(end, qdd)| {
-                side(com_acceleration(&model.com_jacobian(&end.q), end, *qdd)) == interior
-            });
+            && ends
+                .get_or_insert_with(|| {
+                    dense.ends().map(|(end, qdd)| {
+                        side(com_acceleration(&model.com_jacobian(&end.q), end, *qdd))
+                    })
+                })
+                .iter()
+                .all(|&end| end == interior);
         if agree {
             self.observe_com(t, &x.q, [v.x, v.y], [a.x, a.y]);
         }
