@@ -9,7 +9,7 @@ use crate::control::semiflat::record::{Clamp, GoalStatus, UpdateRecord, goal_out
 use crate::control::semiflat::rows::{
     Layout, Problem, SemiFlatError, Solution, as_x_row, hard_rows, solution_record,
 };
-use crate::control::semiflat::spec::SemiFlatConfig;
+use crate::control::semiflat::spec::{SemiFlatConfig, Solver};
 use crate::model::Model;
 use crate::numerics::priority::{Prioritized, RowStatus, prioritized};
 
@@ -281,7 +281,7 @@ fn finish<M: Model<N>, const N: usize>(
         solves,
         dynamics_residual,
         hard_rank_deficiency: solved.hard_deficiency,
-        ..solution_record(info, problem, layout, x, &qdd, "paper")
+        ..solution_record(info, problem, layout, x, &qdd, Solver::Paper.name())
     };
     for (g, goal) in problem.goals.iter().enumerate() {
         let row = goal.row(model, problem.q, problem.qd, &ctx);

@@ -348,10 +348,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 record: unsolved_record(
                     info,
                     &problem,
-                    match self.config.solver {
-                        Solver::Paper => "paper",
-                        Solver::Constrained(_) => "constrained",
-                    },
+                    self.config.solver.name(),
                     e.to_string(),
                     started.elapsed().as_secs_f64(),
                 ),

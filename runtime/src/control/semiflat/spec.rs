@@ -74,6 +74,16 @@ pub enum Solver {
     Paper,
 }
 
+impl Solver {
+    /// The name in the update records: `"constrained"` or `"paper"`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Solver::Constrained(_) => "constrained",
+            Solver::Paper => "paper",
+        }
+    }
+}
+
 impl Default for Solver {
     fn default() -> Self {
         Solver::Constrained(ConstrainedConfig::default())

@@ -8,7 +8,7 @@ use crate::control::qp::{self, Program, Side};
 use crate::control::semiflat::constrained::ConstrainedConfig;
 use crate::control::semiflat::constrained::rows::GoalRows;
 use crate::control::semiflat::{
-    Clamp, GoalStatus, Layout, Problem, QpRecord, SemiFlatConfig, Solution, UpdateRecord,
+    Clamp, GoalStatus, Layout, Problem, QpRecord, SemiFlatConfig, Solution, Solver, UpdateRecord,
     goal_outcome, solution_record,
 };
 use crate::model::ModelInfo;
@@ -85,7 +85,14 @@ pub(super) fn update_record<const N: usize>(
         solves: solved.interior_point_solves,
         dynamics_residual: (dyn_a * x - dyn_b).amax(),
         qp: Some(qp_record),
-        ..solution_record(info, problem, layout, x, qdd, "constrained")
+        ..solution_record(
+            info,
+            problem,
+            layout,
+            x,
+            qdd,
+            Solver::Constrained(*options).name(),
+        )
     };
     for (goal, ((row, x_row), level)) in problem.goals.iter().zip(rows.iter().zip(level_of)) {
         let (status, residual) = match (x_row, level) {
