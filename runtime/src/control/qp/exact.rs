@@ -14,6 +14,9 @@ use super::{Active, ActiveSet, Outcome, Program, Settings, Side};
 pub(super) struct Affine {
     x: DVector<f64>,
     z: DMatrix<f64>,
+    /// Z is still the identity of [`Affine::new`]: products with it are
+    /// skipped (the hard equalities' solve starts there).
+    whole: bool,
 }
 
 impl Affine {
@@ -21,7 +24,19 @@ impl Affine {
         Affine {
             x: DVector::zeros(n),
             z: DMatrix::identity(n, n),
+            whole: true,
         }
+    }
+
+    /// Z y.
+    fn along(&self, y: &DVector<f64>) -> DVector<f64> {
+        if self.whole { y.clone() } else { &self.z * y }
+    }
+
+    /// Shrinks the set to `x + span(Z N)`.
+    fn restrict(&mut self, null: DMatrix<f64>) {
+        self.z = if self.whole { null } else { &self.z * null };
+        self.whole = false;
     }
 
     /// Moves x to the least-squares solution of `a_i·x = b_i` within the
@@ -33,12 +48,17 @@ impl Affine {
         }
         if let [(a, b)] = rows {
             let norm = a.norm();
-            let w = self.z.tr_mul(a);
+            let w = if self.whole {
+                (*a).clone()
+            } else {
+                self.z.tr_mul(a)
+            };
             let wn = w.norm();
             if norm > 0.0 && wn > rank * norm {
                 let r = b - a.dot(&self.x);
-                self.x += &self.z * (&w * (r / (wn * wn)));
+                self.x += self.along(&(&w * (r / (wn * wn))));
                 self.z = crate::numerics::complement::within(&self.z, &w);
+                self.whole = false;
             }
             return;
         }
@@ -50,15 +70,19 @@ impl Affine {
         let mut r = DVector::zeros(m);
         let mut largest: f64 = 0.0;
         for (i, (a, b)) in rows.iter().enumerate() {
-            az.set_row(i, &(a.transpose() * &self.z));
+            if self.whole {
+                az.set_row(i, &a.transpose());
+            } else {
+                az.set_row(i, &(a.transpose() * &self.z));
+            }
             r[i] = b - a.dot(&self.x);
             largest = largest.max(a.norm());
         }
         let cut = rank * largest.max(f64::MIN_POSITIVE);
         // Of full rank (certified), a QR gives what the SVD below would.
         if let Some((y, null)) = full_rank_least_squares(&az, &r, |_| cut) {
-            self.x += &self.z * y;
-            self.z = &self.z * null;
+            self.x += self.along(&y);
+            self.restrict(null);
             return;
         }
         // (σ, right vector in R^k, left vector in R^m) of AZ.
@@ -87,8 +111,8 @@ impl Affine {
                 }
             }
         }
-        self.x += &self.z * y;
-        self.z = &self.z * null;
+        self.x += self.along(&y);
+        self.restrict(null);
     }
 }
 

@@ -10,6 +10,41 @@ use super::{ActiveSet, Outcome, Program, QpError, Row, Settings, Side};
 /// Solves the program (module doc).
 pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
     check(p)?;
+    // The hard equalities' affine set, computed once.
+    let eq = equalities(p, s);
+    if let Some(x) = at_once(p, s, &eq) {
+        return Ok(outcome(p, x, 0, true, Vec::new(), s));
+    }
+    by_levels(p, s, &eq)
+}
+
+/// The exact candidate of every level on the empty active set, built in
+/// one pass, when it breaks no inequality (hard or soft) and meets the hard
+/// equalities: it is then the program's solution. Each level's equality
+/// rows are met in the least-squares sense over the equality rows above
+/// (a set holding every admissible point) and its inequality rows are met,
+/// so every level is at its optimum; the regularisation is minimised over
+/// a set holding the optimal face, and its minimiser is unique (weights
+/// non-zero) or the one the level loop's last candidate would be. What
+/// this saves is the loop's candidate and admissibility test per level.
+fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
+    let active = ActiveSet {
+        hard: vec![None; p.hard.len()],
+        levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
+    };
+    let x = exact(p, &[], &active, p.levels.len(), s, eq);
+    let hard_met = p.hard.iter().all(|r| r.excess(&x).abs() <= s.feasibility);
+    let inequalities_met = p
+        .levels
+        .iter()
+        .flatten()
+        .all(|r| r.is_equality() || r.excess(&x).abs() <= s.feasibility);
+    (x.iter().all(|v| v.is_finite()) && hard_met && inequalities_met).then_some(x)
+}
+
+/// The level loop: a candidate per level, repairs, interior-point solves
+/// where a level cannot be met exactly (module doc).
+pub(super) fn by_levels(p: &Program, s: &Settings, eq: &Affine) -> Result<Outcome, QpError> {
     let mut fixed: Vec<Vec<f64>> = Vec::with_capacity(p.levels.len());
     let mut active = ActiveSet {
         hard: vec![None; p.hard.len()],
@@ -21,9 +56,6 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
     // The affine set of the levels met so far on `active`, while no
     // interior-point solve or repair has changed either: the next
     // candidate goes on from it.
-    // The hard equalities' affine set, computed once.
-    let eq = equalities(p, s);
-    let eq = &eq;
     let mut base: Option<Affine> = Some(hard_set(p, &active, s, eq));
     for k in 0..p.levels.len() {
         let met = |x: &DVector<f64>, fixed: &[Vec<f64>]| {
@@ -410,6 +442,75 @@ mod tests {
         assert!((o.x[0] - 0.2).abs() < 1e-14 && (o.x[1] - x1).abs() < 1e-14);
         assert!((o.x[2] - (1.0 - 0.2 - x1)).abs() < 1e-14);
         assert!((o.violation[1] - 1e-6 / 2f64.sqrt()).abs() < 1e-14);
+    }
+
+    /// Programs whose inequalities bind nowhere (eight unknowns, hard
+    /// equalities, wide hard and soft inequalities, levels of one to three
+    /// equality rows, the last over-determined or leaving one direction to
+    /// the regularisation): the one-pass candidate is
+    /// what the level loop returns, to rounding, and it is taken.
+    #[test]
+    fn the_one_pass_candidate_is_the_level_loops_solution() {
+        let n = 8;
+        let row = |seed: usize| {
+            DVector::from_fn(n, |j, _| (((seed * 7 + j * 5) % 11) as f64 - 5.0) / 4.0)
+        };
+        for case in 0..6 {
+            let wide =
+                |name: &str, seed: usize| Row::between(name.to_string(), row(seed), -1e3, 1e3);
+            let p = Program {
+                n,
+                hard: vec![
+                    Row::equal("e0", row(case + 1), 0.3),
+                    Row::equal("e1", row(case + 2), -0.2),
+                    wide("h0", case + 3),
+                ],
+                levels: vec![
+                    vec![Row::equal("l0", row(case + 4), 1.0), wide("w0", case + 5)],
+                    vec![
+                        Row::equal("l1a", row(case + 6), 0.5),
+                        Row::equal("l1b", row(case + 7), -0.5),
+                    ],
+                    // One to three rows: the regularisation decides one
+                    // direction, or none.
+                    (0..1 + case % 3)
+                        .map(|i| Row::equal(format!("l2{i}"), row(case + 8 + i), 0.1 * i as f64))
+                        .collect(),
+                    vec![Row::equal("over", row(case + 11), 2.0)],
+                ],
+                weights: DVector::from_fn(n, |i, _| [1.0, 0.1, 0.01][i % 3]),
+            };
+            let s = settings();
+            let eq = equalities(&p, &s);
+            let once = at_once(&p, &s, &eq).expect("nothing binds");
+            let looped = by_levels(&p, &s, &eq).unwrap();
+            assert!(looped.exact && looped.interior_point_solves == 0);
+            let gap = (&once - &looped.x).amax();
+            assert!(
+                gap < 1e-12 * looped.x.amax().max(1.0),
+                "case {case}: {gap:e}"
+            );
+            assert_eq!(solve(&p, &s).unwrap().x, once);
+        }
+    }
+
+    /// A bound the unconstrained candidate breaks (x1 ≤ 0.4 in the hard
+    /// rows, against x1 = 0.5 wanted): the one-pass candidate is refused
+    /// and the level loop holds the bound.
+    #[test]
+    fn a_broken_inequality_refuses_the_one_pass_candidate() {
+        let n = 3;
+        let mut p = program(vec![Row::equal("x1", unit(n, &[(1, 1.0)]), 0.5)]);
+        p.hard.push(Row::between(
+            "x1 at most 0.4",
+            unit(n, &[(1, 1.0)]),
+            f64::NEG_INFINITY,
+            0.4,
+        ));
+        let s = settings();
+        assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
+        let o = solve(&p, &s).unwrap();
+        assert!((o.x[1] - 0.4).abs() < 1e-9, "{}", o.x[1]);
     }
 
     /// The same level with an inequality the least-squares point breaks

@@ -76,17 +76,77 @@ use nalgebra::DVector;
 
 pub use levels::solve;
 
+/// A row's name, written out only where a record or an error shows it
+/// (the rows are rebuilt at every update, and most names are never read).
+#[derive(Clone, Debug, PartialEq)]
+pub enum RowName {
+    /// `kind_of` (`tau_qw`), or `kind_of_detail` (`friction_rear_tip_forward`).
+    Parts {
+        kind: &'static str,
+        of: &'static str,
+        detail: Option<&'static str>,
+    },
+    Text(String),
+}
+
+impl RowName {
+    /// `kind_of`.
+    pub fn of(kind: &'static str, of: &'static str) -> Self {
+        RowName::Parts {
+            kind,
+            of,
+            detail: None,
+        }
+    }
+
+    /// `kind_of_detail`.
+    pub fn detailed(kind: &'static str, of: &'static str, detail: &'static str) -> Self {
+        RowName::Parts {
+            kind,
+            of,
+            detail: Some(detail),
+        }
+    }
+}
+
+impl fmt::Display for RowName {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            RowName::Parts { kind, of, detail } => {
+                write!(f, "{kind}_{of}")?;
+                match detail {
+                    Some(d) => write!(f, "_{d}"),
+                    None => Ok(()),
+                }
+            }
+            RowName::Text(s) => f.write_str(s),
+        }
+    }
+}
+
+impl From<&str> for RowName {
+    fn from(s: &str) -> Self {
+        RowName::Text(s.to_string())
+    }
+}
+
+impl From<String> for RowName {
+    fn from(s: String) -> Self {
+        RowName::Text(s)
+    }
+}
+
 /// `lower ≤ a·x ≤ upper`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
-    pub name: String,
+    pub name: RowName,
     pub a: DVector<f64>,
     pub lower: f64,
     pub upper: f64,
 }
 
 impl Row {
-    pub fn equal(name: impl Into<String>, a: DVector<f64>, value: f64) -> Self {
+    pub fn equal(name: impl Into<RowName>, a: DVector<f64>, value: f64) -> Self {
         Row {
             name: name.into(),
             a,
@@ -95,7 +155,7 @@ impl Row {
         }
     }
 
-    pub fn between(name: impl Into<String>, a: DVector<f64>, lower: f64, upper: f64) -> Self {
+    pub fn between(name: impl Into<RowName>, a: DVector<f64>, lower: f64, upper: f64) -> Self {
         Row {
             name: name.into(),
             a,

@@ -38,7 +38,7 @@ pub(super) fn qp_record(
             };
             format!("{}_{side}", r.name)
         } else {
-            r.name.clone()
+            r.name.to_string()
         }
     };
     QpRecord {
@@ -53,7 +53,7 @@ pub(super) fn qp_record(
             .flatten()
             .zip(solved.excess[..softened].iter().flatten())
             .filter(|(_, e)| e.abs() > options.band)
-            .map(|(r, e)| (r.name.clone(), *e))
+            .map(|(r, e)| (r.name.to_string(), *e))
             .collect(),
         stop_torque: layout
             .stops

@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::control::controller::JointLimit;
 use crate::control::goals::{GoalContext, GoalRow, LawUsed};
-use crate::control::qp::Row;
+use crate::control::qp::{Row, RowName};
 use crate::control::semiflat::constrained::ConstrainedConfig;
 use crate::control::semiflat::{
     ContactColumns, Layout, Problem, SemiFlatConfig, SemiFlatError, as_x_row, closure_rows,
@@ -94,7 +94,7 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
         let a = s.scaled(&dyn_a.row(i).transpose(), 1.0);
         let norm = a.norm().max(f64::MIN_POSITIVE);
         hard.push(Row::equal(
-            format!("dynamics_{}", info.coordinates[i]),
+            RowName::of("dynamics", info.coordinates[i]),
             a / norm,
             dyn_b[i] / norm,
         ));
@@ -107,7 +107,7 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
             (-1.0, 1.0)
         };
         hard.push(Row::between(
-            format!("tau_{}", joint.name),
+            RowName::of("tau", joint.name),
             unit_row(width, layout.tau + j, 1.0),
             lower,
             upper,
@@ -117,7 +117,7 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
         let name = tip(info, problem, l);
         let normal = l.col + l.rows - 1;
         hard.push(Row::between(
-            format!("normal_{name}"),
+            RowName::of("normal", name),
             unit_row(width, normal, 1.0),
             0.0,
             f64::INFINITY,
@@ -129,7 +129,7 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
                 a[normal] = -mu;
                 let norm = a.norm();
                 hard.push(Row::between(
-                    format!("friction_{name}_{side}"),
+                    RowName::detailed("friction", name, side),
                     a / norm,
                     f64::NEG_INFINITY,
                     0.0,
@@ -143,7 +143,7 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
             a[c] = jac[(1, c)];
         }
         hard.push(Row::between(
-            format!("ground_{name}"),
+            RowName::of("ground", name),
             s.scaled(&a, g),
             -model.point_jdot_qd(p, q, qd).y / g,
             f64::INFINITY,
@@ -158,13 +158,13 @@ pub(super) fn hard_rows<M: Model<N>, const N: usize>(
             (0.0, f64::INFINITY)
         };
         hard.push(Row::between(
-            format!("stop_torque_{name}"),
+            RowName::of("stop_torque", name),
             unit_row(width, col, 1.0),
             lower,
             upper,
         ));
         hard.push(Row::between(
-            format!("stop_{name}"),
+            RowName::of("stop", name),
             unit_row(width, c, 1.0),
             lower,
             upper,
@@ -192,7 +192,7 @@ pub(super) fn softened_levels<M: Model<N>, const N: usize>(
     for l in &layout.lambda {
         for axis in (2 - l.rows)..2 {
             physics.push(Row::equal(
-                format!("closure_{}_{}", tip(info, problem, l), ["x", "y"][axis]),
+                RowName::detailed("closure", tip(info, problem, l), ["x", "y"][axis]),
                 s.scaled(&con_a.row(k).transpose(), g),
                 con_b[k] / g,
             ));
@@ -202,7 +202,7 @@ pub(super) fn softened_levels<M: Model<N>, const N: usize>(
     for &j in problem.held {
         let joint = &info.joints[j];
         physics.push(Row::equal(
-            format!("hold_{}", joint.name),
+            RowName::of("hold", joint.name),
             unit_row(width, joint.coordinate, 1.0),
             0.0,
         ));
@@ -215,7 +215,7 @@ pub(super) fn softened_levels<M: Model<N>, const N: usize>(
             let upper = ((u - qd[c]) / h).max(0.0);
             let lower = ((-u - qd[c]) / h).min(0.0);
             limits.push(Row::between(
-                format!("speed_{}", joint.name),
+                RowName::of("speed", joint.name),
                 a.clone(),
                 lower / g,
                 upper / g,
@@ -224,7 +224,7 @@ pub(super) fn softened_levels<M: Model<N>, const N: usize>(
         if config.joint_stops {
             let reach = q[c] + qd[c] * h;
             limits.push(Row::between(
-                format!("position_{}", joint.name),
+                RowName::of("position", joint.name),
                 a,
                 2.0 * (joint.lower - reach) / (h * h * g),
                 2.0 * (joint.upper - reach) / (h * h * g),
@@ -246,7 +246,7 @@ pub(super) fn softened_levels<M: Model<N>, const N: usize>(
             let bound =
                 -options.barrier_kp * y - options.barrier_kd * vy - model.point_jdot_qd(p, q, qd).y;
             barriers.push(Row::between(
-                format!("barrier_{}", point.name),
+                RowName::of("barrier", point.name),
                 s.scaled(&a, g),
                 bound / g,
                 f64::INFINITY,
