@@ -27,6 +27,11 @@ use crate::sim::simulate::{JAM_STEP, MIN_STEP, SimError};
 
 use super::simulate::Sim;
 
+/// A step within this factor of the next hard stop goes to it (rather
+/// than in two halves): the step the error control proposes carries the
+/// safety factor 0.9, so a step 5 % longer still meets its error bound.
+const STRETCH: f64 = 1.05;
+
 /// Why a step could not be taken (the caller refines it).
 enum StepFailure {
     Solve(SolveError),
@@ -82,7 +87,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let t0 = self.t;
         let (t1, x1, f1, jam_only) = loop {
             let remaining = stop - t0;
-            let t1 = if self.h >= remaining {
+            let t1 = if self.reach() >= remaining {
                 stop
             } else if 2.0 * self.h > remaining {
                 // Two even steps rather than a sliver at the stop.
@@ -306,6 +311,16 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             .min(self.largest_step())
             .max(MIN_STEP);
         Ok(Some((step.x, flow, false)))
+    }
+
+    /// How far the next step may go to end at a hard stop: `self.h`
+    /// stretched by [`STRETCH`], within [`Sim::largest_step`] (by a
+    /// rounding: a step capped at the control period meets the period's
+    /// end a rounding late, and went there in two halves).
+    fn reach(&self) -> f64 {
+        (self.h * STRETCH)
+            .min(self.largest_step() * (1.0 + 1e-9))
+            .max(self.h)
     }
 
     /// `integrator.step`, and for a constant controller (asked once,
