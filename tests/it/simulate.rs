@@ -651,3 +651,30 @@ fn a_constant_controller_is_asked_once() {
         by_asked.steps
     );
 }
+
+/// A semi-flat cat standing still takes one step per control period: the
+/// steps there are capped at the period (inertia norm) or limited by the
+/// error control just short of it (uniform), and a step within 5 % of the
+/// next update goes to it (`STRETCH`). Before, each period's end, met a
+/// rounding late or a percent short, was reached in two halves. The
+/// shipped stance run to 2 s takes at most 120 steps more than to 1 s (100 updates;
+/// 196 more before, uniform norm).
+#[test]
+fn a_cat_at_rest_takes_one_step_per_control_period() {
+    use catland_runtime::sim::simulate::ErrorNorm;
+    for norm in [ErrorNorm::Uniform, ErrorNorm::Inertia] {
+        let steps = |duration: f64| {
+            let mut s = shipped("stand_rigid_semiflat");
+            s.config.error_norm = norm;
+            s.config.duration = duration;
+            let (summary, error, _) = run(&mut s);
+            assert!(error.is_none(), "{error:?}");
+            summary.steps
+        };
+        let (one, two) = (steps(1.0), steps(2.0));
+        assert!(
+            two - one <= 120,
+            "{norm:?}: {one} steps to 1 s, {two} to 2 s"
+        );
+    }
+}
