@@ -11,8 +11,13 @@
 //! rank cut the SVD path would apply: whenever this path answers, the SVD
 //! would have found full rank too. Anything short of that proof — a rank-deficient or nearly
 //! deficient A — returns `None`, and the caller takes the SVD.
+//!
+//! The QR is ours ([`Householder`]): nalgebra's offers products with Qᵀ
+//! only, so the null space (Q's last columns) was read off the whole Qᵀ;
+//! here Q is applied to just the columns wanted, 5 of 17 for the delay
+//! prediction's rows.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Dim, Dyn, Matrix, StorageMut};
 
 /// The minimum-norm least-squares solution of `a x = b` and an orthonormal
 /// basis of `a`'s null space (k × (k − m) for a wide a, k × 0 for a tall
@@ -29,31 +34,143 @@ pub fn full_rank_least_squares(
     }
     // The tall orientation: t = Q R, t = a (tall) or aᵀ (wide).
     let wide = m < k;
-    let t = if wide { a.transpose() } else { a.clone() };
-    let (rows, r_dim) = t.shape();
-    let qr = t.qr();
-    let r = qr.r();
-    let r_inverse = r.solve_upper_triangular(&DMatrix::identity(r_dim, r_dim))?;
+    let qr = Householder::new(if wide { a.transpose() } else { a.clone() });
+    let r_inverse = qr.r_inverse()?;
     let inverse_norm = r_inverse.norm();
     // `cut` of the Frobenius norm of R (≥ σ_max): a cut relative to the
     // largest singular value is then taken conservatively.
-    if !(inverse_norm.is_finite() && 1.0 / inverse_norm > cut(r.norm())) {
+    if !(inverse_norm.is_finite() && 1.0 / inverse_norm > cut(qr.r_norm())) {
         return None;
     }
-    // Qᵀ whole (rows × rows): its first r_dim rows are Q's thin columns,
-    // the others span the complement of t's range.
-    let mut q_t = DMatrix::identity(rows, rows);
-    qr.q_tr_mul(&mut q_t);
-    let q1_t = q_t.rows(0, r_dim);
+    let (rows, cols) = qr.t.shape();
     if wide {
-        // a = Rᵀ Q1ᵀ: x = Q1 R⁻ᵀ b, null(a) = the complement.
-        let x = q1_t.tr_mul(&(r_inverse.tr_mul(b)));
-        let null = q_t.rows(r_dim, rows - r_dim).transpose();
+        // a = Rᵀ Q1ᵀ: x = Q1 R⁻ᵀ b, null(a) = Q's last columns.
+        let mut x = DVector::zeros(rows);
+        x.rows_mut(0, cols).copy_from(&r_inverse.tr_mul(b));
+        qr.q_mul(&mut x);
+        let mut null = DMatrix::zeros(rows, rows - cols);
+        for c in 0..rows - cols {
+            null[(cols + c, c)] = 1.0;
+        }
+        qr.q_mul(&mut null);
         Some((x, null))
     } else {
         // a = Q1 R: x = R⁻¹ Q1ᵀ b, no null space.
-        let x = r_inverse * (q1_t * b);
+        let mut y = b.clone();
+        qr.q_tr_mul(&mut y);
+        let x = r_inverse * y.rows(0, cols);
         Some((x, DMatrix::zeros(k, 0)))
+    }
+}
+
+/// `t = Q R` for a tall t (rows ≥ cols) by Householder reflections kept
+/// unformed: column j of `t` holds R above the diagonal and, from the
+/// diagonal down, the reflection's vector v_j (`H_j = I − β_j v_j v_jᵀ`,
+/// `Q = H_0 … H_{cols−1}`). Applying Q to only the columns wanted (the
+/// null space's, a solution's) is what this saves over forming Qᵀ whole.
+struct Householder {
+    t: DMatrix<f64>,
+    beta: Vec<f64>,
+    /// R's diagonal.
+    diagonal: Vec<f64>,
+}
+
+impl Householder {
+    fn new(mut t: DMatrix<f64>) -> Self {
+        let (rows, cols) = t.shape();
+        let mut beta = vec![0.0; cols];
+        let mut diagonal = vec![0.0; cols];
+        for j in 0..cols {
+            let norm = t.view((j, j), (rows - j, 1)).norm();
+            if norm == 0.0 || !norm.is_finite() {
+                diagonal[j] = if norm.is_finite() { 0.0 } else { f64::NAN };
+                continue;
+            }
+            let alpha = if t[(j, j)] >= 0.0 { -norm } else { norm };
+            t[(j, j)] -= alpha;
+            let v_norm_squared = t.view((j, j), (rows - j, 1)).norm_squared();
+            beta[j] = 2.0 / v_norm_squared;
+            diagonal[j] = alpha;
+            for c in j + 1..cols {
+                let dot: f64 = (j..rows).map(|i| t[(i, j)] * t[(i, c)]).sum();
+                let f = beta[j] * dot;
+                for i in j..rows {
+                    t[(i, c)] -= f * t[(i, j)];
+                }
+            }
+        }
+        Householder { t, beta, diagonal }
+    }
+
+    /// R's entry (i, c), i ≤ c.
+    fn r(&self, i: usize, c: usize) -> f64 {
+        if i == c {
+            self.diagonal[i]
+        } else {
+            self.t[(i, c)]
+        }
+    }
+
+    /// ‖R‖_F.
+    fn r_norm(&self) -> f64 {
+        let cols = self.t.ncols();
+        (0..cols)
+            .flat_map(|c| (0..=c).map(move |i| (i, c)))
+            .map(|(i, c)| self.r(i, c).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// R⁻¹ by back substitution; `None` for a zero or non-finite pivot.
+    fn r_inverse(&self) -> Option<DMatrix<f64>> {
+        let cols = self.t.ncols();
+        if self.diagonal.iter().any(|d| *d == 0.0 || !d.is_finite()) {
+            return None;
+        }
+        let mut inverse = DMatrix::zeros(cols, cols);
+        for c in 0..cols {
+            for i in (0..=c).rev() {
+                let mut s = if i == c { 1.0 } else { 0.0 };
+                for l in i + 1..=c {
+                    s -= self.r(i, l) * inverse[(l, c)];
+                }
+                inverse[(i, c)] = s / self.diagonal[i];
+            }
+        }
+        Some(inverse)
+    }
+
+    /// `H_j y` for each column of y.
+    fn reflect<C: Dim, S: StorageMut<f64, Dyn, C>>(
+        &self,
+        j: usize,
+        y: &mut Matrix<f64, Dyn, C, S>,
+    ) {
+        let rows = self.t.nrows();
+        if self.beta[j] == 0.0 {
+            return;
+        }
+        for c in 0..y.ncols() {
+            let dot: f64 = (j..rows).map(|i| self.t[(i, j)] * y[(i, c)]).sum();
+            let f = self.beta[j] * dot;
+            for i in j..rows {
+                y[(i, c)] -= f * self.t[(i, j)];
+            }
+        }
+    }
+
+    /// `y ← Q y`.
+    fn q_mul<C: Dim, S: StorageMut<f64, Dyn, C>>(&self, y: &mut Matrix<f64, Dyn, C, S>) {
+        for j in (0..self.t.ncols()).rev() {
+            self.reflect(j, y);
+        }
+    }
+
+    /// `y ← Qᵀ y`.
+    fn q_tr_mul<C: Dim, S: StorageMut<f64, Dyn, C>>(&self, y: &mut Matrix<f64, Dyn, C, S>) {
+        for j in 0..self.t.ncols() {
+            self.reflect(j, y);
+        }
     }
 }
 

@@ -196,10 +196,7 @@ fn paper_update<M: Model<N>, const N: usize>(
         // One joint per round, the one furthest beyond its limit: drop the
         // lowest-priority goal that took a degree of freedom, fix the
         // joint's acceleration to its clamped command, solve again.
-        let (j, unclamped, command, reason) = new_clamps
-            .into_iter()
-            .max_by(|a, b| (a.1 - a.2).abs().total_cmp(&(b.1 - b.2).abs()))
-            .expect("not empty");
+        let (j, unclamped, command, reason) = furthest_beyond(new_clamps);
         let lowest = goal_index
             .iter()
             .zip(&solved.status[fixed.len()..])
@@ -218,6 +215,24 @@ fn paper_update<M: Model<N>, const N: usize>(
             met: false,
         });
     }
+}
+
+/// Excesses this close (relative) to the largest count as tied with it.
+const TIE: f64 = 1e-9;
+
+/// Of the clamps (joint, unclamped, command, reason), the one furthest
+/// beyond its limit; of those tied with it to rounding ([`TIE`]), the last
+/// joint. (A symmetric case, two joints asked the same acceleration, is a
+/// tie whose winner rounding must not pick: it decides which goal drops.)
+fn furthest_beyond(
+    clamps: Vec<(usize, f64, f64, &'static str)>,
+) -> (usize, f64, f64, &'static str) {
+    let excess = |c: &(usize, f64, f64, &str)| (c.1 - c.2).abs();
+    let largest = clamps.iter().map(excess).fold(0.0, f64::max);
+    clamps
+        .into_iter()
+        .rfind(|c| excess(c) >= largest * (1.0 - TIE))
+        .expect("not empty")
 }
 
 /// Per goal: its status from the last solve (or Dropped / NotApplicable).
@@ -318,5 +333,30 @@ fn finish<M: Model<N>, const N: usize>(
             }),
         },
         record,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two joints beyond their limits by the same amount to rounding: the
+    /// later one is clamped first, whichever rounding made larger; a clear
+    /// winner is clamped first wherever it stands.
+    #[test]
+    fn the_furthest_clamp_ties_to_the_later_joint() {
+        let tied = |first: f64, second: f64| {
+            furthest_beyond(vec![
+                (0, first, 1000.0, "speed"),
+                (1, second, 1000.0, "speed"),
+            ])
+            .0
+        };
+        let third = 1333.333333333333;
+        assert_eq!(tied(third, third), 1);
+        assert_eq!(tied(third + 1e-12, third), 1);
+        assert_eq!(tied(third, third + 1e-12), 1);
+        assert_eq!(tied(1400.0, third), 0);
+        assert_eq!(tied(third, 1400.0), 1);
     }
 }
