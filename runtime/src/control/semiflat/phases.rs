@@ -227,6 +227,21 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
     /// One update from an observation (what [`Controller::command`] does,
     /// returning the record as well).
     pub fn update(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
+        let solution = self.plan(observation)?;
+        self.keep(solution.record.clone());
+        Ok(solution)
+    }
+
+    /// Adds an update's record to the run's.
+    fn keep(&self, record: UpdateRecord) {
+        self.records
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .push(record);
+    }
+
+    /// One update, its record not yet kept.
+    fn plan(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
         for (got, _) in [(observation.q.len(), 0), (observation.qd.len(), 0)] {
             if got != N {
                 return Err(SemiFlatError::Size { got, expected: N });
@@ -382,10 +397,6 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             solution.record.posture_held = true;
         }
         self.previous.clone_from(&solution.command.velocity);
-        self.records
-            .lock()
-            .unwrap_or_else(|poisoned| poisoned.into_inner())
-            .push(solution.record.clone());
         Ok(solution)
     }
 }
@@ -453,9 +464,13 @@ impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
         &mut self,
         observation: &Observation,
     ) -> Result<Command, crate::control::controller::ControllerError> {
-        self.update(observation)
-            .map(|s| s.command)
-            .map_err(crate::control::controller::ControllerError::new)
+        let Solution {
+            command, record, ..
+        } = self
+            .plan(observation)
+            .map_err(crate::control::controller::ControllerError::new)?;
+        self.keep(record);
+        Ok(command)
     }
 
     fn status(&self) -> crate::control::controller::ControllerStatus {
