@@ -660,7 +660,7 @@ fn a_constant_controller_is_asked_once() {
 /// shipped stance run to 2 s takes at most 120 steps more than to 1 s (100 updates;
 /// 196 more before, uniform norm).
 #[test]
-fn a_cat_at_rest_takes_one_step_per_control_period() {
+fn a_cat_at_rest_takes_about_one_step_per_control_period() {
     use catland_runtime::sim::simulate::ErrorNorm;
     for norm in [ErrorNorm::Uniform, ErrorNorm::Inertia] {
         let steps = |duration: f64| {

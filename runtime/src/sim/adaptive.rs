@@ -32,6 +32,18 @@ use super::simulate::Sim;
 /// safety factor 0.9, so a step 5 % longer still meets its error bound.
 const STRETCH: f64 = 1.05;
 
+/// How far a step of `h` may go to end at a hard stop: `h` stretched by
+/// [`STRETCH`], within `largest` (by a rounding: a step capped at the
+/// control period meets the period's end a rounding late, and went there
+/// in two halves). Not at [`MIN_STEP`]: a stretched shortest step is longer
+/// than the shortest, and refused, it would be tried again unchanged.
+fn reach(h: f64, largest: f64) -> f64 {
+    if h <= MIN_STEP {
+        return h;
+    }
+    (h * STRETCH).min(largest * (1.0 + 1e-9)).max(h)
+}
+
 /// Why a step could not be taken (the caller refines it).
 enum StepFailure {
     Solve(SolveError),
@@ -313,14 +325,9 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         Ok(Some((step.x, flow, false)))
     }
 
-    /// How far the next step may go to end at a hard stop: `self.h`
-    /// stretched by [`STRETCH`], within [`Sim::largest_step`] (by a
-    /// rounding: a step capped at the control period meets the period's
-    /// end a rounding late, and went there in two halves).
+    /// How far the next step may go to end at a hard stop ([`reach`]).
     fn reach(&self) -> f64 {
-        (self.h * STRETCH)
-            .min(self.largest_step() * (1.0 + 1e-9))
-            .max(self.h)
+        reach(self.h, self.largest_step())
     }
 
     /// `integrator.step`, and for a constant controller (asked once,
@@ -469,6 +476,20 @@ fn at_shortest_step(err: f64, within: bool) -> Shortest {
 
 #[cfg(test)]
 mod tests {
+    /// A step stretches to a stop within 5 %, within the largest step by a
+    /// rounding only, and the shortest step not at all (a refused one
+    /// would come back unchanged).
+    #[test]
+    fn a_step_stretches_to_a_near_stop_within_the_largest_step() {
+        use super::{MIN_STEP, reach};
+        assert!((reach(1e-3, 1.0) - 1.05e-3).abs() < 1e-15);
+        let near = reach(9.9e-3, 1e-2);
+        assert!((1e-2..=1e-2 * (1.0 + 1e-9)).contains(&near), "{near}");
+        assert!(reach(1e-2, 1e-2) <= 1e-2 * (1.0 + 1e-9));
+        assert_eq!(reach(MIN_STEP, 1.0), MIN_STEP);
+        assert_eq!(reach(0.5 * MIN_STEP, 1.0), 0.5 * MIN_STEP);
+    }
+
     use super::*;
 
     /// At the shortest step a missed error estimate is reported as such,

@@ -20,13 +20,20 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
 
 /// The exact candidate of every level on the empty active set, built in
 /// one pass, when it breaks no inequality (hard or soft) and meets the hard
-/// equalities: it is then the program's solution. Each level's equality
-/// rows are met in the least-squares sense over the equality rows above
-/// (a set holding every admissible point) and its inequality rows are met,
-/// so every level is at its optimum; the regularisation is minimised over
-/// a set holding the optimal face, and its minimiser is unique (weights
-/// non-zero) or the one the level loop's last candidate would be. What
-/// this saves is the loop's candidate and admissibility test per level.
+/// equalities: it is then the program's solution (up to the rank cut of
+/// the least squares, as every exact candidate). Each level's equality
+/// rows are met in the least-squares sense over the least-squares solution
+/// set of the hard equalities and the levels above (a set holding every
+/// admissible point) and its inequality rows are met, so every level is at
+/// its optimum; the regularisation is minimised over a set holding the
+/// optimal face, and its minimiser is unique (weights non-zero). Where
+/// the level loop takes its first branch at every level it returns this
+/// point; where a level's own candidate breaks a bound that this one
+/// keeps, the loop repairs or solves by interior point and returns this
+/// point to the interior-point tolerance, or (a repair holding a bound the
+/// optimum does not need) a worse one. What this saves is the loop's
+/// candidate and admissibility test per level, and those repairs and
+/// solves; when refused, its pass is the cost.
 fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
     let active = ActiveSet {
         hard: vec![None; p.hard.len()],
@@ -44,7 +51,7 @@ fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
 
 /// The level loop: a candidate per level, repairs, interior-point solves
 /// where a level cannot be met exactly (module doc).
-pub(super) fn by_levels(p: &Program, s: &Settings, eq: &Affine) -> Result<Outcome, QpError> {
+fn by_levels(p: &Program, s: &Settings, eq: &Affine) -> Result<Outcome, QpError> {
     let mut fixed: Vec<Vec<f64>> = Vec::with_capacity(p.levels.len());
     let mut active = ActiveSet {
         hard: vec![None; p.hard.len()],
@@ -446,8 +453,9 @@ mod tests {
 
     /// Programs whose inequalities bind nowhere (eight unknowns, hard
     /// equalities, wide hard and soft inequalities, levels of one to three
-    /// equality rows, the last over-determined or leaving one direction to
-    /// the regularisation): the one-pass candidate is
+    /// equality rows; the last level over-determined, or in one case of
+    /// three leaving one direction to the regularisation): the one-pass
+    /// candidate is
     /// what the level loop returns, to rounding, and it is taken.
     #[test]
     fn the_one_pass_candidate_is_the_level_loops_solution() {
@@ -492,6 +500,44 @@ mod tests {
             );
             assert_eq!(solve(&p, &s).unwrap().x, once);
         }
+    }
+
+    /// A bound the first level's own candidate breaks and the final one
+    /// keeps (hard x0 ≤ 1; level 0 two inconsistent rows x0 + x1 = 4 and
+    /// 4.001, whose candidate (2.00025, 2.00025) breaks it; level 1 x1 =
+    /// 3.5): the one-pass candidate (0.5005, 3.5) is the solution, without
+    /// the interior-point solve the level loop takes to the same point.
+    #[test]
+    fn the_one_pass_candidate_saves_the_loops_interior_point_solve() {
+        let n = 2;
+        let p = Program {
+            n,
+            hard: vec![Row::between(
+                "x0 at most 1",
+                unit(n, &[(0, 1.0)]),
+                f64::NEG_INFINITY,
+                1.0,
+            )],
+            levels: vec![
+                vec![
+                    Row::equal("sum", unit(n, &[(0, 1.0), (1, 1.0)]), 4.0),
+                    Row::equal("sum again", unit(n, &[(0, 1.0), (1, 1.0)]), 4.001),
+                ],
+                vec![Row::equal("x1", unit(n, &[(1, 1.0)]), 3.5)],
+            ],
+            weights: DVector::from_element(n, 1.0),
+        };
+        let s = settings();
+        let o = solve(&p, &s).unwrap();
+        assert_eq!(o.interior_point_solves, 0);
+        assert!(
+            (o.x[0] - 0.5005).abs() < 1e-14 && (o.x[1] - 3.5).abs() < 1e-14,
+            "{}",
+            o.x
+        );
+        let looped = by_levels(&p, &s, &equalities(&p, &s)).unwrap();
+        assert!(looped.interior_point_solves > 0);
+        assert!((&looped.x - &o.x).amax() < 1e-6, "{}", looped.x);
     }
 
     /// A bound the unconstrained candidate breaks (x1 ≤ 0.4 in the hard

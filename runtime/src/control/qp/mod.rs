@@ -18,6 +18,11 @@
 //! apart would need more orders than a double, or an interior-point
 //! tolerance, resolves once the softened limits and five goals are stacked.
 //!
+//! **One pass first.** The exact candidate of every level on the empty
+//! active set (below), built in one pass, is the solution when it breaks
+//! no inequality, hard or soft ([`levels`], `at_once`): the level loop below
+//! runs only when it does.
+//!
 //! **Exact candidates first.** Once the active inequalities are known, the
 //! lexicographic problem is a sequence of equality-constrained
 //! least-squares solves in a shrinking affine set `x_p + span(Z)` (SVD of

@@ -225,14 +225,16 @@ const TIE: f64 = 1e-9;
 /// joint. (A symmetric case, two joints asked the same acceleration, is a
 /// tie whose winner rounding must not pick: it decides which goal drops.)
 fn furthest_beyond(
-    clamps: Vec<(usize, f64, f64, &'static str)>,
+    mut clamps: Vec<(usize, f64, f64, &'static str)>,
 ) -> (usize, f64, f64, &'static str) {
     let excess = |c: &(usize, f64, f64, &str)| (c.1 - c.2).abs();
     let largest = clamps.iter().map(excess).fold(0.0, f64::max);
-    clamps
-        .into_iter()
-        .rfind(|c| excess(c) >= largest * (1.0 - TIE))
-        .expect("not empty")
+    let at = clamps
+        .iter()
+        .rposition(|c| excess(c) >= largest * (1.0 - TIE))
+        // None only if every excess is NaN: the last, as the fold took.
+        .unwrap_or(clamps.len() - 1);
+    clamps.swap_remove(at)
 }
 
 /// Per goal: its status from the last solve (or Dropped / NotApplicable).

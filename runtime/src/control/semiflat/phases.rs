@@ -227,7 +227,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
     /// One update from an observation (what [`Controller::command`] does,
     /// returning the record as well).
     pub fn update(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
-        let solution = self.plan(observation)?;
+        let solution = self.solution(observation)?;
         self.keep(solution.record.clone());
         Ok(solution)
     }
@@ -241,7 +241,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
     }
 
     /// One update, its record not yet kept.
-    fn plan(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
+    fn solution(&mut self, observation: &Observation) -> Result<Solution<N>, SemiFlatError> {
         for (got, _) in [(observation.q.len(), 0), (observation.qd.len(), 0)] {
             if got != N {
                 return Err(SemiFlatError::Size { got, expected: N });
@@ -467,7 +467,7 @@ impl<M: Model<N>, const N: usize> Controller for SemiFlatController<M, N> {
         let Solution {
             command, record, ..
         } = self
-            .plan(observation)
+            .solution(observation)
             .map_err(crate::control::controller::ControllerError::new)?;
         self.keep(record);
         Ok(command)
