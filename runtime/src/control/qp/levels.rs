@@ -453,10 +453,10 @@ mod tests {
 
     /// Programs whose inequalities bind nowhere (eight unknowns, hard
     /// equalities, wide hard and soft inequalities, levels of one to three
-    /// equality rows; the last level over-determined, or in one case of
-    /// three leaving one direction to the regularisation): the one-pass
-    /// candidate is
-    /// what the level loop returns, to rounding, and it is taken.
+    /// equality rows; by case, the last level leaves one direction to the
+    /// regularisation, takes the last one, or has none left): the one-pass
+    /// candidate is what the level loop returns, to rounding, and it is
+    /// taken.
     #[test]
     fn the_one_pass_candidate_is_the_level_loops_solution() {
         let n = 8;
