@@ -224,6 +224,22 @@ mod tests {
         }
     }
 
+    /// A zero row (wide) or column (tall), or a non-finite entry, gives
+    /// a zero or non-finite pivot in the reflections: no answer, the SVD's
+    /// business.
+    #[test]
+    fn a_zero_or_non_finite_line_is_left_to_the_svd() {
+        let mut wide = matrix(3, 6, 7);
+        wide.row_mut(1).fill(0.0);
+        assert!(full_rank_least_squares(&wide, &DVector::zeros(3), |_| 0.0).is_none());
+        let mut tall = matrix(6, 3, 8);
+        tall.column_mut(2).fill(0.0);
+        assert!(full_rank_least_squares(&tall, &DVector::zeros(6), |_| 0.0).is_none());
+        let mut bad = matrix(3, 6, 9);
+        bad[(0, 4)] = f64::NAN;
+        assert!(full_rank_least_squares(&bad, &DVector::zeros(3), |_| 0.0).is_none());
+    }
+
     #[test]
     fn a_deficient_or_nearly_deficient_matrix_is_left_to_the_svd() {
         let mut a = matrix(4, 8, 6);
