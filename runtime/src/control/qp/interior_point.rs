@@ -220,10 +220,7 @@ pub(super) fn interior_point_with(
         SolverStatus::Solved | SolverStatus::AlmostSolved if x.iter().all(|v| v.is_finite()) => {}
         other => return Err(format!("clarabel ended {other:?}")),
     }
-    let mut active = ActiveSet {
-        hard: vec![None; p.hard.len()],
-        levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
-    };
+    let mut active = ActiveSet::none(p);
     let offset = zero.rows.len();
     for (i, (_, _, tag)) in nonneg.rows.iter().enumerate() {
         let (slack, dual) = (solution.s[offset + i], solution.z[offset + i]);

@@ -35,10 +35,7 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
 /// candidate and admissibility test per level, and those repairs and
 /// solves; when refused, its pass is the cost.
 fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
-    let active = ActiveSet {
-        hard: vec![None; p.hard.len()],
-        levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
-    };
+    let active = ActiveSet::none(p);
     let x = exact(p, &[], &active, p.levels.len(), s, eq);
     let hard_met = p.hard.iter().all(|r| r.excess(&x).abs() <= s.feasibility);
     let inequalities_met = p
@@ -53,10 +50,7 @@ fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
 /// where a level cannot be met exactly (module doc).
 fn by_levels(p: &Program, s: &Settings, eq: &Affine) -> Result<Outcome, QpError> {
     let mut fixed: Vec<Vec<f64>> = Vec::with_capacity(p.levels.len());
-    let mut active = ActiveSet {
-        hard: vec![None; p.hard.len()],
-        levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
-    };
+    let mut active = ActiveSet::none(p);
     let mut current: Option<DVector<f64>> = None;
     let mut solves = 0;
     let mut warnings = Vec::new();

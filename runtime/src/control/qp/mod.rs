@@ -297,6 +297,14 @@ pub(super) struct ActiveSet {
 }
 
 impl ActiveSet {
+    /// Nothing held: the shape of `p`'s rows.
+    fn none(p: &Program) -> Self {
+        ActiveSet {
+            hard: vec![None; p.hard.len()],
+            levels: p.levels.iter().map(|l| vec![None; l.len()]).collect(),
+        }
+    }
+
     /// Adds the sides held in `other`. A level's interior-point solution
     /// lies in the relative interior of its optimal face, so what is active
     /// there stays active below; the union over the levels keeps each
