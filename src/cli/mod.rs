@@ -99,6 +99,30 @@ enum Command {
         #[arg(long, default_value = "out/sweep")]
         out: PathBuf,
     },
+    /// A seeded random scan of a `Drop` scenario's touchdown posture (every
+    /// joint and the inclination within --spread of the scenario's, inside
+    /// the joint limits) over fall heights, in parallel; writes scan.csv and
+    /// scan.json and prints the outcomes per height and the best postures.
+    Scan {
+        /// A scenario file with a `Drop` initial state, e.g.
+        /// scenarios/paper_deformable.ron.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// Fall heights, m, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        heights: Vec<f64>,
+        /// Postures drawn besides the scenario's own.
+        #[arg(long, default_value_t = 200)]
+        samples: usize,
+        /// The generator's seed (the same seed draws the same postures).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Largest change of each joint angle and of the inclination, degrees.
+        #[arg(long, default_value_t = 30.0)]
+        spread: f64,
+        #[arg(long, default_value = "out/scan")]
+        out: PathBuf,
+    },
     /// The simulator's drop matrix: cat7 from rest over fall heights × both
     /// grounds × {Hold, Passive} × 3 postures × 5 inclinations × 3 friction
     /// coefficients, in parallel; writes drops.txt and drops.json. Exits
@@ -323,7 +347,61 @@ fn run(cli: Cli) -> Result<(), CliError> {
             scenario,
             out,
         }) => sweep(&heights, &scenario, &out),
+        Some(Command::Scan {
+            scenario,
+            heights,
+            samples,
+            seed,
+            spread,
+            out,
+        }) => scan(&scenario, heights, samples, seed, spread, &out),
     }
+}
+
+fn scan(
+    path: &Path,
+    heights: Vec<f64>,
+    samples: usize,
+    seed: u64,
+    spread: f64,
+    out: &Path,
+) -> Result<(), CliError> {
+    use crate::experiment::posture_scan;
+    if let Some(h) = heights.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
+        return Err(CliError::Products(format!(
+            "--heights: {h} is not a height ≥ 0"
+        )));
+    }
+    if !(spread.is_finite() && spread > 0.0) {
+        return Err(CliError::Products(format!(
+            "--spread: {spread} is not a positive angle in degrees"
+        )));
+    }
+    let scenario = Scenario::load(path).map_err(|e| CliError::Scenario(Box::new(e)))?;
+    let spec = posture_scan::ScanSpec {
+        samples,
+        seed,
+        spread: spread.to_radians(),
+        heights,
+    };
+    let start = std::time::Instant::now();
+    let found = posture_scan::scan(&scenario, &spec, std::io::stderr().is_terminal()).map_err(
+        |e| match e {
+            crate::experiment::error::ProductError::Nothing(why) => {
+                CliError::Products(format!("{}: {why}", path.display()))
+            }
+            other => CliError::Product(other),
+        },
+    )?;
+    posture_scan::write(&found, out)?;
+    let text = posture_scan::summary(&scenario.name, &spec, &found)
+        + &format!(
+            "\n{} runs in {:.2} s; table in {}\n",
+            found.len() * spec.heights.len(),
+            start.elapsed().as_secs_f64(),
+            out.display()
+        );
+    emit_text(&text)
 }
 
 /// `land drops --speed-limit`.

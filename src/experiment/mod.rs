@@ -7,6 +7,7 @@ pub mod drops;
 pub mod error;
 pub mod figures;
 pub mod lower_falls;
+pub mod posture_scan;
 pub mod report_html;
 pub mod sweep;
 

@@ -21,6 +21,7 @@ mod landing;
 mod layers;
 mod models;
 mod pendulum2;
+mod posture_scan;
 mod prelanding;
 mod scenario;
 mod search;
