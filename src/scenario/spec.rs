@@ -292,7 +292,7 @@ fn default_energy_tolerance() -> f64 {
 }
 
 fn default_event_tolerance() -> f64 {
-    1e-9
+    SimConfig::default().event_tolerance
 }
 
 impl Default for IntegratorSpec {

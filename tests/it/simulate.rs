@@ -449,8 +449,8 @@ fn the_ground_in_the_implicit_part_takes_fewer_steps_to_the_same_drop() {
 fn shipped_drop_with(fields: &str) -> (Scenario, Summary, Recorder) {
     let text = std::fs::read_to_string("scenarios/drop_rigid.ron").unwrap();
     let edited = text.replace(
-        "integrator: (event_tolerance: 1e-9)",
-        &format!("integrator: (event_tolerance: 1e-9, {fields})"),
+        "integrator: (event_tolerance: 1e-12)",
+        &format!("integrator: (event_tolerance: 1e-12, {fields})"),
     );
     assert_ne!(edited, text, "the shipped drop's integrator line moved");
     let mut s = scenario(&edited);

@@ -64,7 +64,11 @@ pub struct SimConfig {
     /// share is halved and taken again, and a run whose final residual
     /// misses the whole tolerance fails (never a silently wrong success).
     pub energy_tolerance: f64,
-    /// Width of the bracket an event is located in, s.
+    /// Width of the bracket an event is located in, s (default 1e-12: the
+    /// adaptive methods locate on the dense output, a few more secant
+    /// trials per event; with 1e-9 the bracket's bias, amplified by the
+    /// ill-conditioned events after it, was the largest event-time error
+    /// of the shipped drops: README, *Integrator and step study*).
     pub event_tolerance: f64,
     /// Time between output samples, s (events add samples).
     pub output_interval: f64,
@@ -108,7 +112,7 @@ impl Default for SimConfig {
             tolerance: 1e-7,
             error_norm: ErrorNorm::Uniform,
             energy_tolerance: 1e-6,
-            event_tolerance: 1e-9,
+            event_tolerance: 1e-12,
             output_interval: 1e-3,
             control_period: 0.01,
             control_delay: 0.01,
