@@ -117,9 +117,11 @@ enum Command {
         /// The generator's seed (the same seed draws the same postures).
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Largest change of each joint angle and of the inclination, degrees.
+        /// Largest change of each joint angle and of the inclination,
+        /// degrees, in (0, 180].
         #[arg(long, default_value_t = 30.0)]
         spread: f64,
+        /// Output directory for scan.csv and scan.json (created if missing).
         #[arg(long, default_value = "out/scan")]
         out: PathBuf,
     },
@@ -372,9 +374,9 @@ fn scan(
             "--heights: {h} is not a height ≥ 0"
         )));
     }
-    if !(spread.is_finite() && spread > 0.0) {
+    if !(spread.is_finite() && spread > 0.0 && spread <= 180.0) {
         return Err(CliError::Products(format!(
-            "--spread: {spread} is not a positive angle in degrees"
+            "--spread: {spread} is not an angle in (0, 180] degrees"
         )));
     }
     let scenario = Scenario::load(path).map_err(|e| CliError::Scenario(Box::new(e)))?;

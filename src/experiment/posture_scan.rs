@@ -19,8 +19,8 @@ use catland_codegen::model::Angle;
 use catland_runtime::sim::outcome::Outcome;
 use catland_runtime::sim::record::Discard;
 use indicatif::{ProgressBar, ProgressStyle};
-use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::experiment::error::{ProductError, file};
@@ -32,9 +32,11 @@ use crate::scenario::{InitialSpec, Scenario, ScenarioSpec};
 pub struct ScanSpec {
     /// Postures drawn besides the scenario's own (sample 0).
     pub samples: usize,
-    /// The generator's seed: the same seed draws the same postures.
+    /// The generator's seed (ChaCha8): the same seed draws the same
+    /// postures.
     pub seed: u64,
-    /// Largest change of a joint angle or of the inclination, rad.
+    /// Largest change of a joint angle or of the inclination, rad, in
+    /// (0, π].
     pub spread: f64,
     /// Fall heights, m.
     pub heights: Vec<f64>,
@@ -43,18 +45,20 @@ pub struct ScanSpec {
 /// One touchdown posture and what became of it at each height.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ScanSample {
+    /// 0 for the scenario's own posture, then 1, 2, … in drawing order.
     pub id: usize,
     /// Joint name → angle, rad.
     pub posture: BTreeMap<String, f64>,
     /// The chest inclination at contact, rad.
     pub inclination: f64,
-    /// One per height, in the scan's order.
+    /// One per height, in the order of [`ScanSpec::heights`].
     pub runs: Vec<ScanRun>,
 }
 
 /// One run of a sample.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ScanRun {
+    /// Fall height H, m.
     pub height: f64,
     /// `landed`, `crashed`, `tipped_over`, `not_settled` or `failed`.
     pub outcome: String,
@@ -64,6 +68,8 @@ pub struct ScanRun {
     pub end: f64,
     /// Settle time from the first touchdown (landings), s.
     pub settle_time: Option<f64>,
+    /// Why a run tipped over or failed.
+    pub reason: Option<String>,
 }
 
 impl ScanSample {
@@ -91,28 +97,28 @@ fn drop_posture(spec: &ScenarioSpec) -> Result<(BTreeMap<String, f64>, f64), &'s
     }
 }
 
-/// The postures to run: the scenario's, then `scan.samples` drawn ones.
-fn draw(scenario: &Scenario, scan: &ScanSpec) -> Result<Vec<ScanSample>, ProductError> {
+/// The postures to run: the scenario's, then `what.samples` drawn ones.
+fn draw(scenario: &Scenario, what: &ScanSpec) -> Result<Vec<ScanSample>, ProductError> {
     let (posture, inclination) = drop_posture(&scenario.spec).map_err(ProductError::Nothing)?;
     let info = scenario.model.info();
-    let mut rng = StdRng::seed_from_u64(scan.seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(what.seed);
     let mut samples = vec![ScanSample {
         id: 0,
         posture: posture.clone(),
         inclination,
         runs: Vec::new(),
     }];
-    for id in 1..=scan.samples {
+    for id in 1..=what.samples {
         let mut drawn = BTreeMap::new();
         for (name, &angle) in &posture {
             let (lower, upper) = info
                 .joints
                 .iter()
-                .find(|j| &j.name == name)
+                .find(|j| j.name == *name)
                 .map_or((f64::NEG_INFINITY, f64::INFINITY), |j| (j.lower, j.upper));
             let at_stop = (angle - lower).abs() < 1e-9 || (angle - upper).abs() < 1e-9;
-            let lo = lower.max(angle - scan.spread);
-            let hi = upper.min(angle + scan.spread);
+            let lo = lower.max(angle - what.spread);
+            let hi = upper.min(angle + what.spread);
             let value = if (at_stop && rng.random_bool(0.5)) || lo >= hi {
                 angle
             } else {
@@ -120,7 +126,7 @@ fn draw(scenario: &Scenario, scan: &ScanSpec) -> Result<Vec<ScanSample>, Product
             };
             drawn.insert(name.clone(), value);
         }
-        let theta = inclination + rng.random_range(-scan.spread..scan.spread);
+        let theta = inclination + rng.random_range(-what.spread..what.spread);
         samples.push(ScanSample {
             id,
             posture: drawn,
@@ -150,12 +156,24 @@ fn with_posture(spec: &ScenarioSpec, sample: &ScanSample) -> ScenarioSpec {
     spec
 }
 
+/// Runs one built scenario to its outcome.
 fn run_one(scenario: &mut Scenario, height: f64) -> ScanRun {
     let (summary, _error) = scenario.run(&mut Discard);
-    let (point, end, settle_time) = match &summary.outcome {
-        Outcome::Crashed { point, t, .. } => (Some(point.clone()), *t, None),
-        Outcome::Landed { settle_time, .. } => (None, summary.duration, Some(*settle_time)),
-        _ => (None, summary.duration, None),
+    let (mut point, mut settle_time, mut reason) = (None, None, None);
+    let end = match &summary.outcome {
+        Outcome::Crashed { point: p, t, .. } => {
+            point = Some(p.clone());
+            *t
+        }
+        Outcome::Landed { settle_time: s, .. } => {
+            settle_time = Some(*s);
+            summary.duration
+        }
+        Outcome::TippedOver { reason: r, .. } | Outcome::Failed { reason: r } => {
+            reason = Some(r.clone());
+            summary.duration
+        }
+        Outcome::NotSettled => summary.duration,
     };
     ScanRun {
         height,
@@ -163,20 +181,40 @@ fn run_one(scenario: &mut Scenario, height: f64) -> ScanRun {
         point,
         end,
         settle_time,
+        reason,
     }
+}
+
+/// Why `what` cannot be scanned, if it cannot.
+fn check(what: &ScanSpec) -> Result<(), String> {
+    if !(what.spread.is_finite() && what.spread > 0.0 && what.spread <= std::f64::consts::PI) {
+        return Err(format!(
+            "the spread must be an angle in (0°, 180°], found {}°",
+            what.spread.to_degrees()
+        ));
+    }
+    if let Some(h) = what.heights.iter().find(|h| !(h.is_finite() && **h >= 0.0)) {
+        return Err(format!("the heights must be ≥ 0 m, found {h}"));
+    }
+    Ok(())
 }
 
 /// Runs every (sample, height) pair of `scenario` in parallel.
 pub fn scan(
     scenario: &Scenario,
-    scan: &ScanSpec,
+    what: &ScanSpec,
     progress: bool,
 ) -> Result<Vec<ScanSample>, ProductError> {
-    let mut samples = draw(scenario, scan)?;
+    check(what).map_err(|message| ProductError::Scenario {
+        name: scenario.name.clone(),
+        field: "scan".into(),
+        message,
+    })?;
+    let mut samples = draw(scenario, what)?;
     let gravity = scenario.model.info().gravity;
     let (spec, name, base) = (&scenario.spec, &scenario.name, &scenario.base);
     let jobs: Vec<(usize, f64)> = (0..samples.len())
-        .flat_map(|i| scan.heights.iter().map(move |&h| (i, h)))
+        .flat_map(|i| what.heights.iter().map(move |&h| (i, h)))
         .collect();
     let bar = if progress {
         ProgressBar::new(jobs.len() as u64)
@@ -205,12 +243,10 @@ pub fn scan(
         })
         .collect();
     bar.finish_and_clear();
+    // In the jobs' order (rayon's collect keeps it): each sample's runs in
+    // the order of the heights.
     for (i, run) in runs? {
         samples[i].runs.push(run);
-    }
-    for s in &mut samples {
-        s.runs
-            .sort_by(|a, b| a.height.partial_cmp(&b.height).expect("finite heights"));
     }
     Ok(samples)
 }
@@ -242,27 +278,30 @@ fn degrees(s: &ScanSample) -> String {
     )
 }
 
+/// Where or when a run ended, without commas (a CSV field as it is).
 fn run_text(r: &ScanRun) -> String {
-    match (&r.point, r.settle_time) {
-        (Some(p), _) => format!("{p} at {:.3} s", r.end),
-        (None, Some(t)) => format!("landed, settled {t:.3} s"),
-        (None, None) => format!("{} at {:.3} s", r.outcome, r.end),
+    match (&r.point, r.settle_time, &r.reason) {
+        (Some(p), _, _) => format!("{p} at {:.3} s", r.end),
+        (None, Some(t), _) => format!("settled {t:.3} s"),
+        (None, None, Some(why)) => format!("at {:.3} s: {}", r.end, why.replace(',', ";")),
+        (None, None, None) => format!("at {:.3} s", r.end),
     }
 }
 
 /// The printed summary: outcomes per height, the best postures, the
 /// scenario's own.
-pub fn summary(name: &str, scan: &ScanSpec, samples: &[ScanSample]) -> String {
+pub fn summary(name: &str, what: &ScanSpec, samples: &[ScanSample]) -> String {
     let mut text = format!(
-        "{name}: {} postures (the scenario's and {} drawn, seed {}, ±{:.1}° within the joint limits) × {} height{}\n",
+        "{name}: {} posture{} (the scenario's and {} drawn, seed {}, ±{:.1}° within the joint limits) × {} height{}\n",
         samples.len(),
-        scan.samples,
-        scan.seed,
-        scan.spread.to_degrees(),
-        scan.heights.len(),
-        if scan.heights.len() == 1 { "" } else { "s" }
+        if samples.len() == 1 { "" } else { "s" },
+        what.samples,
+        what.seed,
+        what.spread.to_degrees(),
+        what.heights.len(),
+        if what.heights.len() == 1 { "" } else { "s" }
     );
-    for (k, h) in scan.heights.iter().enumerate() {
+    for (k, h) in what.heights.iter().enumerate() {
         let mut counts: BTreeMap<String, usize> = BTreeMap::new();
         for s in samples {
             if let Some(r) = s.runs.get(k) {
@@ -280,7 +319,7 @@ pub fn summary(name: &str, scan: &ScanSpec, samples: &[ScanSample]) -> String {
         let runs: Vec<String> = s
             .runs
             .iter()
-            .map(|r| format!("{} m: {}", r.height, run_text(r)))
+            .map(|r| format!("{} m: {} {}", r.height, r.outcome, run_text(r)))
             .collect();
         format!(
             "  sample {} ({} of {} landed): {}\n    {}\n",

@@ -427,6 +427,17 @@ fn sim_config(
             format!("expected a tolerance below the step {step} s, found {event_tolerance}"),
         ));
     }
+    // The bracket lives in a step's own time [0, h]: below a few doubles'
+    // spacing there it could never narrow (the location would not end).
+    let finest = 16.0 * f64::EPSILON * step;
+    if event_tolerance < finest {
+        return Err((
+            sub("integrator", "event_tolerance"),
+            format!(
+                "expected a tolerance of at least {finest:.1e} s (16 doubles' spacing at the step {step} s), found {event_tolerance}"
+            ),
+        ));
+    }
     let limits = &spec.limits;
     if limits.chatter_events == 0 || limits.max_events == 0 {
         return Err((field("limits"), "event limits must be at least 1".into()));

@@ -76,6 +76,13 @@ fn bad_scenarios_say_where_and_what() {
             "`integrator.event_tolerance`: expected a tolerance below the step",
         ),
         (
+            GOOD.replace(
+                "duration: 0.5,",
+                "duration: 0.5, integrator: (step: 1e-2, event_tolerance: 1e-20),",
+            ),
+            "`integrator.event_tolerance`: expected a tolerance of at least 3.6e-17 s",
+        ),
+        (
             GOOD.replace("model: \"cat7\"", "model: \"pendulum2\""),
             "`Drop` needs a floating base",
         ),

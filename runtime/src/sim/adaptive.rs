@@ -140,8 +140,10 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             // met: take a shorter step instead.
             self.summary.rejected_steps += 1;
             // Integrate to the event instead: a step that ends just past
-            // it reads the event state off its end, not its interpolant.
-            let to_event = tau + self.config.event_tolerance;
+            // it reads the event state off its end, not its interpolant
+            // (past it by at least 1 ns: the integrated crossing differs
+            // from the interpolated one by more than a 1e-12 s bracket).
+            let to_event = tau + self.config.event_tolerance.max(1e-9);
             let h = t1 - t0;
             self.h = if to_event < 0.9 * h {
                 to_event
