@@ -112,21 +112,22 @@ fn a_scan_is_reproducible_and_keeps_within_its_spread_and_the_limits() {
     }
 }
 
+/// The spec with the sample's touchdown, written here independently of
+/// the scan's own code (so that a scan ignoring its draws would fail).
 fn with_posture(spec: &ScenarioSpec, sample: &ScanSample) -> ScenarioSpec {
     let mut spec = spec.clone();
-    if let InitialSpec::Drop {
+    let InitialSpec::Drop {
         posture,
         inclination,
         ..
     } = &mut spec.initial
-    {
-        *posture = sample
-            .posture
-            .iter()
-            .map(|(k, v)| (k.clone(), Angle::Rad(*v)))
-            .collect();
-        *inclination = Angle::Rad(sample.inclination);
+    else {
+        panic!("a Drop")
+    };
+    for (joint, angle) in posture.iter_mut() {
+        *angle = Angle::Rad(sample.posture[joint]);
     }
+    *inclination = Angle::Rad(sample.inclination);
     spec
 }
 
