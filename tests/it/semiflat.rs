@@ -1101,3 +1101,87 @@ fn a_foot_about_to_touch_is_planned_as_down() {
     assert_eq!(status(Some(0.001)), GoalStatus::NotApplicable);
     assert_ne!(status(Some(0.005)), GoalStatus::NotApplicable);
 }
+
+/// Once the stop signal fires, its update's command is sent again without
+/// a solve (`stop_held`) while the COM stays slower than the limit, the
+/// contacts stay as they were and q within `stop_hold` of where it was
+/// solved; beyond any of them the update solves again, and with
+/// `stop_hold: None` every update solves.
+#[test]
+fn a_stopped_command_is_held_until_the_state_moves() {
+    let model = cat7::Model;
+    let info = model.info();
+    let rear = info.point_index("rear_tip").unwrap();
+    let front = info.point_index("front_tip").unwrap();
+    let phases = [PhaseSpec {
+        name: "stand".into(),
+        start: PhaseStart::Immediately,
+        goals: vec![goal("waist", joint("qw"), 0.1, Law::timed(Some(0.05)))],
+        hold: vec![],
+        hold_posture: false,
+        stop_below_com_speed: Some(0.02),
+    }];
+    let mut q = [0.0; 8];
+    q[1] = 0.3;
+    q[3] = 0.2;
+    let rest = [0.0; 8];
+    let fast = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let open = [contact(rear, "open"), contact(front, "open")];
+    let pivot = [contact(rear, "pivot"), contact(front, "open")];
+    let moved = |k: usize, by: f64| {
+        let mut m = q;
+        m[k] += by;
+        m
+    };
+    // (t, q, q̇, contacts, expected: held without a solve)
+    type Step<'a> = (f64, [f64; 8], &'a [f64], &'a [ContactState], bool);
+    let script: [Step; 8] = [
+        (0.00, q, &rest, &open, false), // the stop signal: solved
+        (0.01, q, &rest, &open, true),
+        (0.02, moved(3, 5e-5), &rest, &open, true), // within 1e-4 rad
+        (0.03, moved(3, 2e-4), &rest, &open, false), // beyond: solved again
+        (0.04, moved(3, 2e-4), &rest, &open, true), // held from there
+        (0.05, moved(3, 2e-4), &fast, &open, false), // the COM is fast
+        (0.06, moved(3, 2e-4), &rest, &open, false), // stopped again: solved
+        (0.07, moved(3, 2e-4), &rest, &pivot, false), // a contact closed
+    ];
+    for stop_hold in [Some(1e-4), None] {
+        let mut controller = SemiFlatController::new(
+            model,
+            &phases,
+            PlannedGround::Rigid { level: 0.0 },
+            SemiFlatConfig {
+                stop_hold,
+                ..config()
+            },
+        )
+        .unwrap();
+        let records = controller.records();
+        let mut sent = Vec::new();
+        for (t, q, qd, contacts, _) in &script {
+            sent.push(
+                controller
+                    .command(&observation(*t, q, qd, contacts))
+                    .unwrap(),
+            );
+        }
+        let records = records.lock().unwrap();
+        for (i, (t, _, qd, _, held)) in script.iter().enumerate() {
+            let r = &records[i];
+            let held = *held && stop_hold.is_some();
+            assert_eq!(r.stop_held, held, "t = {t}, {stop_hold:?}");
+            assert_eq!(r.stopped, *qd != fast.as_slice(), "t = {t}");
+            assert_eq!(
+                r.goals.is_empty(),
+                held,
+                "t = {t}: a held update has no goals"
+            );
+            assert_eq!(r.solves == 0 && r.solve_time == 0.0, held, "t = {t}");
+            if held {
+                // The command of the update it holds, sent again.
+                assert_eq!(sent[i], sent[i - 1], "t = {t}");
+                assert!(sent[i].velocity.iter().all(|v| *v == 0.0));
+            }
+        }
+    }
+}

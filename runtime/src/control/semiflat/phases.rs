@@ -54,6 +54,53 @@ pub struct SemiFlatController<M, const N: usize> {
     /// Since when the COM has been slower than the next phase's `Calm`
     /// speed, s.
     calm_since: Option<f64>,
+    /// The update at which the stop signal last fired, while it holds.
+    stopped: Option<Stopped<N>>,
+}
+
+/// A stop signal's update, sent again while it holds
+/// ([`SemiFlatConfig::stop_hold`]).
+struct Stopped<const N: usize> {
+    phase: usize,
+    q: SVector<f64, N>,
+    contacts: Vec<(usize, TipContact)>,
+    command: Command,
+    record: UpdateRecord,
+}
+
+impl<const N: usize> Stopped<N> {
+    /// The stopped update's command again at `t`, with its record emptied
+    /// of what only a solve gives.
+    fn again(&self, t: f64) -> Solution<N> {
+        let record = UpdateRecord {
+            t,
+            active: Vec::new(),
+            redundant: Vec::new(),
+            conflicting: Vec::new(),
+            dropped: Vec::new(),
+            not_applicable: Vec::new(),
+            unmet: Vec::new(),
+            goals: Vec::new(),
+            clamped: Vec::new(),
+            solve_time: 0.0,
+            solves: 0,
+            dynamics_residual: 0.0,
+            hard_rank_deficiency: 0,
+            qdd: Vec::new(),
+            lambda: Vec::new(),
+            tau: Vec::new(),
+            predicted: false,
+            qp: None,
+            failure: None,
+            stop_held: true,
+            ..self.record.clone()
+        };
+        Solution {
+            qdd: SVector::zeros(),
+            command: self.command.clone(),
+            record,
+        }
+    }
 }
 
 fn point_named(info: &crate::ModelInfo, goal: &str, name: &str) -> Result<usize, GoalError> {
@@ -176,6 +223,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             previous: vec![0.0; info.joints.len()],
             held_posture: None,
             calm_since: None,
+            stopped: None,
         })
     }
 
@@ -270,6 +318,9 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             for goal in &mut phase.goals {
                 goal.anchor(&self.model, &q, &qd);
             }
+        }
+        if let Some(held) = self.stop_held(observation.t, &q, &qd, &contacts) {
+            return Ok(held);
         }
         let info = self.model.info();
         let empty = Phase {
@@ -397,7 +448,40 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             solution.record.posture_held = true;
         }
         self.previous.clone_from(&solution.command.velocity);
+        self.stopped =
+            (solution.record.stopped && self.config.stop_hold.is_some()).then(|| Stopped {
+                phase: self.current,
+                q,
+                contacts,
+                command: solution.command.clone(),
+                record: solution.record.clone(),
+            });
         Ok(solution)
+    }
+
+    /// The stopped update's command again, when the stop signal still holds
+    /// in the same phase, with the same contacts and q within
+    /// [`SemiFlatConfig::stop_hold`] of where it was solved; forgets it
+    /// otherwise.
+    fn stop_held(
+        &mut self,
+        t: f64,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        contacts: &[(usize, TipContact)],
+    ) -> Option<Solution<N>> {
+        let stopped = self.stopped.as_ref()?;
+        let limit = self.phases.get(self.current)?.stop_below_com_speed?;
+        let distance = self.config.stop_hold?;
+        let holds = stopped.phase == self.current
+            && (q - stopped.q).amax() < distance
+            && stopped.contacts == contacts
+            && (self.model.com_jacobian(q) * qd).norm() < limit;
+        if !holds {
+            self.stopped = None;
+            return None;
+        }
+        Some(stopped.again(t))
     }
 }
 

@@ -155,6 +155,13 @@ pub struct UpdateRecord {
     pub feedforward: Vec<f64>,
     /// The stop signal commanded zero speed.
     pub stopped: bool,
+    /// The stop signal's command of an earlier update of this phase sent
+    /// again without a solve: the COM still slower than the limit, the
+    /// same contacts, q within [`SemiFlatConfig::stop_hold`] of where it
+    /// was solved. q̈, τ, λ and the goals are empty.
+    ///
+    /// [`SemiFlatConfig::stop_hold`]: crate::control::semiflat::spec::SemiFlatConfig::stop_hold
+    pub stop_held: bool,
     /// The phase holds the posture it started in with the servos alone
     /// (`hold_posture`): the command sent was zero speed and no
     /// feed-forward at those angles; q̈, τ and the goals are the solve's,

@@ -150,6 +150,7 @@ fn empty_record<const N: usize>(
         command: Vec::new(),
         feedforward: Vec::new(),
         stopped: false,
+        stop_held: false,
         posture_held: false,
         predicted: false,
         qp: None,

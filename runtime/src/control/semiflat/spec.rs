@@ -57,6 +57,20 @@ pub struct SemiFlatConfig {
     /// seen yet. Default `None` (contacts as sampled).
     #[serde(default)]
     pub predict_touchdown: Option<f64>,
+    /// Once the stop signal fires, how far the state may move before the
+    /// next update solves again **(ours)**: from an update of a phase at
+    /// which the COM is slower than its `stop_below_com_speed` (the stop
+    /// signal: zero speed commands), that update's command (zero speed, its
+    /// τ_ff and reference) is sent again without a solve while the COM
+    /// stays slower, the contacts stay as they were and no coordinate of q
+    /// has moved further than this from where it was solved (m for the
+    /// base position, rad for the angles); beyond it the update solves and
+    /// holds anew. A solve from a state that moved less gives the same
+    /// command to within the goals' gains times this distance. `None`:
+    /// every update solves its goals and only the speed command is zeroed
+    /// (the behaviour before; τ_ff follows the state). Default 3e-5.
+    #[serde(default = "default_stop_hold")]
+    pub stop_hold: Option<f64>,
     /// Which solve each update runs **(ours)**: the constrained quadratic
     /// program (default) or the paper's Eq. 9 with clamp-and-drop.
     #[serde(default)]
@@ -110,6 +124,14 @@ impl SemiFlatConfig {
                 format!("expected a non-negative height in m, found {d}"),
             ));
         }
+        if let Some(d) = self.stop_hold
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err((
+                vec!["stop_hold"],
+                format!("expected a positive distance (m, rad) or None, found {d}"),
+            ));
+        }
         for (name, v) in [
             ("rank_tolerance", self.rank_tolerance),
             ("consistency_tolerance", self.consistency_tolerance),
@@ -135,6 +157,9 @@ impl SemiFlatConfig {
 fn yes() -> bool {
     true
 }
+fn default_stop_hold() -> Option<f64> {
+    Some(3e-5)
+}
 fn default_rank_tolerance() -> f64 {
     1e-9
 }
@@ -154,6 +179,7 @@ impl Default for SemiFlatConfig {
             predict_delay: true,
             anchor_reference: true,
             predict_touchdown: None,
+            stop_hold: default_stop_hold(),
             solver: Solver::default(),
         }
     }
