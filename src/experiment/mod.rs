@@ -549,6 +549,10 @@ pub fn limits_text(l: &Landing) -> String {
         if failed > 0 {
             s += &format!(", plans failed in {failed} (the posture held)");
         }
+        let held = records.iter().filter(|r| r.stop_held).count();
+        if held > 0 {
+            s += &format!(", {held} held by the stop signal without a solve");
+        }
     }
     s
 }

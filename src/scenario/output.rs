@@ -260,5 +260,6 @@ pub fn controller_summary(records: &[UpdateRecord]) -> serde_json::Value {
         "joint_updates_clamped": clamped,
         "max_active_goal_residual": max_residual,
         "failed_updates": records.iter().filter(|r| r.failure.is_some()).count(),
+        "stop_held_updates": records.iter().filter(|r| r.stop_held).count(),
     })
 }

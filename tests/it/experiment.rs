@@ -72,6 +72,7 @@ fn land_runs_the_experiment_and_writes_every_file() {
             "joint_updates_clamped",
             "phases",
             "max_active_goal_residual",
+            "stop_held_updates",
         ] {
             assert!(!c[key].is_null(), "summary lacks controller_summary.{key}");
         }
