@@ -84,9 +84,10 @@ fn land_runs_the_experiment_and_writes_every_file() {
         );
         for line in updates.lines() {
             let r: serde_json::Value = serde_json::from_str(line).unwrap();
-            // The deformable bounce holds the posture with the servos alone;
-            // a held stop signal sends an earlier solve's command again.
-            let holding = r["phase"] == "bounce" || r["stop_held"] == true;
+            // The deformable bounce holds the posture with the servos alone.
+            let holding = r["phase"] == "bounce";
+            // A held stop signal is the record of the solve it holds.
+            assert!(r["stop_held"] == false || r["stopped"] == true, "{r}");
             assert!(
                 r["goals"]
                     .as_array()

@@ -1103,24 +1103,29 @@ fn a_foot_about_to_touch_is_planned_as_down() {
 }
 
 /// Once the stop signal fires, its update's command is sent again without
-/// a solve (`stop_held`) while the COM stays slower than the limit, the
-/// contacts stay as they were and q within `stop_hold` of where it was
-/// solved; beyond any of them the update solves again, and with
-/// `stop_hold: None` every update solves.
+/// a solve (`stop_held`, the record the held solve's) while the same phase
+/// is in force, the COM stays slower than the limit, the contacts stay as
+/// they were and q within `stop_hold` of where it was solved; beyond any
+/// of them the update solves again, and with `stop_hold: None` every
+/// update solves.
 #[test]
 fn a_stopped_command_is_held_until_the_state_moves() {
     let model = cat7::Model;
     let info = model.info();
     let rear = info.point_index("rear_tip").unwrap();
     let front = info.point_index("front_tip").unwrap();
-    let phases = [PhaseSpec {
-        name: "stand".into(),
-        start: PhaseStart::Immediately,
+    let phase = |name: &str, start: PhaseStart| PhaseSpec {
+        name: name.into(),
+        start,
         goals: vec![goal("waist", joint("qw"), 0.1, Law::timed(Some(0.05)))],
         hold: vec![],
         hold_posture: false,
         stop_below_com_speed: Some(0.02),
-    }];
+    };
+    let phases = [
+        phase("stand", PhaseStart::Immediately),
+        phase("again", PhaseStart::AfterTime(0.075)),
+    ];
     let mut q = [0.0; 8];
     q[1] = 0.3;
     q[3] = 0.2;
@@ -1135,7 +1140,7 @@ fn a_stopped_command_is_held_until_the_state_moves() {
     };
     // (t, q, q̇, contacts, expected: held without a solve)
     type Step<'a> = (f64, [f64; 8], &'a [f64], &'a [ContactState], bool);
-    let script: [Step; 8] = [
+    let script: [Step; 10] = [
         (0.00, q, &rest, &open, false), // the stop signal: solved
         (0.01, q, &rest, &open, true),
         (0.02, moved(3, 5e-5), &rest, &open, true), // within 1e-4 rad
@@ -1144,6 +1149,8 @@ fn a_stopped_command_is_held_until_the_state_moves() {
         (0.05, moved(3, 2e-4), &fast, &open, false), // the COM is fast
         (0.06, moved(3, 2e-4), &rest, &open, false), // stopped again: solved
         (0.07, moved(3, 2e-4), &rest, &pivot, false), // a contact closed
+        (0.08, moved(3, 2e-4), &rest, &pivot, false), // the next phase
+        (0.09, moved(3, 2e-4), &rest, &pivot, true),
     ];
     for stop_hold in [Some(1e-4), None] {
         let mut controller = SemiFlatController::new(
@@ -1171,16 +1178,18 @@ fn a_stopped_command_is_held_until_the_state_moves() {
             let held = *held && stop_hold.is_some();
             assert_eq!(r.stop_held, held, "t = {t}, {stop_hold:?}");
             assert_eq!(r.stopped, *qd != fast.as_slice(), "t = {t}");
-            assert_eq!(
-                r.goals.is_empty(),
-                held,
-                "t = {t}: a held update has no goals"
-            );
+            assert_eq!(r.phase, if *t < 0.075 { "stand" } else { "again" });
             assert_eq!(r.solves == 0 && r.solve_time == 0.0, held, "t = {t}");
+            assert!(!r.goals.is_empty(), "t = {t}");
             if held {
-                // The command of the update it holds, sent again.
+                // The command and the record of the update it holds.
                 assert_eq!(sent[i], sent[i - 1], "t = {t}");
                 assert!(sent[i].velocity.iter().all(|v| *v == 0.0));
+                let before = &records[i - 1];
+                assert_eq!(
+                    (&r.goals, &r.qdd, &r.tau),
+                    (&before.goals, &before.qdd, &before.tau)
+                );
             }
         }
     }

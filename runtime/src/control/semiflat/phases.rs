@@ -64,39 +64,25 @@ struct Stopped<const N: usize> {
     phase: usize,
     q: SVector<f64, N>,
     contacts: Vec<(usize, TipContact)>,
+    qdd: SVector<f64, N>,
     command: Command,
     record: UpdateRecord,
 }
 
 impl<const N: usize> Stopped<N> {
-    /// The stopped update's command again at `t`, with its record emptied
-    /// of what only a solve gives.
+    /// The stopped update's command again at `t`: its record is the solve's
+    /// it holds (goals, q̈, λ, τ, clamps of the state it was solved at),
+    /// marked `stop_held`, with no solve time and no solves.
     fn again(&self, t: f64) -> Solution<N> {
         let record = UpdateRecord {
             t,
-            active: Vec::new(),
-            redundant: Vec::new(),
-            conflicting: Vec::new(),
-            dropped: Vec::new(),
-            not_applicable: Vec::new(),
-            unmet: Vec::new(),
-            goals: Vec::new(),
-            clamped: Vec::new(),
             solve_time: 0.0,
             solves: 0,
-            dynamics_residual: 0.0,
-            hard_rank_deficiency: 0,
-            qdd: Vec::new(),
-            lambda: Vec::new(),
-            tau: Vec::new(),
-            predicted: false,
-            qp: None,
-            failure: None,
             stop_held: true,
             ..self.record.clone()
         };
         Solution {
-            qdd: SVector::zeros(),
+            qdd: self.qdd,
             command: self.command.clone(),
             record,
         }
@@ -453,6 +439,7 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
                 phase: self.current,
                 q,
                 contacts,
+                qdd: solution.qdd,
                 command: solution.command.clone(),
                 record: solution.record.clone(),
             });

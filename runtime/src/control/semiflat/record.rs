@@ -158,7 +158,9 @@ pub struct UpdateRecord {
     /// The stop signal's command of an earlier update of this phase sent
     /// again without a solve: the COM still slower than the limit, the
     /// same contacts, q within [`SemiFlatConfig::stop_hold`] of where it
-    /// was solved. q̈, τ, λ and the goals are empty.
+    /// was solved (the joint speeds are not checked: the COM's is). The
+    /// rest of the record is that solve's (its goals, q̈, λ, τ and clamps,
+    /// at the state it was solved at), with no solve time and no solves.
     ///
     /// [`SemiFlatConfig::stop_hold`]: crate::control::semiflat::spec::SemiFlatConfig::stop_hold
     pub stop_held: bool,
@@ -170,6 +172,8 @@ pub struct UpdateRecord {
     /// Planned from the state predicted at t + h
     /// ([`SemiFlatConfig::predict_delay`]); q̈ and the goal residuals are
     /// those of that state.
+    ///
+    /// [`SemiFlatConfig::predict_delay`]: crate::control::semiflat::spec::SemiFlatConfig::predict_delay
     pub predicted: bool,
     /// The constrained solve's own record.
     pub qp: Option<QpRecord>,
