@@ -406,7 +406,7 @@ static PALETTE: [u8; 768] = {
     p
 };
 
-/// The colour a pixel has in the GIF: its [`PALETTE`] entry.
+/// The colour a pixel has in the GIF: its `PALETTE` entry.
 pub fn palette_colour(r: u8, g: u8, b: u8) -> [u8; 3] {
     let i = 3 * palette_index(r, g, b) as usize;
     [PALETTE[i], PALETTE[i + 1], PALETTE[i + 2]]

@@ -12,7 +12,7 @@
 //! would have found full rank too. Anything short of that proof — a rank-deficient or nearly
 //! deficient A — returns `None`, and the caller takes the SVD.
 //!
-//! The QR is ours ([`Householder`]): nalgebra's offers products with Qᵀ
+//! The QR is ours (`Householder`): nalgebra's offers products with Qᵀ
 //! only, so the null space (Q's last columns) was read off the whole Qᵀ;
 //! here Q is applied to just the columns wanted, 5 of 17 for the delay
 //! prediction's rows.

@@ -1,7 +1,7 @@
 //! Prioritized (lexicographic) least squares, the two cascades of the
 //! paper's solves.
 //!
-//! - [`prioritized`]: the semi-flat solve (paper Eq. 9/11, the controller's
+//! - `prioritized`: the semi-flat solve (paper Eq. 9/11, the controller's
 //!   `solver: Paper` and its delay prediction): hard rows by one QR when
 //!   their rank is certified full ([`super::full_rank`]), otherwise by one
 //!   SVD of the rows padded to square, then each prioritized *row* in the

@@ -15,7 +15,7 @@ pub enum SpeedLimit {
     ServoOnly,
     /// The motor's torque–speed envelope (ours): no constraint row; the
     /// torque available in the direction of motion falls linearly from
-    /// T_lim at rest to 0 at u_lim ([`Servo::envelope`]), commands clamped.
+    /// T_lim at rest to 0 at u_lim ([`Servo::envelope`](crate::sim::servo::Servo::envelope)), commands clamped.
     Envelope,
     /// No speed limit at all.
     Off,

@@ -153,7 +153,7 @@ impl EventValues {
 
     /// Every function but the jams' set back to its value in `before`, so
     /// that only a jam can cross: what a step accepted unrefined for its
-    /// jam ([`crate::sim::adaptive`]) may locate, its other values being
+    /// jam (`sim/adaptive.rs`) may locate, its other values being
     /// read off an inaccurate step.
     pub fn only_jams_since(&mut self, before: &EventValues) {
         for ((kind, value, _), (_, b, _)) in self.values.iter_mut().zip(&before.values) {
@@ -188,7 +188,7 @@ impl EventValues {
     /// crossing between `lo` (nothing crossed since `self`, the step's
     /// start) and `hi` (something crossed), each end's distance from the
     /// threshold scaled by its Illinois weight. Each crossing's threshold
-    /// is where [`triggered`] switches: −margin, 0, or (for a tip already
+    /// is where `triggered` switches: −margin, 0, or (for a tip already
     /// below the surface) its start value − margin.
     pub fn secant(&self, lo: &EventValues, hi: &EventValues, weights: (f64, f64)) -> f64 {
         let mut earliest: f64 = 1.0;

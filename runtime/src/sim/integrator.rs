@@ -46,7 +46,7 @@
 //! still one product with the step's factorisation.
 //!
 //! The tableaus are Kennedy & Carpenter's (Appl. Numer. Math. 44, 2003):
-//! ARK3(2)4L[2]SA and ARK4(3)6L[2]SA, an ESDIRK (L-stable, stiffly accurate)
+//! ARK3(2)4L\[2\]SA and ARK4(3)6L\[2\]SA, an ESDIRK (L-stable, stiffly accurate)
 //! paired with an explicit method sharing b, b̂ and c; and the first-order
 //! IMEX Euler (forward–backward) with the explicit Euler as its embedding,
 //! MuJoCo's `implicitfast` idea with the position term implicit too. Since
@@ -72,9 +72,9 @@ pub enum Method {
     /// IMEX Euler: explicit Euler for f_E, implicit Euler for f_I (first
     /// order; MuJoCo `implicitfast`-like), adaptive.
     ImexEuler,
-    /// ARK3(2)4L[2]SA (third order, 4 stages), adaptive.
+    /// ARK3(2)4L\[2\]SA (third order, 4 stages), adaptive.
     Ark324,
-    /// ARK4(3)6L[2]SA (fourth order, 6 stages), adaptive: the default.
+    /// ARK4(3)6L\[2\]SA (fourth order, 6 stages), adaptive: the default.
     Ark436,
 }
 
@@ -156,7 +156,7 @@ pub static IMEX_EULER: Tableau = Tableau {
 
 const G3: f64 = 1767732205903.0 / 4055673282236.0;
 
-/// Kennedy & Carpenter ARK3(2)4L[2]SA.
+/// Kennedy & Carpenter ARK3(2)4L\[2\]SA.
 pub static ARK324: Tableau = Tableau {
     stages: 4,
     ae: [
@@ -209,7 +209,7 @@ pub static ARK324: Tableau = Tableau {
     estimate_order: 3,
 };
 
-/// Kennedy & Carpenter ARK4(3)6L[2]SA.
+/// Kennedy & Carpenter ARK4(3)6L\[2\]SA.
 pub static ARK436: Tableau = Tableau {
     stages: 6,
     ae: [

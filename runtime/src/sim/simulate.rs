@@ -7,8 +7,8 @@
 //! output times. A sign change of an event function inside a step is
 //! located by bisection ([`crate::sim::events`]) to `event_tolerance`. At the
 //! event every candidate contact and limit is decided at once
-//! ([`crate::sim::active_set`]): one impact complementarity problem if
-//! anything arrives with speed (paper Eq. 3, [`crate::sim::impact`]), then
+//! (`sim/active_set.rs`): one impact complementarity problem if
+//! anything arrives with speed (paper Eq. 3, `sim/impact.rs`), then
 //! one acceleration-level problem that sets the modes. A burst of events
 //! faster than the chatter limit stops the run with that reason.
 

@@ -20,7 +20,7 @@
 //!
 //! **One pass first.** The exact candidate of every level on the empty
 //! active set (below), built in one pass, is the solution when it breaks
-//! no inequality, hard or soft ([`levels`], `at_once`): the level loop below
+//! no inequality, hard or soft (`levels`, `at_once`): the level loop below
 //! runs only when it does.
 //!
 //! **Exact candidates first.** Once the active inequalities are known, the
@@ -42,7 +42,7 @@
 //! least-squares optimum over a set holding every admissible point (rows
 //! consistent only to rounding, as rate goals at rest are). A candidate that
 //! breaks an inequality is rebuilt with the one it breaks most held, a few
-//! times ([`REPAIRS`]).
+//! times (`REPAIRS`).
 //!
 //! **Interior-point solves (clarabel) where a level cannot be met.** Level
 //! k is the second-order cone program `min t` subject to the hard rows, the
@@ -67,8 +67,8 @@
 //! [`Outcome::exact`] says which one was returned.
 
 //!
-//! Files, by stage: [`levels`] (the level loop, repairs, the active set),
-//! [`exact`] (exact candidates on an active set), [`interior_point`] (the
+//! Files, by stage: `levels` (the level loop, repairs, the active set),
+//! `exact` (exact candidates on an active set), `interior_point` (the
 //! clarabel solve of one level).
 
 mod exact;
@@ -229,7 +229,7 @@ pub struct Settings {
     /// level violation below which a level counts as met exactly.
     pub feasibility: f64,
     /// How much worse than the interior-point optimum a level of the
-    /// polished solution may be, as a fraction of it ([`polished`]).
+    /// polished solution may be, as a fraction of it (`polished`).
     pub verify: f64,
     pub polish: bool,
     pub max_iterations: u32,

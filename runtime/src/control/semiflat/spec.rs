@@ -84,7 +84,7 @@ pub enum Solver {
     /// the ground's limits as constraints ([`crate::control::constrained`]).
     Constrained(ConstrainedConfig),
     /// Paper Eq. (9) with the clamp-and-drop rule of Eq. (12)
-    /// ([`solve_update`]).
+    /// ([`solve_update`](crate::control::semiflat::paper_solve::solve_update)).
     Paper,
 }
 

@@ -2,7 +2,8 @@
 //! front-body inclination at the first contact and the joint speeds the
 //! motors should have when the tips hit the ground.
 //!
-//! Generic over any floating-base [`Model`] (`q = [x, y, θ, joints…]`).
+//! Generic over any floating-base [`Model`](crate::model::Model)
+//! (`q = [x, y, θ, joints…]`).
 //!
 //! # The contact instant
 //!
@@ -55,7 +56,8 @@
 //!
 //! # In-joint impulses (paper Eq. 4/8)
 //!
-//! [`in_joint_impulses`] with Δq̇ = q̇⁺ − q̇⁻ and the contact impulse ρ on the
+//! [`in_joint_impulses`](crate::dynamics::in_joint::in_joint_impulses)
+//! with Δq̇ = q̇⁺ − q̇⁻ and the contact impulse ρ on the
 //! touching tip. The harmful impulse of a revolute joint is |perpendicular
 //! component| of its force impulse along the **child** link's axis
 //! (`BodyInfo::axis`, e.g. the thigh's axis for the hip–thigh joint); the
@@ -85,7 +87,7 @@
 //!
 //! Files, by stage: [`spec`] (the scenario-facing problem), [`resolve`]
 //! (against a model; the contact configuration), [`eq7`] (the linear
-//! system and its clamp-and-drop solve), [`cost`], [`optimise`] (the
+//! system and its clamp-and-drop solve), [`cost`], [`optimise`](mod@optimise) (the
 //! inclination search and the posture search's report), [`result`].
 
 pub mod cost;

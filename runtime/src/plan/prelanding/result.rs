@@ -43,7 +43,8 @@ pub struct JointImpulseSummary {
 #[derive(Clone, Copy, Debug, Default, Serialize, PartialEq)]
 pub struct CostTerms {
     pub stability_index: f64,
-    /// |tip velocity| at the instant [`PreLandingSpec::tip_velocity`] says, m/s.
+    /// |tip velocity| at the instant [`PreLandingSpec::tip_velocity`](crate::plan::prelanding::spec::PreLandingSpec::tip_velocity)
+    /// says, m/s.
     pub tip_speed: f64,
     /// Σ |perpendicular| over the revolute joints, N·s.
     pub harmful_impulse: f64,
@@ -70,7 +71,7 @@ pub struct ContactSolution {
     /// About the COM, before the impact (0 by construction).
     pub angular_momentum_before: f64,
     pub joint_impulses: Vec<JointImpulseSummary>,
-    /// Of [`in_joint_impulses`]: should vanish.
+    /// Of [`in_joint_impulses`](crate::dynamics::in_joint::in_joint_impulses): should vanish.
     pub rotational_residual: f64,
     pub goals: Vec<PreGoalOutcome>,
     /// Names, in dropping order.

@@ -26,8 +26,8 @@
 //! step. The feasibility simulation runs only for a move that lowers the
 //! cost.
 //!
-//! Files: the search's types and its driver below, [`compass`] (the moves,
-//! the configuration of a candidate, the horizon check), [`candidate`]
+//! Files: the search's types and its driver below, `compass` (the moves,
+//! the configuration of a candidate, the horizon check), `candidate`
 //! (the impact and the cost of one candidate).
 
 mod candidate;

@@ -71,8 +71,8 @@
 //! the command is formed.
 
 //!
-//! Files: [`config`] (the choices), [`rows`] (the program's rows),
-//! [`record`] (the record and the command); the update itself below.
+//! Files: `config` (the choices), `rows` (the program's rows),
+//! `record` (the record and the command); the update itself below.
 
 mod config;
 mod record;
