@@ -379,6 +379,11 @@ fn scan(
             "--spread: {spread} is not an angle in (0, 180] degrees"
         )));
     }
+    // A scenario that cannot be scanned is refused before it is validated
+    // (a `PreLanding` would run its search first).
+    let written = Scenario::read_spec(path).map_err(|e| CliError::Scenario(Box::new(e)))?;
+    posture_scan::scannable(&written)
+        .map_err(|why| CliError::Products(format!("{}: {why}", path.display())))?;
     let scenario = Scenario::load(path).map_err(|e| CliError::Scenario(Box::new(e)))?;
     let spec = posture_scan::ScanSpec {
         samples,

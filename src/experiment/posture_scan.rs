@@ -79,6 +79,12 @@ impl ScanSample {
     }
 }
 
+/// Whether `land scan` can scan `spec` (its `initial` a `Drop`), or why
+/// not: checked before the scenario is validated and its work done.
+pub fn scannable(spec: &ScenarioSpec) -> Result<(), &'static str> {
+    drop_posture(spec).map(|_| ())
+}
+
 /// The scenario's `Drop` posture and inclination, or why it has none.
 fn drop_posture(spec: &ScenarioSpec) -> Result<(BTreeMap<String, f64>, f64), &'static str> {
     match &spec.initial {

@@ -93,13 +93,7 @@ impl Scenario {
 
     /// Reads, parses and validates a scenario file against the compiled models.
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
-            file: file.clone(),
-            position: None,
-            field: String::new(),
-            message: format!("cannot read the file: {e}"),
-        })?;
+        let (file, text) = read(path)?;
         let name = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
@@ -131,6 +125,14 @@ impl Scenario {
         validate(spec, name, base, known).map_err(|(path, message)| (path_string(&path), message))
     }
 
+    /// Reads and parses a scenario file without validating it (so without
+    /// solving its pre-landing): for a command that needs one kind of
+    /// scenario and says so before any work.
+    pub fn read_spec(path: &Path) -> Result<ScenarioSpec, ScenarioError> {
+        let (file, text) = read(path)?;
+        parse_spec(&text, &file)
+    }
+
     /// Parses scenario text; `file` names it in errors and `base` is the
     /// directory relative file names (command tables) are read from.
     pub fn parse(
@@ -139,20 +141,7 @@ impl Scenario {
         name: &str,
         base: &Path,
     ) -> Result<Scenario, ScenarioError> {
-        let options = ron::Options::default()
-            .with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
-        let spec: ScenarioSpec = options.from_str(text).map_err(|e| {
-            let position = Position {
-                line: e.span.start.line,
-                column: e.span.start.col,
-            };
-            ScenarioError {
-                file: file.to_string(),
-                position: Some(position),
-                field: SpanTree::scan(text).path_at(position),
-                message: e.code.to_string(),
-            }
-        })?;
+        let spec = parse_spec(text, file)?;
         validate(spec, name, base, None).map_err(|(path, message)| ScenarioError {
             file: file.to_string(),
             position: SpanTree::scan(text).locate(&path),
@@ -160,4 +149,34 @@ impl Scenario {
             message,
         })
     }
+}
+
+/// The file's name as errors give it, and its text.
+fn read(path: &Path) -> Result<(String, String), ScenarioError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ScenarioError {
+        file: file.clone(),
+        position: None,
+        field: String::new(),
+        message: format!("cannot read the file: {e}"),
+    })?;
+    Ok((file, text))
+}
+
+/// Scenario text as a spec, not validated; `file` names it in errors.
+fn parse_spec(text: &str, file: &str) -> Result<ScenarioSpec, ScenarioError> {
+    let options =
+        ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME);
+    options.from_str(text).map_err(|e| {
+        let position = Position {
+            line: e.span.start.line,
+            column: e.span.start.col,
+        };
+        ScenarioError {
+            file: file.to_string(),
+            position: Some(position),
+            field: SpanTree::scan(text).path_at(position),
+            message: e.code.to_string(),
+        }
+    })
 }

@@ -232,6 +232,36 @@ fn a_scan_needs_a_drop_and_a_positive_spread() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+    // Refused before it is validated: a `PreLanding` whose height is wrong
+    // is refused for not being a `Drop` (its search would run first).
+    let dir = std::env::temp_dir().join(format!("catland-scan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let wrong = dir.join("wrong_height.ron");
+    let text = std::fs::read_to_string("scenarios/paper_rigid.ron").unwrap();
+    assert!(text.contains("height: 5.0,"));
+    std::fs::write(&wrong, text.replace("height: 5.0,", "height: -1.0,")).unwrap();
+    let out = land(&["scan", "--scenario", wrong.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("wrong_height.ron") && err.contains("`Drop`"),
+        "{err}"
+    );
+    let out = land(&[
+        "scan",
+        "--scenario",
+        wrong
+            .to_str()
+            .unwrap()
+            .replace("wrong_height", "missing")
+            .as_str(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("missing.ron"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
     let out = land(&[
         "scan",
         "--scenario",
