@@ -12,7 +12,9 @@ use crate::control::semiflat::{
 };
 use crate::dynamics::in_joint::{InJointError, InJointImpulses, from_body_jumps, with_rotors};
 use crate::model::{Model, ModelInfo};
-use crate::plan::prelanding::{PreLandingError, PreLandingResult, PreLandingSpec, optimise};
+use crate::plan::prelanding::{
+    PreLandingError, PreLandingResult, PreLandingSpec, optimise_landing,
+};
 use crate::sim::record::{Observer, Summary};
 use crate::sim::simulate::{SimConfig, SimError, simulate};
 
@@ -76,16 +78,27 @@ pub trait DynModel: Send + Sync {
     }
     /// The pre-landing optimisation (paper Eq. 7, or the posture search)
     /// for this model; the posture search simulates a short horizon on
-    /// `surface` with `config`.
+    /// `surface` with `config`, and its robustness stage runs the
+    /// landing's own semi-flat controller (`landing`) when there is one.
     fn prelanding(
         &self,
         spec: &PreLandingSpec,
         surface: Option<&dyn Surface>,
         config: &SimConfig,
+        landing: Option<&LandingController>,
     ) -> Result<PreLandingResult, PreLandingError> {
-        let _ = (spec, surface, config);
+        let _ = (spec, surface, config, landing);
         Err(PreLandingError::Unsupported(self.name()))
     }
+}
+
+/// The semi-flat controller a landing runs, as the pre-landing search's
+/// robustness stage rebuilds it for each of its trial runs.
+#[derive(Clone, Debug)]
+pub struct LandingController {
+    pub phases: Vec<PhaseSpec>,
+    pub ground: PlannedGround,
+    pub config: SemiFlatConfig,
 }
 
 /// Wraps a generated `Model<N>` as a [`DynModel`].
@@ -203,8 +216,20 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
         spec: &PreLandingSpec,
         surface: Option<&dyn Surface>,
         config: &SimConfig,
+        landing: Option<&LandingController>,
     ) -> Result<PreLandingResult, PreLandingError> {
-        optimise(&self.0, spec, surface, config)
+        let make = landing.map(|l| {
+            move || -> Box<dyn Controller> {
+                Box::new(
+                    SemiFlatController::new(self.0.clone(), &l.phases, l.ground, l.config)
+                        .expect("the scenario built this controller once already"),
+                )
+            }
+        });
+        let make = make
+            .as_ref()
+            .map(|f| f as &(dyn Fn() -> Box<dyn Controller> + Sync));
+        optimise_landing(&self.0, spec, surface, config, make)
     }
 }
 

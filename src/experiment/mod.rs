@@ -557,6 +557,59 @@ pub fn limits_text(l: &Landing) -> String {
     s
 }
 
+/// What the posture search's robustness stage found, when it ran
+/// (`robustness` in the search spec).
+pub fn robustness_text(l: &Landing) -> Option<String> {
+    let r = l
+        .scenario
+        .prelanding
+        .as_ref()?
+        .search
+        .as_ref()?
+        .robustness
+        .as_ref()?;
+    let errors = r
+        .inclination_errors
+        .iter()
+        .map(|e| {
+            if *e == 0.0 {
+                "0°".to_string()
+            } else {
+                format!("{:+.0}°", e.to_degrees())
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(", ");
+    Some(match (r.robust, r.chosen_rank) {
+        (true, None) => {
+            format!("robust to inclination errors of {errors}: the searched optimum survives each")
+        }
+        (true, Some(rank)) => format!(
+            "robust to inclination errors of {errors}: the {} cheapest of {} postures drawn around the optimum (cost {:.0} against the optimum's {:.0}, which fails: {})",
+            ordinal(rank + 1),
+            r.drawn,
+            r.chosen_cost,
+            r.optimum_cost,
+            r.optimum_failure
+        ),
+        (false, _) => format!(
+            "not robust to inclination errors of {errors}: the optimum fails ({}) and none of the {} cheapest of {} postures drawn around it survives each; the optimum kept",
+            r.optimum_failure, r.checked, r.drawn
+        ),
+    })
+}
+
+fn ordinal(n: usize) -> String {
+    let suffix = match (n % 10, n % 100) {
+        (1, 11) | (2, 12) | (3, 13) => "th",
+        (1, _) => "st",
+        (2, _) => "nd",
+        (3, _) => "rd",
+        _ => "th",
+    };
+    format!("{n}{suffix}")
+}
+
 /// One scenario of [`run_loading`]: built, run into `out/<scenario>/`
 /// and, when it does not land, run from its lower heights.
 fn run_one(load: Load, out: &Path) -> Result<(Landing, Option<(Landing, String)>), ProductError> {
@@ -642,11 +695,16 @@ pub fn run_loading(scenarios: Vec<Load>, out: &Path) -> Result<Experiment, Produ
         if let Some(b) = &bound {
             text += &format!("  bound: {b}\n");
         }
+        let robustness = robustness_text(l);
+        if let Some(r) = &robustness {
+            text += &format!("  touchdown {r}\n");
+        }
         notes.push((
             format!("{} ({})", l.scenario.name, l.surface()),
             format!(
-                "{status}. {limits}.{}",
-                bound.map_or(String::new(), |b| format!(" Bound: {b}."))
+                "{status}. {limits}.{}{}",
+                bound.map_or(String::new(), |b| format!(" Bound: {b}.")),
+                robustness.map_or(String::new(), |r| format!(" Touchdown {r}."))
             ),
         ));
     }

@@ -10,6 +10,7 @@ use catland_runtime::ModelInfo;
 use catland_runtime::contact::{DeformableGround, Friction, RigidGround, Surface};
 use catland_runtime::control::controller::{Controller, HoldPosture, Passive, ReplayTable};
 use catland_runtime::control::semiflat::PlannedGround;
+use catland_runtime::dynamic::LandingController;
 use catland_runtime::model::PointRole;
 use catland_runtime::sim::flow::Stabilization;
 use catland_runtime::sim::outcome::OutcomeSpec;
@@ -115,20 +116,9 @@ pub(super) fn validate(
         positive(path("horizon"), search.horizon)?;
         positive(path("horizon_tolerance"), search.horizon_tolerance)?;
     }
-    let prelanding = match (&spec.initial, known) {
-        (InitialSpec::PreLanding(_), Some(known)) => Some(known),
-        (InitialSpec::PreLanding(p), None) => Some(
-            model
-                .prelanding(p, surface.as_deref(), &config)
-                .map_err(|e| (field("initial"), e.to_string()))?,
-        ),
-        _ => None,
-    };
-    let (q0, qd0) = match &prelanding {
-        Some(r) => (r.optimum.q.clone(), r.optimum.qd_minus.clone()),
-        None => initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?,
-    };
-    let (controller, records) = match &spec.controller {
+    // The controller first: its errors come before the search's work, and
+    // the search's robustness stage runs it.
+    let (controller, records, landing) = match &spec.controller {
         ControllerSpec::SemiFlat { phases, config } => {
             config.check().map_err(|(fields, message)| {
                 let mut path = vec![Step::Field("controller"), Step::Field("config")];
@@ -157,9 +147,27 @@ pub(super) fn validate(
             let (c, r) = model
                 .semiflat_controller(phases, ground, *config)
                 .map_err(|e| (field("controller"), e.to_string()))?;
-            (c, Some(r))
+            let landing = LandingController {
+                phases: phases.clone(),
+                ground,
+                config: *config,
+            };
+            (c, Some(r), Some(landing))
         }
-        other => (controller(other, info, base)?, None),
+        other => (controller(other, info, base)?, None, None),
+    };
+    let prelanding = match (&spec.initial, known) {
+        (InitialSpec::PreLanding(_), Some(known)) => Some(known),
+        (InitialSpec::PreLanding(p), None) => Some(
+            model
+                .prelanding(p, surface.as_deref(), &config, landing.as_ref())
+                .map_err(|e| (field("initial"), e.to_string()))?,
+        ),
+        _ => None,
+    };
+    let (q0, qd0) = match &prelanding {
+        Some(r) => (r.optimum.q.clone(), r.optimum.qd_minus.clone()),
+        None => initial_state(&spec.initial, info, model.as_ref(), surface.as_deref())?,
     };
     Ok(Scenario {
         name: name.to_string(),

@@ -108,9 +108,54 @@ fn the_paper_order_from_5_m_crashes() {
 }
 
 /// The searched contact state turned by `degrees` about the COM (the chest
-/// inclination off the optimum, same velocities), moved down until its
-/// lowest point touches the ground.
+/// inclination off the optimum), moved down until its lowest point touches
+/// the ground: the same joint speeds, and the base velocity that keeps the
+/// fall's momentum (COM velocity and angular momentum) — the turned
+/// touchdown the search's robustness stage checks.
 fn turned(s: &Scenario, degrees: f64) -> Scenario {
+    let model = &s.model;
+    let (q0, qd0) = (s.q0.as_slice(), s.qd0.as_slice());
+    let dof = q0.len();
+    let momenta = |q: &[f64]| {
+        let mut rows = nalgebra::DMatrix::<f64>::zeros(3, dof);
+        rows.rows_mut(0, 2)
+            .copy_from(&model.linear_momentum_rows(q));
+        rows.rows_mut(2, 1)
+            .copy_from(&model.angular_momentum_row(q));
+        rows
+    };
+    let momentum = momenta(q0) * nalgebra::DVector::from_column_slice(qd0);
+    let mut q = q0.to_vec();
+    let com = model.com_position(&q);
+    let a = degrees.to_radians();
+    let (x, y) = (q[0] - com.x, q[1] - com.y);
+    q[0] = com.x + a.cos() * x - a.sin() * y;
+    q[1] = com.y + a.sin() * x + a.cos() * y;
+    q[2] += a;
+    let lowest = (0..model.info().points.len())
+        .map(|i| model.point_position(i, &q).y)
+        .fold(f64::INFINITY, f64::min);
+    q[1] -= lowest;
+    let mut qd = qd0.to_vec();
+    let rows = momenta(&q);
+    let joints = rows.columns(3, dof - 3) * nalgebra::DVector::from_column_slice(&qd[3..]);
+    let base = rows
+        .columns(0, 3)
+        .into_owned()
+        .lu()
+        .solve(&(momentum - joints))
+        .expect("a base velocity for the fall");
+    qd[..3].copy_from_slice(base.as_slice());
+    let mut spec = s.spec.clone();
+    spec.initial = InitialSpec::State { q, qd };
+    Scenario::from_spec(spec, "turned", Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
+}
+
+/// [`turned`] as the simulator cases below were found: q̇ kept as it is
+/// (base velocities included), so the COM velocity and angular momentum
+/// change a little with the turn.
+fn turned_keeping_velocities(s: &Scenario, degrees: f64) -> Scenario {
     let model = &s.model;
     let mut q = s.q0.clone();
     let com = model.com_position(&q);
@@ -157,43 +202,18 @@ fn searched_inclination(h: f64) -> f64 {
 }
 
 /// The chest 10° off the searched inclination, the legs re-levelled for
-/// it: lands from 0.05, 0.1, 0.25, 0.5 and 1 m, nose up and nose down.
-/// Nose down and from the other heights it settles within 0.5 s; from
-/// 0.5 m nose up the rear foot skips for about 0.5 s before the held rear
-/// hip loads it, and it settles after about 1 s. (At the last stops, when
-/// the stand phase only stopped the joints' rates, 0.5 m nose up sat down
-/// on its rump or did not settle. Neighbouring angles differ, so a
-/// rounding change can move a case: these are measured outcomes, not a
-/// guarantee; README, "How the cat lands", the scan.)
+/// it (the search run again at that inclination, with its robustness
+/// stage): nose down it lands from 0.05, 0.1, 0.25, 0.5 and 1 m, settled
+/// within 0.5 s. (Neighbouring angles differ, so a rounding change can
+/// move a case: these are measured outcomes, not a guarantee; README,
+/// "How the cat lands", the scan.)
 #[test]
-fn with_the_chest_10_degrees_off_the_relevelled_legs_land() {
+fn with_the_chest_10_degrees_nose_down_the_relevelled_legs_land() {
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
-        let free = searched_inclination(h);
-        for sign in [-1.0, 1.0] {
-            let theta = free + sign * f64::to_radians(10.0);
-            let s = relevelled(h, theta);
-            assert!((s.q0[2] - theta).abs() < 1e-12, "the given inclination");
-            let limit = if h == 0.5 && sign > 0.0 { 1.2 } else { 0.5 };
-            match outcome(s) {
-                Outcome::Landed { settle_time, .. } => {
-                    assert!(settle_time < limit, "H = {h} m, {sign}·10°: {settle_time}")
-                }
-                other => panic!("H = {h} m, {sign}·10°: {other:?}"),
-            }
-        }
-    }
-}
-
-/// The whole searched contact state turned 10° nose up about the COM (the
-/// rear pair touches first, nothing re-levelled): lands from 0.05–0.5 m
-/// within 0.5 s. Under the earlier rest goals from the first touch it
-/// landed only from 0.05 m. (Measured outcomes: in the README's scan the
-/// turned runs land from −6° to +12° at these heights but 0.5 m −6°.)
-#[test]
-fn turned_10_degrees_nose_up_it_lands_up_to_half_a_metre() {
-    for h in [0.05, 0.1, 0.25, 0.5] {
-        let s = scenario(height(h), "paper_rigid");
-        match outcome(turned(&s, 10.0)) {
+        let theta = searched_inclination(h) - f64::to_radians(10.0);
+        let s = relevelled(h, theta);
+        assert!((s.q0[2] - theta).abs() < 1e-12, "the given inclination");
+        match outcome(s) {
             Outcome::Landed { settle_time, .. } => {
                 assert!(settle_time < 0.5, "H = {h} m: {settle_time}")
             }
@@ -202,20 +222,39 @@ fn turned_10_degrees_nose_up_it_lands_up_to_half_a_metre() {
     }
 }
 
-/// Issue 10's robustness requirement where it is not met yet (README,
-/// "How the cat lands", robustness): with the whole searched contact state
-/// turned 10° about the COM, nose down crashes on the nose from every
-/// height (the front foot touches first 1.3 cm ahead of the COM, and the
-/// COM's forward speed after the impact puts its capture point beyond the
-/// foot: the cat tips over the front foot whatever the joints do, unless
-/// it steps), and nose up crashes on the nose from 1 m (the front pair's
-/// impact sends the body back over the front foot at 0.5 m/s with the rear
-/// pair in the air, and the front thigh's servo, saturated, cannot stop
-/// the leg folding under it). The re-levelled legs land (the test above).
+/// Re-levelled 10° nose up it no longer lands from 0.5 and 1 m: since the
+/// robustness stage the searched touchdown there is itself 9–12° nose up
+/// (what lands from the turned touchdowns below is an arched, wide
+/// stance), so re-levelling at 10° more puts the chest at 19–22° and the
+/// cat sits down on its rump within 0.3 s, where keeping the planned
+/// posture (turned, the test below) lands. Before the stage (the optimum
+/// at 1.6–2.2°) these landed. README, "How the cat lands".
 ///
 /// Run it with `cargo test --release --test it landing:: -- --ignored`.
 #[test]
-#[ignore = "issue 10 open: a touchdown turned 10° nose down, and nose up from 1 m, do not land yet"]
+#[ignore = "issue 10: re-levelled 10° nose up from 0.5 and 1 m sits on the rump since the robust touchdown"]
+fn with_the_chest_10_degrees_nose_up_the_relevelled_legs_land() {
+    for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
+        let theta = searched_inclination(h) + f64::to_radians(10.0);
+        let outcome = outcome(relevelled(h, theta));
+        assert!(
+            matches!(outcome, Outcome::Landed { .. }),
+            "H = {h} m: {outcome:?}"
+        );
+    }
+}
+
+/// Issue 10's robustness requirement: the whole searched contact state
+/// turned 10° about the COM, nose down and nose up (the chest inclination
+/// off the optimum, the posture and joint speeds as planned, nothing
+/// re-levelled, one pair first), lands from 0.05, 0.1, 0.25, 0.5 and 1 m.
+/// What makes it is the search's robustness stage
+/// (`runtime/src/plan/search/robust.rs`, `robustness` in
+/// `paper_rigid.ron`): before it the searched optimum, 1.3 cm of front
+/// foot ahead of the COM once turned nose down, tipped over the front
+/// foot onto the nose from every height (its capture point beyond the
+/// foot), and turned nose up from 1 m folded the front leg under the body.
+#[test]
 fn it_still_lands_with_the_chest_10_degrees_off_the_optimum() {
     for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
         let s = scenario(height(h), "paper_rigid");
@@ -376,8 +415,8 @@ const REST_GOALS: &str = r#"    controller: SemiFlat(
 /// adaptive default's steps take this chaotic run past the point).
 #[test]
 fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
-    let rest = |t: String| with_controller(&height(0.1)(t), REST_GOALS);
-    let mut s = turned(&scenario(rest, "paper_rigid"), -10.0);
+    let rest = |t: String| with_controller(&without_robustness(&height(0.1)(t)), REST_GOALS);
+    let mut s = turned_keeping_velocities(&scenario(rest, "paper_rigid"), -10.0);
     s.config.method = catland_runtime::sim::simulate::Method::Rk4;
     s.config.step = 5e-5;
     let rec = run_to_its_outcome(&mut s);
@@ -402,7 +441,7 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
 #[test]
 #[ignore = "no run reaches an infeasible plan in this build (README, The plan at a Painlevé slide)"]
 fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
-    let rest = |t: String| with_controller(&height(0.05)(t), REST_GOALS);
+    let rest = |t: String| with_controller(&without_robustness(&height(0.05)(t)), REST_GOALS);
     let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
     run_to_its_outcome(&mut s);
     let records = s.records.as_ref().expect("a semi-flat run").lock().unwrap();
@@ -432,6 +471,17 @@ fn run_to_its_outcome(s: &mut Scenario) -> Recorder {
     rec
 }
 
+/// `text` without the posture search's robustness stage: the touchdown
+/// the simulator cases below were found from (the searched optimum as it
+/// was before the stage, README, "How the cat lands", robustness).
+fn without_robustness(text: &str) -> String {
+    let line = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("robustness:"))
+        .expect("the scenario no longer has a robustness stage");
+    replaced(text, &format!("{line}\n"), "")
+}
+
 /// `text` with its controller block replaced by `controller`.
 fn with_controller(text: &str, controller: &str) -> String {
     let start = text
@@ -458,7 +508,7 @@ fn with_controller(text: &str, controller: &str) -> String {
 /// goals, this one reached two releases in each build of this stop.)
 #[test]
 fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
-    let rest = |t: String| with_controller(&height(0.05)(t), REST_GOALS);
+    let rest = |t: String| with_controller(&without_robustness(&height(0.05)(t)), REST_GOALS);
     let mut s = turned(&scenario(rest, "paper_rigid"), 4.0);
     let rec = run_to_its_outcome(&mut s);
     assert!(

@@ -217,3 +217,99 @@ fn a_levelling_joint_puts_both_feet_down_at_a_given_inclination() {
         Ok(_) => panic!("an unknown levelling joint is an error"),
     }
 }
+
+/// The shipped scenario (`scenarios/paper_rigid.ron`, with its
+/// robustness stage) from fall height `h`, as `land sweep` sets it.
+fn shipped(h: f64) -> catland::scenario::Scenario {
+    use catland::scenario::Scenario;
+    use std::path::Path;
+    let s =
+        Scenario::load(Path::new("scenarios/paper_rigid.ron")).unwrap_or_else(|e| panic!("{e}"));
+    let spec = catland::experiment::sweep::at_height(&s.spec, h, cat7::INFO.gravity);
+    Scenario::from_spec(spec, "paper_rigid", Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
+}
+
+/// `spec` with its posture search's robustness stage removed.
+fn without_robustness(spec: &catland::scenario::ScenarioSpec) -> catland::scenario::Scenario {
+    let mut spec = spec.clone();
+    if let catland::scenario::InitialSpec::PreLanding(p) = &mut spec.initial
+        && let Search::Posture(search) = &mut p.search
+    {
+        search.robustness = None;
+    } else {
+        panic!("a posture search");
+    }
+    catland::scenario::Scenario::from_spec(spec, "x", std::path::Path::new("scenarios"))
+        .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
+}
+
+/// From 1 m the searched optimum does not land when turned 10° nose down;
+/// the robustness stage replaces it with a drawn touchdown that lands
+/// from every turned touchdown (−10°, +10°, −5°, +5°, 0°, each run with
+/// the scenario's controller; `landing::it_still_lands_…` runs them as a
+/// user would). The replacement is another posture, still both feet at
+/// once at the fall's momentum.
+#[test]
+fn a_robust_touchdown_replaces_an_optimum_that_does_not_land_turned() {
+    let s = shipped(1.0);
+    let report = s.prelanding.as_ref().unwrap().search.as_ref().unwrap();
+    let r = report.robustness.as_ref().expect("the stage ran");
+    assert!(r.robust, "{r:?}");
+    let rank = r
+        .chosen_rank
+        .expect("a drawn touchdown replaced the optimum");
+    assert!(
+        rank < r.checked && r.checked <= 100 && r.drawn > 1000,
+        "{r:?}"
+    );
+    assert!(
+        r.optimum_failure.starts_with("turned -10.0°"),
+        "{}",
+        r.optimum_failure
+    );
+    assert_eq!(r.inclination_errors.len(), 5);
+    let optimum = without_robustness(&s.spec);
+    let moved =
+        s.q0.iter()
+            .zip(&optimum.q0)
+            .skip(2)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+    assert!(moved > 1e-3, "the chosen touchdown is another posture");
+    let m = cat7::Model;
+    let (q, qd) = (
+        V8::from_column_slice(s.q0.as_slice()),
+        V8::from_column_slice(s.qd0.as_slice()),
+    );
+    let y = |p: &str| m.point_position(cat7::INFO.point_index(p).unwrap(), &q).y;
+    assert!(y("rear_tip").abs() < 1e-9 && y("front_tip").abs() < 1e-9);
+    let v = m.com_jacobian(&q) * qd;
+    assert!((v.y + (2.0 * 9.81_f64).sqrt()).abs() < 1e-9 && v.x.abs() < 1e-9);
+    assert!((m.angular_momentum_row(&q) * qd)[0].abs() < 1e-9);
+}
+
+/// From 5 m no drawn touchdown survives (the impact leaves the joints too
+/// fast); the stage keeps the optimum, the same as without the stage, and
+/// says why.
+#[test]
+fn without_a_robust_touchdown_the_optimum_stays() {
+    let with = shipped(5.0);
+    let r = with.prelanding.as_ref().unwrap().search.as_ref().unwrap();
+    let robustness = r.robustness.as_ref().expect("the stage ran");
+    assert!(!robustness.robust && robustness.chosen_rank.is_none());
+    assert_eq!(robustness.checked, 100, "every check spent");
+    assert!(!robustness.optimum_failure.is_empty());
+    let without = without_robustness(&with.spec);
+    assert_eq!(with.q0, without.q0);
+    assert_eq!(with.qd0, without.qd0);
+    assert!(
+        without
+            .prelanding
+            .unwrap()
+            .search
+            .unwrap()
+            .robustness
+            .is_none()
+    );
+}

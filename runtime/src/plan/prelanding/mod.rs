@@ -100,7 +100,7 @@ pub mod spec;
 pub use crate::numerics::priority::priority_solve;
 pub use crate::numerics::{Angle, Axis};
 pub use eq7::solve_contact;
-pub use optimise::optimise;
+pub use optimise::{optimise, optimise_landing};
 pub use resolve::contact_configuration;
 pub use result::{
     ClampedJoint, ContactSolution, CostTerms, CurvePoint, JointImpulseSummary, PostureReport,

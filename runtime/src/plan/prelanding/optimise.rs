@@ -16,7 +16,7 @@ use crate::plan::prelanding::{
     ContactSolution, CostTerms, CurvePoint, PostureReport, PreLandingError, PreLandingResult,
     PreLandingSpec, Search,
 };
-use crate::plan::search::{self, Fall, Levelling, PostureSearch};
+use crate::plan::search::{self, Fall, LandingControllerFactory, Levelling, PostureSearch};
 use crate::sim::simulate::SimConfig;
 
 /// The 1-D search over the inclination: grid scan, then golden-section
@@ -27,9 +27,22 @@ pub fn optimise<M: Model<N>, const N: usize>(
     surface: Option<&dyn Surface>,
     config: &SimConfig,
 ) -> Result<PreLandingResult, PreLandingError> {
+    optimise_landing(model, spec, surface, config, None)
+}
+
+/// [`optimise`], the posture search's robustness stage running the
+/// landing's own controller (`landing` builds a fresh one per run; servos
+/// holding the posture without it).
+pub fn optimise_landing<M: Model<N>, const N: usize>(
+    model: &M,
+    spec: &PreLandingSpec,
+    surface: Option<&dyn Surface>,
+    config: &SimConfig,
+    landing: Option<LandingControllerFactory>,
+) -> Result<PreLandingResult, PreLandingError> {
     let r = resolve(model.info(), spec)?;
     if let Search::Posture(search) = &spec.search {
-        return posture(model, spec, search, &r, surface, config);
+        return posture(model, spec, search, &r, surface, config, landing);
     }
     let (lo, hi) = (
         spec.inclination_range.0.radians(),
@@ -95,6 +108,7 @@ fn posture<M: Model<N>, const N: usize>(
     r: &Resolved,
     surface: Option<&dyn Surface>,
     config: &SimConfig,
+    landing: Option<LandingControllerFactory>,
 ) -> Result<PreLandingResult, PreLandingError> {
     let info = model.info();
     let (lo, hi) = (
@@ -119,7 +133,7 @@ fn posture<M: Model<N>, const N: usize>(
         restitution: (e_t, e_n),
         friction: surface.map_or(Friction::NoSlip, |s| s.friction()),
     };
-    let found = search::search(model, search, fall, &starts, surface, config)?;
+    let found = search::search_landing(model, search, fall, &starts, surface, config, landing)?;
     let c = &found.best;
     let q = SVector::<f64, N>::from_column_slice(&c.q);
     let (qd_minus, qd_plus) = (
@@ -185,6 +199,7 @@ fn posture<M: Model<N>, const N: usize>(
             evaluations: found.evaluations,
             simulations: found.simulations,
             history: found.history,
+            robustness: found.robustness,
         }),
     })
 }

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::plan::search::TouchdownOrder;
+use crate::plan::search::{RobustnessReport, TouchdownOrder};
 
 /// One goal after the solve.
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -120,4 +120,6 @@ pub struct PostureReport {
     pub simulations: usize,
     /// Cost after each accepted move.
     pub history: Vec<f64>,
+    /// The robustness stage's findings (`robustness` in the search spec).
+    pub robustness: Option<RobustnessReport>,
 }

@@ -121,7 +121,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
 
     /// Joint speeds, then the base from the fall's momentum: A q̇ = m v,
     /// a q̇ = 0 (3 rows in the base velocities).
-    fn fall_velocity(&self, x: &Point, q: &SVector<f64, N>) -> Option<SVector<f64, N>> {
+    pub(super) fn fall_velocity(&self, x: &Point, q: &SVector<f64, N>) -> Option<SVector<f64, N>> {
         let model = self.model;
         let info = model.info();
         let mut qd = SVector::<f64, N>::zeros();

@@ -162,6 +162,24 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         (gap.abs() < 1e-10).then_some(())
     }
 
+    /// The run's configuration for a horizon check of `horizon` s: the
+    /// spec's horizon method, tolerance and error norm.
+    pub(super) fn horizon_config(&self, horizon: f64) -> SimConfig {
+        let (method, step) = match self.spec.horizon_method {
+            Some(m) if m != self.config.method => (m, m.default_step()),
+            _ => (self.config.method, self.config.step),
+        };
+        SimConfig {
+            duration: horizon,
+            output_interval: horizon,
+            method,
+            step,
+            tolerance: self.spec.horizon_tolerance,
+            error_norm: self.spec.horizon_error_norm,
+            ..self.config.clone()
+        }
+    }
+
     /// The candidate with the horizon simulated: infeasible if a protected
     /// point reaches the ground (or the run fails) within the horizon.
     pub(super) fn feasible(&mut self, mut c: Candidate) -> Candidate {
@@ -169,37 +187,39 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             return c;
         }
         self.simulations += 1;
-        let (method, step) = match self.spec.horizon_method {
-            Some(m) if m != self.config.method => (m, m.default_step()),
-            _ => (self.config.method, self.config.step),
-        };
-        let config = SimConfig {
-            duration: self.spec.horizon,
-            output_interval: self.spec.horizon,
-            method,
-            step,
-            tolerance: self.spec.horizon_tolerance,
-            error_norm: self.spec.horizon_error_norm,
-            ..self.config.clone()
-        };
-        let q = SVector::<f64, N>::from_column_slice(&c.q);
-        let qd = SVector::<f64, N>::from_column_slice(&c.qd_minus);
+        let (q, qd) = (
+            SVector::<f64, N>::from_column_slice(&c.q),
+            SVector::<f64, N>::from_column_slice(&c.qd_minus),
+        );
+        if let Some(e) = self.hold(&q, &qd, self.spec.horizon) {
+            c.infeasible
+                .push(format!("within {} s of the impact: {e}", self.spec.horizon));
+        }
+        c
+    }
+
+    /// Why the run from (q, q̇) for `horizon` with the servos holding the
+    /// posture fails (a protected point on the ground, or the run's own
+    /// failure); `None` when it does not.
+    pub(super) fn hold(
+        &mut self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        horizon: f64,
+    ) -> Option<String> {
+        let config = self.horizon_config(horizon);
         let mut hold = HoldPosture {
             joints: self.model.info().joints.len(),
         };
         let (_, error) = simulate(
             self.model,
-            &q,
-            &qd,
+            q,
+            qd,
             &config,
             self.surface,
             &mut hold,
             &mut Discard,
         );
-        if let Some(e) = error {
-            c.infeasible
-                .push(format!("within {} s of the impact: {e}", self.spec.horizon));
-        }
-        c
+        error.map(|e| e.to_string())
     }
 }

@@ -32,6 +32,15 @@
 
 mod candidate;
 mod compass;
+mod robust;
+
+pub use robust::{Robustness, RobustnessReport};
+
+use crate::control::controller::Controller;
+
+/// Builds a fresh copy of the controller the landing runs (the robustness
+/// stage's trial runs; each needs its own state).
+pub type LandingControllerFactory<'a> = &'a (dyn Fn() -> Box<dyn Controller> + Sync);
 
 use serde::{Deserialize, Serialize};
 
@@ -182,6 +191,10 @@ pub struct PostureSearch {
     /// Candidates evaluated at most, per start.
     #[serde(default = "default_evaluations")]
     pub max_evaluations: usize,
+    /// The inclination errors the touchdown must survive (ours;
+    /// [`Robustness`]); `None`: the optimum as found.
+    #[serde(default)]
+    pub robustness: Option<Robustness>,
 }
 
 fn yes() -> bool {
@@ -233,6 +246,7 @@ impl Default for PostureSearch {
             last_step: default_last_step(),
             speed_step: default_speed_step(),
             max_evaluations: default_evaluations(),
+            robustness: None,
         }
     }
 }
@@ -276,8 +290,11 @@ pub struct SearchResult {
     pub best: Candidate,
     pub evaluations: usize,
     pub simulations: usize,
-    /// Cost of the winning descent's start and of each move it accepted.
+    /// Cost of the winning descent's start and of each move it accepted
+    /// (and the robust touchdown's, when one replaced the optimum).
     pub history: Vec<f64>,
+    /// What the robustness stage found, when the spec asks for one.
+    pub robustness: Option<RobustnessReport>,
 }
 
 /// Why the search found nothing.
@@ -330,6 +347,9 @@ struct Searcher<'a, M, const N: usize> {
     simulations: usize,
     /// Whether moves must pass the horizon simulation.
     check_horizon: bool,
+    /// The landing's controller, for the robustness stage's runs (servos
+    /// holding the posture without one).
+    landing: Option<LandingControllerFactory<'a>>,
     /// The spec's posture (joint angles) the posture term measures from.
     reference: Vec<f64>,
 }
@@ -425,6 +445,20 @@ pub fn search<M: Model<N>, const N: usize>(
     surface: Option<&dyn Surface>,
     config: &SimConfig,
 ) -> Result<SearchResult, SearchError> {
+    search_landing(model, spec, fall, starts, surface, config, None)
+}
+
+/// [`search`], the robustness stage's runs driven by the landing's own
+/// controller (`landing`), servos holding the posture without it.
+pub fn search_landing<M: Model<N>, const N: usize>(
+    model: &M,
+    spec: &PostureSearch,
+    fall: Fall,
+    starts: &[(f64, Vec<f64>)],
+    surface: Option<&dyn Surface>,
+    config: &SimConfig,
+    landing: Option<LandingControllerFactory>,
+) -> Result<SearchResult, SearchError> {
     let info = model.info();
     let tips: Vec<usize> = (0..info.points.len())
         .filter(|&i| info.points[i].role == PointRole::Tip)
@@ -475,13 +509,29 @@ pub fn search<M: Model<N>, const N: usize>(
         evaluations: 0,
         simulations: 0,
         check_horizon: true,
+        landing,
         reference: starts.first().map(|s| s.1.clone()).unwrap_or_default(),
     };
     let mut best: Option<Best> = None;
     let mut reasons = Vec::new();
+    // The levelling of the pass the best came from.
+    let mut best_pass = passes[0];
     for &pass in &passes {
         s.levelling = pass;
+        let before = best.as_ref().map(|b| b.1.cost);
         s.descend_from(starts, true, &mut best, &mut reasons);
+        if best.as_ref().map(|b| b.1.cost) != before {
+            best_pass = pass;
+        }
+    }
+    let mut robustness = None;
+    if let Some(r) = &spec.robustness
+        && let Some(b) = best.take()
+    {
+        s.levelling = best_pass;
+        let (b, report) = s.robust(b, r);
+        best = Some(b);
+        robustness = Some(report);
     }
     if best.is_none() {
         // Nothing survives the horizon (a fall no posture lands, e.g. on
@@ -505,5 +555,6 @@ pub fn search<M: Model<N>, const N: usize>(
         evaluations: s.evaluations,
         simulations: s.simulations,
         history,
+        robustness,
     })
 }
