@@ -593,7 +593,7 @@ pub fn robustness_text(l: &Landing) -> Option<String> {
             r.optimum_failure
         ),
         (false, _) => format!(
-            "not robust to inclination errors of {errors}: the optimum fails ({}) and none of the {} cheapest of {} postures drawn around it survives each; the optimum kept",
+            "not robust to inclination errors of {errors}: the optimum fails ({}) and no touchdown among the {} cheapest of {} postures drawn around it lands from each; the optimum kept",
             r.optimum_failure, r.checked, r.drawn
         ),
     })
