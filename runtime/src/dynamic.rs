@@ -218,11 +218,17 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
         config: &SimConfig,
         landing: Option<&LandingController>,
     ) -> Result<PreLandingResult, PreLandingError> {
+        if let Some(l) = landing {
+            // Built once here so that a bad controller is an error, not a
+            // panic in a trial: every later build has the same inputs.
+            SemiFlatController::new(self.0.clone(), &l.phases, l.ground, l.config)
+                .map_err(|e| PreLandingError::Parameter("controller", e.to_string()))?;
+        }
         let make = landing.map(|l| {
             move || -> Box<dyn Controller> {
                 Box::new(
                     SemiFlatController::new(self.0.clone(), &l.phases, l.ground, l.config)
-                        .expect("the scenario built this controller once already"),
+                        .expect("the same inputs built one above"),
                 )
             }
         });

@@ -115,6 +115,41 @@ pub(super) fn validate(
         };
         positive(path("horizon"), search.horizon)?;
         positive(path("horizon_tolerance"), search.horizon_tolerance)?;
+        if let Some(r) = &search.robustness {
+            let path = |f: &'static str| {
+                vec![
+                    Step::Field("initial"),
+                    Step::Field("search"),
+                    Step::Field("robustness"),
+                    Step::Field(f),
+                ]
+            };
+            positive(path("horizon"), r.horizon)?;
+            if let Some(screen) = r.screen {
+                positive(path("screen"), screen)?;
+            }
+            let spread = positive(path("spread"), r.spread.radians())?;
+            if spread > std::f64::consts::PI {
+                return Err((
+                    path("spread"),
+                    format!(
+                        "expected an angle in (0°, 180°], found {}°",
+                        spread.to_degrees()
+                    ),
+                ));
+            }
+            if r.inclination_errors.is_empty() {
+                return Err((
+                    path("inclination_errors"),
+                    "expected at least one inclination error (0° checks the plan itself)".into(),
+                ));
+            }
+            for (i, e) in r.inclination_errors.iter().enumerate() {
+                let mut at = path("inclination_errors");
+                at.push(Step::Index(i));
+                finite(at, e.radians())?;
+            }
+        }
     }
     // The controller first: its errors come before the search's work, and
     // the search's robustness stage runs it.

@@ -442,7 +442,7 @@ fn a_sliding_foot_that_jams_sticks_and_the_run_goes_on() {
 #[ignore = "no run reaches an infeasible plan in this build (README, The plan at a Painlevé slide)"]
 fn a_plan_with_a_painleve_slide_treats_it_as_stuck() {
     let rest = |t: String| with_controller(&without_robustness(&height(0.05)(t)), REST_GOALS);
-    let mut s = turned(&scenario(rest, "paper_rigid"), 2.0);
+    let mut s = turned_keeping_velocities(&scenario(rest, "paper_rigid"), 2.0);
     run_to_its_outcome(&mut s);
     let records = s.records.as_ref().expect("a semi-flat run").lock().unwrap();
     let replanned = records
@@ -509,7 +509,7 @@ fn with_controller(text: &str, controller: &str) -> String {
 #[test]
 fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
     let rest = |t: String| with_controller(&without_robustness(&height(0.05)(t)), REST_GOALS);
-    let mut s = turned(&scenario(rest, "paper_rigid"), 4.0);
+    let mut s = turned_keeping_velocities(&scenario(rest, "paper_rigid"), 4.0);
     let rec = run_to_its_outcome(&mut s);
     assert!(
         rec.events.iter().any(|e| e.kind == "painleve_release"),
@@ -530,8 +530,8 @@ fn a_painleve_case_no_round_resolves_is_released_into_its_impact() {
 #[test]
 fn a_grazing_liftoff_of_a_sliding_tip_does_not_chatter() {
     for (h, degrees) in [(0.1, 6.0), (0.25, -1.0), (1.0, -9.0)] {
-        let rest = |t: String| with_controller(&height(h)(t), REST_GOALS);
-        let mut s = turned(&scenario(rest, "paper_rigid"), degrees);
+        let rest = |t: String| with_controller(&without_robustness(&height(h)(t)), REST_GOALS);
+        let mut s = turned_keeping_velocities(&scenario(rest, "paper_rigid"), degrees);
         let rec = run_to_its_outcome(&mut s);
         assert!(!rec.events.is_empty(), "H = {h} m, {degrees}°");
     }

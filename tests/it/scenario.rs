@@ -121,6 +121,20 @@ fn bad_scenarios_say_where_and_what() {
         ),
         (
             GOOD.replace(
+                "initial: Drop(clearance: 0.05, posture: {\"qw\": Deg(0.0), \"qft\": Deg(0.0), \"qfs\": Deg(0.0), \"qbt\": Deg(0.0), \"qbs\": Deg(0.0)})",
+                "initial: PreLanding((posture: {}, height: 1.0, inclination_range: (Deg(-40.0), Deg(40.0)), search: Posture((robustness: Some((inclination_errors: [Deg(10.0)], screen: Some(-0.5)))))))",
+            ),
+            "`initial.search.robustness.screen`: expected a positive number, found -0.5",
+        ),
+        (
+            GOOD.replace(
+                "initial: Drop(clearance: 0.05, posture: {\"qw\": Deg(0.0), \"qft\": Deg(0.0), \"qfs\": Deg(0.0), \"qbt\": Deg(0.0), \"qbs\": Deg(0.0)})",
+                "initial: PreLanding((posture: {}, height: 1.0, inclination_range: (Deg(-40.0), Deg(40.0)), search: Posture((robustness: Some((inclination_errors: []))))))",
+            ),
+            "`initial.search.robustness.inclination_errors`: expected at least one inclination error",
+        ),
+        (
+            GOOD.replace(
                 "controller: Hold",
                 "controller: SemiFlat(phases: [(name: \"a\", goals: [(when: Contacts(closed: [\"nose\"]), \
                  quantity: Joint(joint: \"qw\"), target: 0.0, law: Rate())])])",

@@ -293,7 +293,9 @@ pub struct SearchResult {
     /// Cost of the winning descent's start and of each move it accepted
     /// (and the robust touchdown's, when one replaced the optimum).
     pub history: Vec<f64>,
-    /// What the robustness stage found, when the spec asks for one.
+    /// What the robustness stage found, when the spec asks for one and a
+    /// feasible optimum was found (a search that falls back to the best
+    /// infeasible posture runs no stage).
     pub robustness: Option<RobustnessReport>,
 }
 
@@ -518,9 +520,9 @@ pub fn search_landing<M: Model<N>, const N: usize>(
     let mut best_pass = passes[0];
     for &pass in &passes {
         s.levelling = pass;
-        let before = best.as_ref().map(|b| b.1.cost);
+        let before = best.as_ref().map(|b| b.1.cost.to_bits());
         s.descend_from(starts, true, &mut best, &mut reasons);
-        if best.as_ref().map(|b| b.1.cost) != before {
+        if best.as_ref().map(|b| b.1.cost.to_bits()) != before {
             best_pass = pass;
         }
     }

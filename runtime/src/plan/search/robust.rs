@@ -5,12 +5,12 @@
 //! momentum (COM velocity and zero angular momentum), the body tilted as a
 //! misjudged inclination would tilt it, one pair of feet touching first.
 //!
-//! A turned touchdown is a trial run of `horizon` s with the run's own
-//! integrator settings: with the landing's controller (the scenario's
-//! semi-flat controller, rebuilt for each trial) it must land — settle on
+//! A turned touchdown is a trial run of `horizon` s: with the landing's
+//! controller (the scenario's semi-flat controller, rebuilt for each
+//! trial, and the run's own integrator settings) it must land — settle on
 //! its feet by the run's outcome criterion — within the horizon; without
-//! one, with the servos holding the posture, no protected point may reach
-//! the ground in it. (Servos holding alone predict the controlled landing
+//! one, with the servos holding the posture (at the search horizon's
+//! integrator settings), no protected point may reach the ground in it. (Servos holding alone predict the controlled landing
 //! poorly: over 0.5 s they pass touchdowns that then crash, over 1.5 s
 //! they fail low falls that land; README, "How the cat lands".)
 //!
@@ -46,8 +46,9 @@ use crate::sim::simulate::{SimConfig, simulate};
 pub struct Robustness {
     /// The inclination errors the touchdown must survive, each a turn of
     /// the whole touchdown state about its COM (positive nose up; 0 runs
-    /// the plan itself over the longer horizon), checked in this order: a
-    /// failure ends a check, so the likeliest failure goes first.
+    /// the plan itself over the longer horizon). A check screens every
+    /// error first, then tries each with the controller, in this order; a
+    /// failure ends it, so the likeliest failure goes first.
     pub inclination_errors: Vec<Angle>,
     /// How long each trial runs, s: it must land within it (with the
     /// landing's controller; without one, no protected point may reach
@@ -61,13 +62,14 @@ pub struct Robustness {
     /// through 163 of the 166 turned touchdowns that land (README).
     #[serde(default = "default_screen")]
     pub screen: Option<f64>,
-    /// Postures drawn around the optimum when it is not robust.
+    /// Postures drawn around the optimum when it is not robust (0: only
+    /// the optimum is checked).
     #[serde(default = "default_samples")]
     pub samples: usize,
     /// The drawn postures checked at most, cheapest first: where a robust
     /// touchdown exists it is found among the cheap ones (cat7 from
-    /// 0.05–1 m: ranks 3–42 of 1 500 draws, README), and where none does
-    /// (above 1 m) every check is spent.
+    /// 0.05–1 m: the 2nd–39th of 1 500 draws, README), and where none
+    /// does (above 1 m) every check is spent.
     #[serde(default = "default_checks")]
     pub checks: usize,
     /// Largest change of a joint angle in a draw.
@@ -103,8 +105,9 @@ pub struct RobustnessReport {
     pub robust: bool,
     /// Why the search's optimum did not (empty when it did).
     pub optimum_failure: String,
-    /// Postures drawn (those that can touch with their feet), and how many
-    /// of them were checked (cheapest first).
+    /// Postures drawn that are feasible at contact (their feet can touch
+    /// and nothing else does), and how many of them were checked, cheapest
+    /// first, in whole batches of eight (so up to seven past the chosen).
     pub drawn: usize,
     pub checked: usize,
     /// The chosen draw's rank by cost among the drawn (0 = cheapest);
@@ -298,7 +301,12 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         (0..robustness.samples)
             .map(|_| {
                 let mut p = x.clone();
+                let levelled = self.levelling.map(|(j, _)| j);
                 for (j, joint) in info.joints.iter().enumerate() {
+                    if Some(j) == levelled {
+                        // Set by the levelling, not a coordinate.
+                        continue;
+                    }
                     let (lower, upper) = (joint.lower + m, (joint.upper - m).max(joint.lower + m));
                     let a = x.joints[j];
                     let at_stop = (a - lower).abs() < 1e-9 || (a - upper).abs() < 1e-9;
