@@ -107,6 +107,24 @@ fn the_paper_order_from_5_m_crashes() {
     assert!(matches!(outcome, Outcome::Crashed { .. }), "{outcome:?}");
 }
 
+/// The searched contact configuration turned by `degrees` about the COM
+/// and moved down until its lowest point touches the ground.
+fn turned_configuration(s: &Scenario, degrees: f64) -> Vec<f64> {
+    let model = &s.model;
+    let mut q = s.q0.clone();
+    let com = model.com_position(&q);
+    let a = degrees.to_radians();
+    let (x, y) = (q[0] - com.x, q[1] - com.y);
+    q[0] = com.x + a.cos() * x - a.sin() * y;
+    q[1] = com.y + a.sin() * x + a.cos() * y;
+    q[2] += a;
+    let lowest = (0..model.info().points.len())
+        .map(|i| model.point_position(i, &q).y)
+        .fold(f64::INFINITY, f64::min);
+    q[1] -= lowest;
+    q
+}
+
 /// The searched contact state turned by `degrees` about the COM (the chest
 /// inclination off the optimum), moved down until its lowest point touches
 /// the ground: the same joint speeds, and the base velocity that keeps the
@@ -125,17 +143,7 @@ fn turned(s: &Scenario, degrees: f64) -> Scenario {
         rows
     };
     let momentum = momenta(q0) * nalgebra::DVector::from_column_slice(qd0);
-    let mut q = q0.to_vec();
-    let com = model.com_position(&q);
-    let a = degrees.to_radians();
-    let (x, y) = (q[0] - com.x, q[1] - com.y);
-    q[0] = com.x + a.cos() * x - a.sin() * y;
-    q[1] = com.y + a.sin() * x + a.cos() * y;
-    q[2] += a;
-    let lowest = (0..model.info().points.len())
-        .map(|i| model.point_position(i, &q).y)
-        .fold(f64::INFINITY, f64::min);
-    q[1] -= lowest;
+    let q = turned_configuration(s, degrees);
     let mut qd = qd0.to_vec();
     let rows = momenta(&q);
     let joints = rows.columns(3, dof - 3) * nalgebra::DVector::from_column_slice(&qd[3..]);
@@ -156,18 +164,7 @@ fn turned(s: &Scenario, degrees: f64) -> Scenario {
 /// (base velocities included), so the COM velocity and angular momentum
 /// change a little with the turn.
 fn turned_keeping_velocities(s: &Scenario, degrees: f64) -> Scenario {
-    let model = &s.model;
-    let mut q = s.q0.clone();
-    let com = model.com_position(&q);
-    let a = degrees.to_radians();
-    let (x, y) = (q[0] - com.x, q[1] - com.y);
-    q[0] = com.x + a.cos() * x - a.sin() * y;
-    q[1] = com.y + a.sin() * x + a.cos() * y;
-    q[2] += a;
-    let lowest = (0..model.info().points.len())
-        .map(|i| model.point_position(i, &q).y)
-        .fold(f64::INFINITY, f64::min);
-    q[1] -= lowest;
+    let q = turned_configuration(s, degrees);
     let mut spec = s.spec.clone();
     spec.initial = InitialSpec::State {
         q,
