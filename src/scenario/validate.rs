@@ -128,6 +128,9 @@ pub(super) fn validate(
             if let Some(screen) = r.screen {
                 positive(path("screen"), screen)?;
             }
+            if let Some(window) = r.settled_for {
+                positive(path("settled_for"), window)?;
+            }
             let spread = positive(path("spread"), r.spread.radians())?;
             if spread > std::f64::consts::PI {
                 return Err((
@@ -524,6 +527,7 @@ fn sim_config(
         },
         outcome: outcome_spec(&spec.outcome, info, &tips)?,
         tips,
+        stop_when_settled: None,
         max_events: limits.max_events,
         chatter_events: limits.chatter_events,
         chatter_window: positive(sub("limits", "chatter_window"), limits.chatter_window)?,

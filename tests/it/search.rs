@@ -289,6 +289,36 @@ fn a_robust_touchdown_replaces_an_optimum_that_does_not_land_turned() {
     assert!((m.angular_momentum_row(&q) * qd)[0].abs() < 1e-9);
 }
 
+/// The robustness stage checks its draws on every core, each taking the
+/// cheapest not yet taken and giving up once a cheaper one is robust: the
+/// choice, and what the report and the search's counts say, are those of
+/// one thread checking in cost order (from 1 m the 4th draw is chosen, so
+/// dearer draws are under way and abandoned when it is found).
+#[test]
+fn the_robust_touchdown_does_not_depend_on_the_thread_count() {
+    let search = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a pool");
+        let s = pool.install(|| shipped(1.0));
+        let r = s.prelanding.as_ref().unwrap().search.clone().unwrap();
+        (s.q0.clone(), s.qd0.clone(), r)
+    };
+    let (q1, qd1, one) = search(1);
+    let (q3, qd3, three) = search(3);
+    let r = one.robustness.as_ref().expect("the stage ran");
+    let rank = r.chosen_rank.expect("a drawn touchdown");
+    assert!(rank > 0, "a draw cheaper than the chosen one was checked");
+    assert_eq!(r.checked, rank + 1, "the draws up to the chosen one");
+    assert_eq!(one.robustness, three.robustness);
+    assert_eq!(
+        (one.evaluations, one.simulations),
+        (three.evaluations, three.simulations)
+    );
+    assert_eq!((q1, qd1), (q3, qd3));
+}
+
 /// From 5 m no drawn touchdown survives (the impact leaves the joints too
 /// fast); the stage keeps the optimum, the same as without the stage, and
 /// says why.

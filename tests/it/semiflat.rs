@@ -615,6 +615,7 @@ fn pendulum_sim(duration: f64, step: f64) -> SimConfig {
         error_norm: catland_runtime::sim::simulate::ErrorNorm::Uniform,
         event_tolerance: 1e-9,
         output_interval: 0.01,
+        stop_when_settled: None,
         control_period: H,
         control_delay: H,
         joint_stops: true,

@@ -678,3 +678,48 @@ fn a_cat_at_rest_takes_about_one_step_per_control_period() {
         );
     }
 }
+
+/// `stop_when_settled` ends a run once it has been landed for that long:
+/// the same outcome, settled at the same instant as the full run (whose
+/// trajectory it is, up to its end), and it ends within one output sample
+/// of `settled_at + window`; the energy balance still holds at its end.
+/// A run that never settles for that long runs to its duration.
+#[test]
+fn a_run_told_to_stop_when_settled_ends_its_window_after_settling() {
+    for name in ["drop_rigid", "stand_rigid_semiflat"] {
+        let (full, error, _) = run(&mut shipped(name));
+        assert!(error.is_none(), "{name}: {error:?}");
+        let catland_runtime::sim::outcome::Outcome::Landed { settled_at, .. } = full.outcome else {
+            panic!("{name}: {:?}", full.outcome);
+        };
+        let window = 0.2;
+        assert!(
+            settled_at + window + 0.1 < full.duration,
+            "{name}: room to stop early"
+        );
+        let mut early = shipped(name);
+        early.config.stop_when_settled = Some(window);
+        let interval = early.config.output_interval;
+        let (stopped, error, _) = run(&mut early);
+        assert!(error.is_none(), "{name}: {error:?}");
+        assert_eq!(stopped.outcome, full.outcome, "{name}");
+        assert!(
+            stopped.duration >= settled_at + window
+                && stopped.duration <= settled_at + window + interval + 0.011,
+            "{name}: ended at {} s, settled at {settled_at} s",
+            stopped.duration
+        );
+        assert!(stopped.steps < full.steps, "{name}");
+        assert!(
+            stopped.energy_balance_residual.abs() <= 1e-6 * stopped.energy_start.abs().max(1.0),
+            "{name}: {}",
+            stopped.energy_balance_residual
+        );
+        // Longer than the run can be settled: it runs to its end.
+        let mut never = shipped(name);
+        never.config.stop_when_settled = Some(full.duration);
+        let (whole, _, _) = run(&mut never);
+        assert_eq!(whole.duration, full.duration, "{name}");
+        assert_eq!(whole.steps, full.steps, "{name}");
+    }
+}

@@ -68,7 +68,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
     pub(super) fn run_adaptive(&mut self, tableau: &'static Tableau) -> Result<(), SimError> {
         let end = self.config.duration;
         self.h = self.starting_step();
-        while self.t < end - 1e-12 {
+        while self.t < end - 1e-12 && !self.settled_long_enough() {
             let stop = self.next_hard_stop().min(end);
             let mut g0 = std::mem::take(&mut self.scratch[0]);
             self.values_into(&self.x, &self.flow, &mut g0);

@@ -94,6 +94,11 @@ pub struct SimConfig {
     pub tips: Vec<usize>,
     /// What counts as landed (feet, settle thresholds).
     pub outcome: OutcomeSpec,
+    /// End the run once it has been settled for this long, s: calm by
+    /// `outcome`'s thresholds at every output sample since, every foot
+    /// down, upright (its outcome is then `landed`, as at the end of a
+    /// full run that stays so). `None`: the run goes on to `duration`.
+    pub stop_when_settled: Option<f64>,
     /// Stop after this many events.
     pub max_events: usize,
     /// Stop when more than `chatter_events` events fall within `chatter_window` s.
@@ -132,6 +137,7 @@ impl Default for SimConfig {
                 acceleration: 0.1,
                 upright_angle: std::f64::consts::FRAC_PI_2,
             },
+            stop_when_settled: None,
             max_events: 100_000,
             chatter_events: 200,
             chatter_window: 1e-3,

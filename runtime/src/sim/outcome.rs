@@ -84,6 +84,14 @@ impl OutcomeTracker {
         self.first_touchdown.get_or_insert(t);
     }
 
+    /// How long the run has been landed at `t`: calm since the first
+    /// observation of an unbroken calm one, with every foot down and
+    /// upright at the last (`None` otherwise).
+    pub fn landed_for(&self, spec: &OutcomeSpec, t: f64) -> Option<f64> {
+        let at = self.calm_since?;
+        (self.feet_down && self.root_angle.abs() <= spec.upright_angle).then_some(t - at)
+    }
+
     /// The outcome of a run that ended normally.
     pub fn settled(&self, spec: &OutcomeSpec) -> Outcome {
         let Some(at) = self.calm_since else {

@@ -259,7 +259,7 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
     /// bisected by re-integrating from the step's start.
     fn run_rk4(&mut self) -> Result<(), SimError> {
         let end = self.config.duration;
-        while self.t < end - 1e-12 {
+        while self.t < end - 1e-12 && !self.settled_long_enough() {
             let t_next = self
                 .next_time_event()
                 .min(self.t + self.h.min(self.largest_step()))
@@ -326,6 +326,15 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
             }
         }
         Ok(())
+    }
+
+    /// Whether the run has been landed for `stop_when_settled` s, and ends.
+    pub(super) fn settled_long_enough(&self) -> bool {
+        self.config.stop_when_settled.is_some_and(|window| {
+            self.tracker
+                .landed_for(&self.config.outcome, self.t)
+                .is_some_and(|d| d >= window)
+        })
     }
 
     /// Work done on the robot minus its energy: constant along an exact

@@ -7,8 +7,9 @@
 //!
 //! A turned touchdown is a trial run of `horizon` s: with the landing's
 //! controller (the scenario's semi-flat controller, rebuilt for each
-//! trial, and the run's own integrator settings) it must land — settle on
-//! its feet by the run's outcome criterion — within the horizon; without
+//! trial, and the run's own integrator and output settings) it must land —
+//! settle on its feet by the run's outcome criterion — within the horizon
+//! (the trial ends once it has been settled for `settled_for` s); without
 //! one, with the servos holding the posture (at the search horizon's
 //! integrator settings), no protected point may reach the ground in it. (Servos holding alone predict the controlled landing
 //! poorly: over 0.5 s they pass touchdowns that then crash, over 1.5 s
@@ -20,7 +21,9 @@
 //! optimum's), ranked by the search's cost, and the cheapest `checks` of
 //! them are tried in that order: the cheapest whose every trial lands
 //! (and that passes the search's own horizon) is the touchdown. None
-//! landing, the optimum stays and the report says why.
+//! landing, the optimum stays and the report says why. Every core checks
+//! the cheapest draw not yet taken; a check stops at its first failing
+//! run, or once a cheaper draw is robust.
 //!
 //! The chosen touchdown is not refined further: a compass descent that
 //! kept every move robust ended on the edge of the robust set, where a
@@ -55,6 +58,13 @@ pub struct Robustness {
     /// the ground in it).
     #[serde(default = "default_horizon")]
     pub horizon: f64,
+    /// With the landing's controller a trial ends, landed, once it has
+    /// been settled (the run's outcome thresholds at each of its output
+    /// samples, every foot down, upright) for this long, s; `None`: each
+    /// trial runs its whole horizon. Most turned touchdowns that land are
+    /// settled 0.2–0.5 s after touchdown (cat7, 0.05–1 m; README).
+    #[serde(default = "default_settled_for")]
+    pub settled_for: Option<f64>,
     /// With the landing's controller: each turned touchdown is first
     /// screened with the servos holding the posture for this long, s, and
     /// tried with the controller only if no protected point reaches the
@@ -83,6 +93,9 @@ pub struct Robustness {
 fn default_horizon() -> f64 {
     1.5
 }
+fn default_settled_for() -> Option<f64> {
+    Some(0.5)
+}
 fn default_screen() -> Option<f64> {
     Some(0.5)
 }
@@ -106,8 +119,10 @@ pub struct RobustnessReport {
     /// Why the search's optimum did not (empty when it did).
     pub optimum_failure: String,
     /// Postures drawn that are feasible at contact (their feet can touch
-    /// and nothing else does), and how many of them were checked, cheapest
-    /// first, in whole batches of eight (so up to seven past the chosen).
+    /// and nothing else does), and how many of them were decided, cheapest
+    /// first: every one up to the chosen (all of the `checks` cheapest
+    /// when none is chosen). Dearer ones under way when the chosen one is
+    /// found are abandoned and not counted, nor are their simulations.
     pub drawn: usize,
     pub checked: usize,
     /// The chosen draw's rank by cost among the drawn (0 = cheapest);
@@ -118,9 +133,8 @@ pub struct RobustnessReport {
     pub chosen_cost: f64,
 }
 
-/// Checks run at once, in cost order; the first that survives in the
-/// cheapest chunk wins (so the choice does not depend on the thread count).
-const CHUNK: usize = 8;
+/// Why a check stopped: a cheaper draw is already robust.
+const ABANDONED: &str = "abandoned: a cheaper draw lands from every error";
 
 impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// The search's optimum when it survives every error of `robustness`,
@@ -136,7 +150,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             .iter()
             .map(|a| a.radians())
             .collect();
-        let survived = self.survival(&best.0, robustness);
+        let survived = self.survival(&best.0, robustness, &|| false);
         let mut report = RobustnessReport {
             inclination_errors: errors,
             robust: survived.is_ok(),
@@ -161,44 +175,88 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         report.drawn = drawn.len();
         drawn.sort_by(|a, b| a.1.cost.total_cmp(&b.1.cost));
         drawn.truncate(robustness.checks);
-        for (k, chunk) in drawn.chunks(CHUNK).enumerate() {
-            use rayon::prelude::*;
-            let checks: Vec<(Option<Candidate>, usize)> = chunk
-                .par_iter()
-                .map(|(p, c)| {
-                    let mut own = Searcher {
-                        evaluations: 0,
-                        simulations: 0,
-                        reference: self.reference.clone(),
-                        ..*self
-                    };
-                    // The turned runs first: most draws fail there, early.
-                    let robust = own.survival(p, robustness).is_ok();
-                    let c = robust.then(|| own.feasible(c.clone()));
-                    (c.filter(|c| c.infeasible.is_empty()), own.simulations)
-                })
-                .collect();
-            report.checked += chunk.len();
-            self.simulations += checks.iter().map(|c| c.1).sum::<usize>();
-            if let Some(i) = checks.iter().position(|c| c.0.is_some()) {
-                let c = checks[i].0.clone().expect("a survivor");
-                report.robust = true;
-                report.chosen_rank = Some(k * CHUNK + i);
-                report.chosen_cost = c.cost;
-                let mut history = best.2;
-                history.push(c.cost);
-                return ((chunk[i].0.clone(), c, history), report);
-            }
+        let checks = self.check_in_cost_order(&drawn, robustness);
+        // Every draw up to the chosen one (every draw when none is chosen)
+        // was decided; those past it may have been abandoned.
+        let chosen = checks.iter().position(|c| c.0.is_some());
+        let decided = chosen.map_or(checks.len(), |i| i + 1);
+        report.checked = decided;
+        self.simulations += checks[..decided].iter().map(|c| c.1).sum::<usize>();
+        if let Some(i) = chosen {
+            let c = checks[i].0.clone().expect("a survivor");
+            report.robust = true;
+            report.chosen_rank = Some(i);
+            report.chosen_cost = c.cost;
+            let mut history = best.2;
+            history.push(c.cost);
+            return ((drawn[i].0.clone(), c, history), report);
         }
         (best, report)
+    }
+
+    /// The checks of `drawn` (cheapest first), each the draw's candidate
+    /// when it is robust and passes the search's horizon, with the
+    /// simulations it ran. Every core takes the cheapest draw not yet
+    /// taken; once a draw is robust no dearer one is taken, and those
+    /// under way are abandoned at their next run. Every draw cheaper than
+    /// the cheapest robust one is checked to its end, so that one is the
+    /// choice a single thread checking in cost order would make (the
+    /// choice does not depend on the thread count or timing); a draw
+    /// dearer than it may be left unchecked (`None`).
+    fn check_in_cost_order(
+        &self,
+        drawn: &[(Point, Candidate)],
+        robustness: &Robustness,
+    ) -> Vec<(Option<Candidate>, usize)> {
+        use std::sync::Mutex;
+        use std::sync::atomic::{AtomicUsize, Ordering::SeqCst};
+        let next = AtomicUsize::new(0);
+        let robust = AtomicUsize::new(usize::MAX);
+        let checks = Mutex::new(vec![(None, 0); drawn.len()]);
+        let workers = rayon::current_num_threads().clamp(1, drawn.len().max(1));
+        rayon::scope(|scope| {
+            for _ in 0..workers {
+                scope.spawn(|_| {
+                    loop {
+                        let rank = next.fetch_add(1, SeqCst);
+                        if rank >= drawn.len() || rank > robust.load(SeqCst) {
+                            break;
+                        }
+                        let (p, c) = &drawn[rank];
+                        let mut own = Searcher {
+                            evaluations: 0,
+                            simulations: 0,
+                            reference: self.reference.clone(),
+                            ..*self
+                        };
+                        let abandoned = || robust.load(SeqCst) < rank;
+                        // The turned runs first: most draws fail there, early.
+                        let survived = own.survival(p, robustness, &abandoned).is_ok();
+                        let c = survived.then(|| own.feasible(c.clone()));
+                        let c = c.filter(|c| c.infeasible.is_empty());
+                        if c.is_some() {
+                            robust.fetch_min(rank, SeqCst);
+                        }
+                        checks.lock().expect("no check panics")[rank] = (c, own.simulations);
+                    }
+                });
+            }
+        });
+        checks.into_inner().expect("no check panics")
     }
 
     /// Whether the touchdown at `x` lands from every turned touchdown of
     /// `robustness`, or why the first that fails does. With the landing's
     /// controller every turned touchdown is screened first (servos holding
     /// for `screen` s, cheap: most failing draws crash there early), then
-    /// tried with the controller, in the errors' order.
-    fn survival(&mut self, x: &Point, robustness: &Robustness) -> Result<(), String> {
+    /// tried with the controller, in the errors' order. Once `abandoned`
+    /// says so, no further run starts (and the touchdown counts as failed).
+    fn survival(
+        &mut self,
+        x: &Point,
+        robustness: &Robustness,
+        abandoned: &(dyn Fn() -> bool + Sync),
+    ) -> Result<(), String> {
         let q = self
             .configuration(x)
             .ok_or_else(|| "the feet cannot touch".to_string())?;
@@ -217,6 +275,9 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             && let Some(screen) = robustness.screen
         {
             for (label, t, qd) in &turned {
+                if abandoned() {
+                    return Err(ABANDONED.into());
+                }
                 self.simulations += 1;
                 if let Some(e) = self.hold(t, qd, screen) {
                     return Err(format!("{label}, servos holding: {e}"));
@@ -224,8 +285,11 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             }
         }
         for (label, t, qd) in &turned {
+            if abandoned() {
+                return Err(ABANDONED.into());
+            }
             self.simulations += 1;
-            if let Some(e) = self.trial(t, qd, robustness.horizon) {
+            if let Some(e) = self.trial(t, qd, robustness) {
                 return Err(format!("{label}: {e}"));
             }
         }
@@ -237,15 +301,22 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// run's outcome criterion) within the horizon; without one, with the
     /// servos holding the posture, no protected point may reach the
     /// ground in it. `None` when it lands (survives).
-    fn trial(&mut self, q: &SVector<f64, N>, qd: &SVector<f64, N>, horizon: f64) -> Option<String> {
+    fn trial(
+        &mut self,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        robustness: &Robustness,
+    ) -> Option<String> {
+        let horizon = robustness.horizon;
         let Some(make) = self.landing else {
             return self.hold(q, qd, horizon);
         };
-        // The run's own integrator settings: the trial is the landing a
-        // user would run from that touchdown.
+        // The run's own integrator and output settings: the trial is the
+        // landing a user would run from that touchdown (its outcome
+        // observed at the run's samples), up to its settling.
         let config = SimConfig {
             duration: horizon,
-            output_interval: horizon,
+            stop_when_settled: robustness.settled_for,
             ..self.config.clone()
         };
         let mut controller = make();
