@@ -225,9 +225,15 @@ impl<M: Model<N> + Clone + 'static, const N: usize> DynModel for Erased<M, N> {
                 .map_err(|e| PreLandingError::Parameter("controller", e.to_string()))?;
         }
         let make = landing.map(|l| {
+            // A trial records nothing: a held posture's diagnostic solve
+            // changes no command, so the trials skip it.
+            let config = SemiFlatConfig {
+                solve_held_posture: false,
+                ..l.config
+            };
             move || -> Box<dyn Controller> {
                 Box::new(
-                    SemiFlatController::new(self.0.clone(), &l.phases, l.ground, l.config)
+                    SemiFlatController::new(self.0.clone(), &l.phases, l.ground, config)
                         .expect("the same inputs built one above"),
                 )
             }

@@ -328,6 +328,63 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
     assert!(fast_before, "the COM was fast at touchdown");
 }
 
+/// `solve_held_posture: false` (what the robustness stage's trials run):
+/// the updates of a phase that holds its posture skip their diagnostic
+/// solve (no solve time, no solves, no goals recorded) and the run is the
+/// same run: a landing on the springs (0.25 m, 0.73 s in the bounce
+/// phase) takes the same steps and events to the same outcome, its samples
+/// equal to the bit, and the stand phase after it solves as before.
+#[test]
+fn a_held_posture_without_its_diagnostic_solve_is_the_same_run() {
+    let run = |solve: bool| {
+        let edit = move |t: String| {
+            replaced(
+                &t,
+                "controller: SemiFlat(\n",
+                &format!("controller: SemiFlat(\n        config: (solve_held_posture: {solve}),\n"),
+            )
+        };
+        let s = scenario(edit, "paper_deformable");
+        let spec = sweep::at_height(&s.spec, 0.25, s.model.info().gravity);
+        let mut s = Scenario::from_spec(spec, "held", Path::new("scenarios"))
+            .unwrap_or_else(|(f, m)| panic!("{f}: {m}"));
+        let mut rec = Recorder::default();
+        let (summary, error) = s.run(&mut rec);
+        assert!(error.is_none(), "{error:?}");
+        let records = s.records.as_ref().unwrap().lock().unwrap().clone();
+        (summary, rec, records)
+    };
+    let (with, with_samples, with_records) = run(true);
+    let (without, without_samples, without_records) = run(false);
+    assert!(with.outcome.is_landed(), "{:?}", with.outcome);
+    assert_eq!(without.outcome, with.outcome);
+    assert_eq!(
+        (without.steps, without.events.clone()),
+        (with.steps, with.events.clone())
+    );
+    assert_eq!(without_samples.samples.len(), with_samples.samples.len());
+    for (a, b) in without_samples.samples.iter().zip(&with_samples.samples) {
+        assert_eq!((a.t, &a.q, &a.qd), (b.t, &b.q, &b.qd));
+    }
+    let held = |r: &&catland_runtime::control::semiflat::record::UpdateRecord| r.posture_held;
+    assert!(with_records.iter().filter(held).all(|r| r.solve_time > 0.0));
+    let skipped: Vec<_> = without_records.iter().filter(held).collect();
+    assert!(skipped.len() > 50, "{} held updates", skipped.len());
+    assert!(
+        skipped
+            .iter()
+            .all(|r| r.solve_time == 0.0 && r.solves == 0 && r.goals.is_empty())
+    );
+    let stand = |records: &[catland_runtime::control::semiflat::record::UpdateRecord]| {
+        records
+            .iter()
+            .filter(|r| r.phase == "stand" && !r.stop_held)
+            .count()
+    };
+    assert!(stand(&without_records) > 0);
+    assert_eq!(stand(&without_records), stand(&with_records));
+}
+
 /// A phase that holds its posture sends the held angles whatever its
 /// diagnostic solve finds: a touchdown on the springs (0.25 m, the knees
 /// straighter, the chest level) whose first update's interior-point solve

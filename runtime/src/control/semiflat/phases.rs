@@ -11,7 +11,9 @@ use crate::control::controller::{Command, ContactState, Controller, Observation}
 use crate::control::goals::{Goal, GoalError, GoalSpec, TipContact};
 use crate::control::semiflat::paper_solve::{predict_state, solve_update};
 use crate::control::semiflat::record::{GoalStatus, Records, UpdateRecord};
-use crate::control::semiflat::rows::{Problem, SemiFlatError, Solution, unsolved_record};
+use crate::control::semiflat::rows::{
+    Problem, SemiFlatError, Solution, empty_record, unsolved_record,
+};
 use crate::control::semiflat::spec::{
     PhaseSpec, PhaseStart, PlannedGround, SemiFlatConfig, Solver,
 };
@@ -334,6 +336,14 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             ground: deformable,
         };
         let started = std::time::Instant::now();
+        if phase.hold_posture && !self.config.solve_held_posture {
+            let solution = Solution {
+                qdd: SVector::zeros(),
+                command: Command::zero(info.joints.len()),
+                record: empty_record(info, &problem, self.config.solver.name()),
+            };
+            return Ok(self.finish(solution, &q, &qd, contacts));
+        }
         let h = self.config.control_delay.unwrap_or(info.control_delay);
         let (predicted, failed_prediction) = match self
             .config
@@ -408,15 +418,36 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
             Err(e) => return Err(e),
         };
         solution.record.predicted = predicted.is_some();
-        solution.record.phase = phase.name.clone();
-        if let Some(limit) = phase.stop_below_com_speed
-            && (self.model.com_jacobian(&q) * qd).norm() < limit
+        Ok(self.finish(solution, &q, &qd, contacts))
+    }
+
+    /// The update's command from its solve: the stop signal's zero speeds,
+    /// a `hold_posture` phase's held angles, and the stop signal's state
+    /// kept for [`SemiFlatConfig::stop_hold`].
+    fn finish(
+        &mut self,
+        mut solution: Solution<N>,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+        contacts: Vec<(usize, TipContact)>,
+    ) -> Solution<N> {
+        let info = self.model.info();
+        // No phase (an empty list): nothing stops or holds.
+        let (name, stop_below, hold_posture) = self
+            .phases
+            .get(self.current)
+            .map_or(("none".to_string(), None, false), |p| {
+                (p.name.clone(), p.stop_below_com_speed, p.hold_posture)
+            });
+        solution.record.phase = name;
+        if let Some(limit) = stop_below
+            && (self.model.com_jacobian(q) * qd).norm() < limit
         {
             solution.command.velocity = vec![0.0; info.joints.len()];
             solution.record.command = solution.command.velocity.clone();
             solution.record.stopped = true;
         }
-        if phase.hold_posture {
+        if hold_posture {
             if self
                 .held_posture
                 .as_ref()
@@ -437,13 +468,13 @@ impl<M: Model<N>, const N: usize> SemiFlatController<M, N> {
         self.stopped =
             (solution.record.stopped && self.config.stop_hold.is_some()).then(|| Stopped {
                 phase: self.current,
-                q,
+                q: *q,
                 contacts,
                 qdd: solution.qdd,
                 command: solution.command.clone(),
                 record: solution.record.clone(),
             });
-        Ok(solution)
+        solution
     }
 
     /// The stopped update's command again, when the stop signal still holds

@@ -118,7 +118,7 @@ pub(crate) fn unsolved_record<const N: usize>(
 }
 
 /// An update's record with only its time, held joints and solver.
-fn empty_record<const N: usize>(
+pub(crate) fn empty_record<const N: usize>(
     info: &crate::ModelInfo,
     problem: &Problem<N>,
     solver: &'static str,

@@ -71,6 +71,14 @@ pub struct SemiFlatConfig {
     /// (the behaviour before; τ_ff follows the state). Default 3e-5.
     #[serde(default = "default_stop_hold")]
     pub stop_hold: Option<f64>,
+    /// Whether an update of a `hold_posture` phase solves (and records)
+    /// its goals **(ours)**: its command is the held posture whatever the
+    /// solve finds, so the solve is a diagnostic for the update records.
+    /// `false`: such an update records only its command and holds, with
+    /// no prediction and no solve — the same commands (the robustness
+    /// stage's trial runs, which record nothing, run so). Default true.
+    #[serde(default = "yes")]
+    pub solve_held_posture: bool,
     /// Which solve each update runs **(ours)**: the constrained quadratic
     /// program (default) or the paper's Eq. 9 with clamp-and-drop.
     #[serde(default)]
@@ -180,6 +188,7 @@ impl Default for SemiFlatConfig {
             anchor_reference: true,
             predict_touchdown: None,
             stop_hold: default_stop_hold(),
+            solve_held_posture: true,
             solver: Solver::default(),
         }
     }
