@@ -330,7 +330,7 @@ fn on_the_springs_the_servos_hold_the_posture_until_the_com_is_calm() {
 
 /// `solve_held_posture: false` (what the robustness stage's trials run):
 /// the updates of a phase that holds its posture skip their diagnostic
-/// solve (no solve time, no solves, no goals recorded) and the run is the
+/// solve (no solve time, no solves) and the run is the
 /// same run: a landing on the springs (0.25 m, 0.73 s in the bounce
 /// phase) takes the same steps and events to the same outcome, its samples
 /// equal to the bit, and the stand phase after it solves as before.
@@ -373,7 +373,7 @@ fn a_held_posture_without_its_diagnostic_solve_is_the_same_run() {
     assert!(
         skipped
             .iter()
-            .all(|r| r.solve_time == 0.0 && r.solves == 0 && r.goals.is_empty())
+            .all(|r| r.solve_time == 0.0 && r.solves == 0 && !r.predicted)
     );
     let stand = |records: &[catland_runtime::control::semiflat::record::UpdateRecord]| {
         records

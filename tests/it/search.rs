@@ -292,8 +292,9 @@ fn a_robust_touchdown_replaces_an_optimum_that_does_not_land_turned() {
 /// The robustness stage checks its draws on every core, each taking the
 /// cheapest not yet taken and giving up once a cheaper one is robust: the
 /// choice, and what the report and the search's counts say, are those of
-/// one thread checking in cost order (from 1 m the 4th draw is chosen, so
-/// dearer draws are under way and abandoned when it is found).
+/// one thread checking in cost order (from 1 m the 4th draw is chosen:
+/// with three threads, dearer draws may be taken before it is found,
+/// and are left out of the counts).
 #[test]
 fn the_robust_touchdown_does_not_depend_on_the_thread_count() {
     let search = |threads: usize| {

@@ -682,8 +682,10 @@ fn a_cat_at_rest_takes_about_one_step_per_control_period() {
 /// `stop_when_settled` ends a run once it has been landed for that long:
 /// the same outcome, settled at the same instant as the full run (whose
 /// trajectory it is, up to its end), and it ends within one output sample
-/// of `settled_at + window`; the energy balance still holds at its end.
-/// A run that never settles for that long runs to its duration.
+/// (and one control period's step) of `settled_at + window`; the energy
+/// balance still holds at its end. A window just longer than the full
+/// run's landed stretch is never reached: the run goes on to its end, the
+/// same run.
 #[test]
 fn a_run_told_to_stop_when_settled_ends_its_window_after_settling() {
     for name in ["drop_rigid", "stand_rigid_semiflat"] {
@@ -715,9 +717,9 @@ fn a_run_told_to_stop_when_settled_ends_its_window_after_settling() {
             "{name}: {}",
             stopped.energy_balance_residual
         );
-        // Longer than the run can be settled: it runs to its end.
+        // Longer than the full run stays landed: it runs to its end.
         let mut never = shipped(name);
-        never.config.stop_when_settled = Some(full.duration);
+        never.config.stop_when_settled = Some(full.duration - settled_at + 2.0 * interval);
         let (whole, _, _) = run(&mut never);
         assert_eq!(whole.duration, full.duration, "{name}");
         assert_eq!(whole.steps, full.steps, "{name}");

@@ -94,10 +94,13 @@ pub struct SimConfig {
     pub tips: Vec<usize>,
     /// What counts as landed (feet, settle thresholds).
     pub outcome: OutcomeSpec,
-    /// End the run once it has been settled for this long, s: calm by
-    /// `outcome`'s thresholds at every output sample since, every foot
-    /// down, upright (its outcome is then `landed`, as at the end of a
-    /// full run that stays so). `None`: the run goes on to `duration`.
+    /// End the run once it has been landed for this long, s: calm by
+    /// `outcome`'s thresholds, on every foot and upright at every output
+    /// sample (and event) of that stretch; the run ends at the first step
+    /// end after it, and its outcome is that end's (`landed`, unless
+    /// something moved within that step). What a full run would do later
+    /// is not known: a cat at rest that would crash or tip over after the
+    /// window counts as landed. `None`: the run goes on to `duration`.
     pub stop_when_settled: Option<f64>,
     /// Stop after this many events.
     pub max_events: usize,

@@ -47,6 +47,10 @@ pub enum Outcome {
 pub struct OutcomeTracker {
     /// Since when the COM has been at rest (None while it moves).
     calm_since: Option<f64>,
+    /// Since when it has been at rest on every foot, upright (None
+    /// otherwise), and the last observation's time.
+    landed_since: Option<f64>,
+    last_observed: f64,
     first_touchdown: Option<f64>,
     /// At the last observation: every foot touching, root angle.
     feet_down: bool,
@@ -77,6 +81,13 @@ impl OutcomeTracker {
             .iter()
             .all(|&f| touching.get(f).copied().unwrap_or(false));
         self.root_angle = root_angle;
+        let landed = calm && self.feet_down && root_angle.abs() <= spec.upright_angle;
+        self.landed_since = if landed {
+            self.landed_since.or(Some(t))
+        } else {
+            None
+        };
+        self.last_observed = t;
     }
 
     /// The first touchdown, for the settle time.
@@ -84,12 +95,11 @@ impl OutcomeTracker {
         self.first_touchdown.get_or_insert(t);
     }
 
-    /// How long the run has been landed at `t`: calm since the first
-    /// observation of an unbroken calm one, with every foot down and
-    /// upright at the last (`None` otherwise).
-    pub fn landed_for(&self, spec: &OutcomeSpec, t: f64) -> Option<f64> {
-        let at = self.calm_since?;
-        (self.feet_down && self.root_angle.abs() <= spec.upright_angle).then_some(t - at)
+    /// How long the run has been landed at its last observation: calm, on
+    /// every foot and upright at every observation since the first of an
+    /// unbroken run of such ones (`None` when the last was not).
+    pub fn landed_for(&self) -> Option<f64> {
+        self.landed_since.map(|at| self.last_observed - at)
     }
 
     /// The outcome of a run that ended normally.

@@ -328,12 +328,13 @@ impl<'a, M: Model<N>, const N: usize> Sim<'a, M, N> {
         Ok(())
     }
 
-    /// Whether the run has been landed for `stop_when_settled` s, and ends.
+    /// Whether the run has been landed for `stop_when_settled` s at its
+    /// last observation (to a rounding of the sample times), and ends.
     pub(super) fn settled_long_enough(&self) -> bool {
         self.config.stop_when_settled.is_some_and(|window| {
             self.tracker
-                .landed_for(&self.config.outcome, self.t)
-                .is_some_and(|d| d >= window)
+                .landed_for()
+                .is_some_and(|d| d >= window - 1e-9)
         })
     }
 

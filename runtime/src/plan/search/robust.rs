@@ -59,10 +59,14 @@ pub struct Robustness {
     #[serde(default = "default_horizon")]
     pub horizon: f64,
     /// With the landing's controller a trial ends, landed, once it has
-    /// been settled (the run's outcome thresholds at each of its output
-    /// samples, every foot down, upright) for this long, s; `None`: each
-    /// trial runs its whole horizon. Most turned touchdowns that land are
-    /// settled 0.2–0.5 s after touchdown (cat7, 0.05–1 m; README).
+    /// been settled (calm by the run's outcome thresholds, on every foot
+    /// and upright, at each of its output samples) for this long, s
+    /// ([`SimConfig::stop_when_settled`]): a touchdown that rests that long
+    /// counts as landing although the rest of the horizon is not run.
+    /// `None`: each trial runs its whole horizon and must be landed at its
+    /// end. In `land sweep`'s searches (cat7, 0.05–5 m) 20 of the 24
+    /// trials that landed had settled 0.07–0.53 s after touchdown, the
+    /// others by 1.38 s (README).
     #[serde(default = "default_settled_for")]
     pub settled_for: Option<f64>,
     /// With the landing's controller: each turned touchdown is first
@@ -121,8 +125,8 @@ pub struct RobustnessReport {
     /// Postures drawn that are feasible at contact (their feet can touch
     /// and nothing else does), and how many of them were decided, cheapest
     /// first: every one up to the chosen (all of the `checks` cheapest
-    /// when none is chosen). Dearer ones under way when the chosen one is
-    /// found are abandoned and not counted, nor are their simulations.
+    /// when none is chosen). Dearer ones, finished or abandoned, are not
+    /// counted, nor are their simulations.
     pub drawn: usize,
     pub checked: usize,
     /// The chosen draw's rank by cost among the drawn (0 = cheapest);
@@ -232,7 +236,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
                         let abandoned = || robust.load(SeqCst) < rank;
                         // The turned runs first: most draws fail there, early.
                         let survived = own.survival(p, robustness, &abandoned).is_ok();
-                        let c = survived.then(|| own.feasible(c.clone()));
+                        let c = (survived && !abandoned()).then(|| own.feasible(c.clone()));
                         let c = c.filter(|c| c.infeasible.is_empty());
                         if c.is_some() {
                             robust.fetch_min(rank, SeqCst);
@@ -255,7 +259,7 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         &mut self,
         x: &Point,
         robustness: &Robustness,
-        abandoned: &(dyn Fn() -> bool + Sync),
+        abandoned: &dyn Fn() -> bool,
     ) -> Result<(), String> {
         let q = self
             .configuration(x)
@@ -332,7 +336,11 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         match (error, summary.outcome) {
             (Some(e), _) => Some(e.to_string()),
             (None, Outcome::Landed { .. }) => None,
-            (None, outcome) => Some(format!("{} within {horizon} s", outcome.name())),
+            (None, outcome) => Some(format!(
+                "{} at {:.3} s (horizon {horizon} s)",
+                outcome.name(),
+                summary.duration
+            )),
         }
     }
 
