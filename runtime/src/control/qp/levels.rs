@@ -37,13 +37,134 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
 fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
     let active = ActiveSet::none(p);
     let x = exact(p, &[], &active, p.levels.len(), s, eq);
-    let hard_met = p.hard.iter().all(|r| r.excess(&x).abs() <= s.feasibility);
+    meets_every_row(p, s, &x)
+        .then_some(x.clone())
+        .or_else(|| at_once_held(p, s, eq, &x))
+}
+
+/// The one-pass candidate `x0` of [`at_once`] breaks one hard inequality
+/// c: the candidate rebuilt with c held at the bound it passed, when that
+/// one meets every row and is provably the program's solution. `x0` is the
+/// lexicographic optimum with every inequality dropped, so its level norms
+/// (equality rows) bound the program's from below. The held candidate x1
+/// is optimal when it attains them on every level, or when at the first
+/// level k where it does not, c is constant on the relaxed optimum set of
+/// the levels up to k (c's row lies in the span of the hard equalities
+/// and those levels' equality rows): a minimiser with c slack would then
+/// minimise level k over the relaxed set, where c stays at its value at
+/// x0, on the wrong side — so every minimiser holds c at its bound, and
+/// x1 is the lexicographic optimum of the rest there (the regularisation
+/// counts as the last level, its optimum set moving along the unweighted
+/// coordinates only). In exact arithmetic the span test always holds
+/// where x1 is worse (the held set then misses that level's relaxed
+/// optimum set, on which c is therefore constant); it guards the rank and
+/// band tolerances. (A knee resting on its stop, whose `held` goal pushes
+/// into it by ~1e-8 g: without this each such update took three
+/// interior-point solves; README.)
+fn at_once_held(p: &Program, s: &Settings, eq: &Affine, x0: &DVector<f64>) -> Option<DVector<f64>> {
+    if !x0.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    let mut broken = p
+        .hard
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| !r.is_equality() && r.excess(x0).abs() > s.feasibility);
+    let (c, row) = broken.next()?;
+    if broken.next().is_some() {
+        return None;
+    }
+    let mut active = ActiveSet::none(p);
+    active.hard[c] = Some(if row.excess(x0) > 0.0 {
+        Side::Upper
+    } else {
+        Side::Lower
+    });
+    let x1 = exact(p, &[], &active, p.levels.len(), s, eq);
+    if !meets_every_row(p, s, &x1) {
+        return None;
+    }
+    let equality_norm = |rows: &[Row], x: &DVector<f64>| {
+        norm(
+            &rows
+                .iter()
+                .filter(|r| r.is_equality())
+                .map(|r| r.excess(x))
+                .collect::<Vec<_>>(),
+        )
+    };
+    let worse = (0..p.levels.len())
+        .find(|&k| equality_norm(&p.levels[k], &x1) > equality_norm(&p.levels[k], x0) + s.band);
+    let regularisation = |x: &DVector<f64>| x.component_mul(&p.weights).norm_squared();
+    let (upto, weighted) = match worse {
+        Some(k) => (k + 1, Vec::new()),
+        None if regularisation(&x1) <= regularisation(x0) + s.band => return Some(x1),
+        // The regularisation is the level where x1 is worse: its optimum
+        // set moves only along the unweighted coordinates.
+        None => (
+            p.levels.len(),
+            (0..p.n)
+                .filter(|&i| p.weights[i] != 0.0)
+                .map(|i| DVector::from_fn(p.n, |j, _| if i == j { 1.0 } else { 0.0 }))
+                .collect(),
+        ),
+    };
+    let rows: Vec<&DVector<f64>> = p
+        .hard
+        .iter()
+        .chain(p.levels[..upto].iter().flatten())
+        .filter(|r| r.is_equality())
+        .map(|r| &r.a)
+        .chain(&weighted)
+        .collect();
+    in_row_span(&row.a, &rows, s.rank).then_some(x1)
+}
+
+/// Whether `a` lies in the span of `rows` (each normalised; singular
+/// values below `rank` × the largest count as zero): its part outside
+/// it within 1e-9 of its norm.
+fn in_row_span(a: &DVector<f64>, rows: &[&DVector<f64>], rank: f64) -> bool {
+    let n = a.len();
+    let scale = a.norm();
+    if scale == 0.0 {
+        return true;
+    }
+    let kept: Vec<DVector<f64>> = rows
+        .iter()
+        .filter(|r| r.norm() > 0.0)
+        .map(|r| r.normalize())
+        .collect();
+    if kept.is_empty() {
+        return false;
+    }
+    let b = nalgebra::DMatrix::from_fn(kept.len(), n, |i, j| kept[i][j]);
+    let svd = b.svd(false, true);
+    let Some(v_t) = svd.v_t else {
+        return false;
+    };
+    let largest = svd.singular_values.max();
+    // a's component in the span: its projection on the right singular
+    // vectors of the non-zero singular values.
+    let mut inside = DVector::zeros(n);
+    for (i, &sigma) in svd.singular_values.iter().enumerate() {
+        if sigma > rank * largest {
+            let v = v_t.row(i).transpose();
+            inside += &v * v.dot(a);
+        }
+    }
+    (a - inside).norm() <= 1e-9 * scale
+}
+
+/// The one-pass candidate's test: finite, every hard row and every level's
+/// inequality rows met.
+fn meets_every_row(p: &Program, s: &Settings, x: &DVector<f64>) -> bool {
+    let hard_met = p.hard.iter().all(|r| r.excess(x).abs() <= s.feasibility);
     let inequalities_met = p
         .levels
         .iter()
         .flatten()
-        .all(|r| r.is_equality() || r.excess(&x).abs() <= s.feasibility);
-    (x.iter().all(|v| v.is_finite()) && hard_met && inequalities_met).then_some(x)
+        .all(|r| r.is_equality() || r.excess(x).abs() <= s.feasibility);
+    x.iter().all(|v| v.is_finite()) && hard_met && inequalities_met
 }
 
 /// The level loop: a candidate per level, repairs, interior-point solves
@@ -535,10 +656,13 @@ mod tests {
     }
 
     /// A bound the unconstrained candidate breaks (x1 ≤ 0.4 in the hard
-    /// rows, against x1 = 0.5 wanted): the one-pass candidate is refused
-    /// and the level loop holds the bound.
+    /// rows, against x1 = 0.5 wanted): the one-pass candidate is rebuilt
+    /// with the bound held, and that one is the solution (level 1 is the
+    /// first it leaves worse, and the bound's row lies in the span of the
+    /// rows up to it): the level loop's point, without its interior-point
+    /// solves.
     #[test]
-    fn a_broken_inequality_refuses_the_one_pass_candidate() {
+    fn a_broken_inequality_is_held_in_the_one_pass_candidate() {
         let n = 3;
         let mut p = program(vec![Row::equal("x1", unit(n, &[(1, 1.0)]), 0.5)]);
         p.hard.push(Row::between(
@@ -548,9 +672,66 @@ mod tests {
             0.4,
         ));
         let s = settings();
+        let eq = equalities(&p, &s);
+        let unheld = exact(&p, &[], &ActiveSet::none(&p), p.levels.len(), &s, &eq);
+        assert!(!meets_every_row(&p, &s, &unheld), "{unheld}");
+        let held = at_once(&p, &s, &eq).expect("the bound held");
+        assert!(
+            (held[1] - 0.4).abs() < 1e-14 && (held[0] - 0.2).abs() < 1e-14,
+            "{held}"
+        );
+        let o = solve(&p, &s).unwrap();
+        assert!(o.exact && o.interior_point_solves == 0);
+        assert_eq!(o.x, held);
+        let looped = by_levels(&p, &s, &eq).unwrap();
+        assert!(looped.interior_point_solves > 0);
+        assert!((&looped.x - &o.x).amax() < 1e-6, "{}", looped.x);
+    }
+
+    /// The regularisation alone breaks the bound (hard x1 ≥ 1; level 0
+    /// x0 + x1 = 0 leaves a line, whose least-norm point is the origin):
+    /// held, (−1, 1) is the solution (the regularisation's optimum is one
+    /// point, on which the bound is constant). Two broken bounds are not
+    /// held at once: the level loop decides.
+    #[test]
+    fn a_bound_only_the_regularisation_breaks_is_held_and_two_are_not() {
+        let n = 2;
+        let mut p = Program {
+            n,
+            hard: vec![Row::between(
+                "x1 at least 1",
+                unit(n, &[(1, 1.0)]),
+                1.0,
+                f64::INFINITY,
+            )],
+            levels: vec![vec![Row::equal("sum", unit(n, &[(0, 1.0), (1, 1.0)]), 0.0)]],
+            weights: DVector::from_element(n, 1.0),
+        };
+        let s = settings();
+        let held = at_once(&p, &s, &equalities(&p, &s)).expect("the bound held");
+        assert!(
+            (held[0] + 1.0).abs() < 1e-14 && (held[1] - 1.0).abs() < 1e-14,
+            "{held}"
+        );
+        p.hard.push(Row::between(
+            "x0 at least 0.5",
+            unit(n, &[(0, 1.0)]),
+            0.5,
+            f64::INFINITY,
+        ));
         assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
         let o = solve(&p, &s).unwrap();
-        assert!((o.x[1] - 0.4).abs() < 1e-9, "{}", o.x[1]);
+        assert!(o.x[0] >= 0.5 - 1e-8 && o.x[1] >= 1.0 - 1e-8, "{}", o.x);
+    }
+
+    /// The span test: a row in the span of others, and one outside it.
+    #[test]
+    fn a_row_is_in_the_span_of_rows_that_make_it() {
+        let n = 3;
+        let (a, b) = (unit(n, &[(0, 1.0), (1, 1.0)]), unit(n, &[(1, 2.0)]));
+        assert!(in_row_span(&unit(n, &[(0, 3.0)]), &[&a, &b], 1e-10));
+        assert!(!in_row_span(&unit(n, &[(2, 1.0)]), &[&a, &b], 1e-10));
+        assert!(!in_row_span(&unit(n, &[(0, 1.0)]), &[], 1e-10));
     }
 
     /// The same level with an inequality the least-squares point breaks

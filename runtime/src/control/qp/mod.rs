@@ -20,8 +20,10 @@
 //!
 //! **One pass first.** The exact candidate of every level on the empty
 //! active set (below), built in one pass, is the solution when it breaks
-//! no inequality, hard or soft (`levels`, `at_once`): the level loop below
-//! runs only when it does.
+//! no inequality, hard or soft (`levels`, `at_once`); when it breaks one
+//! hard inequality, the candidate rebuilt with that one held at its bound
+//! is, if it meets every row and passes the optimality test of
+//! `at_once_held`. The level loop below runs only when neither is.
 //!
 //! **Exact candidates first.** Once the active inequalities are known, the
 //! lexicographic problem is a sequence of equality-constrained
