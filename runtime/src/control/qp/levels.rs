@@ -33,7 +33,9 @@ pub fn solve(p: &Program, s: &Settings) -> Result<Outcome, QpError> {
 /// point to the interior-point tolerance, or (a repair holding a bound the
 /// optimum does not need) a worse one. What this saves is the loop's
 /// candidate and admissibility test per level, and those repairs and
-/// solves; when refused, its pass is the cost.
+/// solves; when refused, its pass is the cost. Refused because it breaks
+/// one hard inequality, it is rebuilt with that one held
+/// ([`at_once_held`]).
 fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
     let active = ActiveSet::none(p);
     let x = exact(p, &[], &active, p.levels.len(), s, eq);
@@ -45,17 +47,20 @@ fn at_once(p: &Program, s: &Settings, eq: &Affine) -> Option<DVector<f64>> {
 /// The one-pass candidate `x0` of [`at_once`] breaks one hard inequality
 /// c: the candidate rebuilt with c held at the bound it passed, when that
 /// one meets every row and is provably the program's solution. `x0` is the
-/// lexicographic optimum with every inequality dropped, so its level norms
-/// (equality rows) bound the program's from below. The held candidate x1
-/// is optimal when it attains them on every level, or when at the first
-/// level k where it does not, c is constant on the relaxed optimum set of
+/// lexicographic optimum with every inequality dropped (R); R with c kept
+/// as an inequality (R+c) has a larger feasible set and smaller level
+/// values than the program P, so P's level values are lexicographically
+/// at least R+c's. The held candidate x1 attains R+c's values when it
+/// attains R's on every level (and the regularisation), or when at the
+/// first level k where it does not, c is constant on R's optimum set of
 /// the levels up to k (c's row lies in the span of the hard equalities
-/// and those levels' equality rows): a minimiser with c slack would then
-/// minimise level k over the relaxed set, where c stays at its value at
-/// x0, on the wrong side — so every minimiser holds c at its bound, and
-/// x1 is the lexicographic optimum of the rest there (the regularisation
-/// counts as the last level, its optimum set moving along the unweighted
-/// coordinates only). In exact arithmetic the span test always holds
+/// and those levels' equality rows, for the regularisation also the
+/// weighted coordinates): a minimiser of R+c with c slack would be a
+/// local, so global, minimiser of level k over R's set of the levels
+/// above, where c keeps its value at x0, past the bound — so every
+/// minimiser of R+c holds c at that bound, where x1 is the lexicographic
+/// optimum of the rest. x1 meets every row, so its values in P are R+c's:
+/// it is P's solution. In exact arithmetic the span test always holds
 /// where x1 is worse (the held set then misses that level's relaxed
 /// optimum set, on which c is therefore constant); it guards the rank and
 /// band tolerances. (A knee resting on its stop, whose `held` goal pushes
@@ -95,7 +100,7 @@ fn at_once_held(p: &Program, s: &Settings, eq: &Affine, x0: &DVector<f64>) -> Op
     };
     let worse = (0..p.levels.len())
         .find(|&k| equality_norm(&p.levels[k], &x1) > equality_norm(&p.levels[k], x0) + s.band);
-    let regularisation = |x: &DVector<f64>| x.component_mul(&p.weights).norm_squared();
+    let regularisation = |x: &DVector<f64>| x.component_mul(&p.weights).norm();
     let (upto, weighted) = match worse {
         Some(k) => (k + 1, Vec::new()),
         None if regularisation(&x1) <= regularisation(x0) + s.band => return Some(x1),
@@ -122,7 +127,7 @@ fn at_once_held(p: &Program, s: &Settings, eq: &Affine, x0: &DVector<f64>) -> Op
 
 /// Whether `a` lies in the span of `rows` (each normalised; singular
 /// values below `rank` × the largest count as zero): its part outside
-/// it within 1e-9 of its norm.
+/// it within `rank` of its norm.
 fn in_row_span(a: &DVector<f64>, rows: &[&DVector<f64>], rank: f64) -> bool {
     let n = a.len();
     let scale = a.norm();
@@ -152,7 +157,7 @@ fn in_row_span(a: &DVector<f64>, rows: &[&DVector<f64>], rank: f64) -> bool {
             inside += &v * v.dot(a);
         }
     }
-    (a - inside).norm() <= 1e-9 * scale
+    (a - inside).norm() <= rank * scale
 }
 
 /// The one-pass candidate's test: finite, every hard row and every level's
@@ -721,7 +726,49 @@ mod tests {
         ));
         assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
         let o = solve(&p, &s).unwrap();
-        assert!(o.x[0] >= 0.5 - 1e-8 && o.x[1] >= 1.0 - 1e-8, "{}", o.x);
+        assert!(
+            (o.x[0] - 0.5).abs() < 1e-6 && (o.x[1] - 1.0).abs() < 1e-6,
+            "{}",
+            o.x
+        );
+    }
+
+    /// The held candidate must meet every row: level 0 wants a = b = 0,
+    /// hard a + b ≥ 1 is the one row that breaks; held, a = b = 0.5 breaks
+    /// hard a ≤ 0.2, so it is refused and the level loop finds (0.2, 0.8).
+    #[test]
+    fn a_held_candidate_that_breaks_another_row_is_refused() {
+        let n = 2;
+        let p = Program {
+            n,
+            hard: vec![
+                Row::between(
+                    "a + b at least 1",
+                    unit(n, &[(0, 1.0), (1, 1.0)]),
+                    1.0,
+                    f64::INFINITY,
+                ),
+                Row::between(
+                    "a at most 0.2",
+                    unit(n, &[(0, 1.0)]),
+                    f64::NEG_INFINITY,
+                    0.2,
+                ),
+            ],
+            levels: vec![vec![
+                Row::equal("a", unit(n, &[(0, 1.0)]), 0.0),
+                Row::equal("b", unit(n, &[(1, 1.0)]), 0.0),
+            ]],
+            weights: DVector::from_element(n, 1.0),
+        };
+        let s = settings();
+        assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
+        let o = solve(&p, &s).unwrap();
+        assert!(
+            (o.x[0] - 0.2).abs() < 1e-6 && (o.x[1] - 0.8).abs() < 1e-6,
+            "{}",
+            o.x
+        );
     }
 
     /// The span test: a row in the span of others, and one outside it.
