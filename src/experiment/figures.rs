@@ -166,9 +166,37 @@ pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], Product
     let size = figure_size(figure.panels.len());
     let png = dir.join(format!("{}.png", figure.name));
     let svg = dir.join(format!("{}.svg", figure.name));
-    draw(BitMapBackend::new(&png, size).into_drawing_area(), figure).map_err(image(&png))?;
+    let mut rgb = vec![0u8; 3 * size.0 as usize * size.1 as usize];
+    draw(
+        BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area(),
+        figure,
+    )
+    .map_err(image(&png))?;
+    write_png(&png, &rgb, size)?;
     draw(SVGBackend::new(&svg, size).into_drawing_area(), figure).map_err(image(&svg))?;
     Ok([png, svg])
+}
+
+/// Writes 8-bit RGB pixels as a PNG: rows unfiltered, compressed by zlib
+/// at level 1 (the png crate's stream writer at `Compression::Fast`; its
+/// whole-image writer takes `Fast` to mean fdeflate). plotters' own
+/// `present` (fdeflate, adaptive filters) made 4.4 MB of `land`'s eight
+/// figures, and 6.4 MB of report.html, which embeds them; this makes 1.4
+/// and 2.3 MB of the same pixels, and `land` takes the same time (zlib's
+/// default level: 0.63 MB, `land` 1.07× slower; README, *How long `land`
+/// takes*).
+fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(), ProductError> {
+    let file = std::fs::File::create(path).map_err(crate::experiment::error::file(path))?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_compression(png::Compression::Fast);
+    encoder.set_filter(png::FilterType::NoFilter);
+    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
+    let writer = encoder.write_header().map_err(image(path))?;
+    let mut stream = writer.into_stream_writer().map_err(image(path))?;
+    std::io::Write::write_all(&mut stream, rgb).map_err(image(path))?;
+    stream.finish().map_err(image(path))
 }
 
 /// One landing's samples, drawn as `kind`.
