@@ -15,8 +15,8 @@
 //! ```
 //!
 //! The strategy: 16 touchdowns a generation drawn about the mean with a
-//! step per coordinate (a knee the scenario puts against its stop put
-//! back there with probability 0.3), clamped to the joint limits and to a
+//! step per coordinate (a coordinate the scenario puts at a bound, a knee
+//! against its stop, put back there with probability 0.3), clamped to the joint limits and to a
 //! chest inclination within [−35°, 45°]; the mean moves to the best 4, each
 //! step to the spread of the best 4 about the old mean (smoothed, at least
 //! 0.3°). A touchdown scores, summed over its runs, 10 − 0.1 t_settle for
@@ -25,7 +25,8 @@
 //! longer counts), −5 for a failed run. Seeded (ChaCha8): the same seed
 //! searches the same touchdowns.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
 
 use catland::experiment::sweep::at_height;
 use catland::scenario::{GroundSpec, InitialSpec, Scenario, ScenarioSpec};
@@ -58,11 +59,18 @@ struct Score {
     outcomes: Vec<String>,
 }
 
+/// The outcome text of a run that landed.
+const LANDED: &str = "landed";
+
 const POPULATION: usize = 16;
 const PARENTS: usize = 4;
 
 struct Search {
     spec: ScenarioSpec,
+    /// The scenario's name and the directory its relative files are read
+    /// from.
+    name: String,
+    base: PathBuf,
     joints: Vec<(String, f64, f64)>,
     gravity: f64,
     cases: Vec<Case>,
@@ -98,19 +106,27 @@ impl Search {
             *inclination = Angle::Rad(inclination.radians() + case.turn.to_radians());
             velocity.0 = case.forward;
         }
-        if let (Some(mu), GroundSpec::Deformable { friction, .. }) =
-            (case.friction, &mut spec.ground)
-        {
-            *friction = Friction::Coulomb(mu);
+        if let Some(mu) = case.friction {
+            match &mut spec.ground {
+                GroundSpec::Deformable { friction, .. } | GroundSpec::Rigid { friction, .. } => {
+                    *friction = Friction::Coulomb(mu)
+                }
+                // Refused in `main`: nothing to land on.
+                GroundSpec::None => {}
+            }
         }
-        let mut scenario = match Scenario::from_spec(spec, "touchdown", Path::new("scenarios")) {
+        let mut scenario = match Scenario::from_spec(spec, &self.name, &self.base) {
             Ok(s) => s,
-            Err((_, message)) => return (-5.0, format!("invalid: {message}")),
+            // Not the touchdown's fault (it stays within the limits): stop.
+            Err((field, message)) => {
+                eprintln!("{}: `{field}`: {message}", self.name);
+                std::process::exit(1)
+            }
         };
         let duration = scenario.config.duration;
         let (summary, _) = scenario.run(&mut Discard);
         match &summary.outcome {
-            Outcome::Landed { settle_time, .. } => (10.0 - 0.1 * settle_time, "landed".into()),
+            Outcome::Landed { settle_time, .. } => (10.0 - 0.1 * settle_time, LANDED.into()),
             Outcome::NotSettled => (5.0, "not settled".into()),
             Outcome::TippedOver { .. } => (2.0, "tipped over".into()),
             Outcome::Crashed { point, t, .. } => (4.0 * t / duration, format!("{point} {t:.2} s")),
@@ -124,38 +140,91 @@ impl Search {
         let runs: Vec<(f64, String)> = self.cases.par_iter().map(|&c| self.run(&spec, c)).collect();
         Score {
             total: runs.iter().map(|r| r.0).sum(),
-            landed: runs.iter().filter(|r| r.1 == "landed").count(),
+            landed: runs.iter().filter(|r| r.1 == LANDED).count(),
             outcomes: runs.into_iter().map(|r| r.1).collect(),
         }
     }
 }
 
-fn argument<'a>(args: &'a [String], name: &str) -> Option<&'a str> {
-    args.iter()
-        .position(|a| a == name)
-        .and_then(|i| args.get(i + 1))
-        .map(String::as_str)
+const USAGE: &str = "usage: touchdown_search SCENARIO --heights H1,H2,… [--perturbed] \
+                     [--generations G] [--seed S] [--spread DEG]";
+
+/// Stops with `message` and the usage line (exit code 2).
+fn refuse(message: &str) -> ! {
+    eprintln!("{message}\n{USAGE}");
+    std::process::exit(2)
+}
+
+/// The value of option `name`, parsed, or `default` when it is absent.
+fn option<T: FromStr>(args: &[String], name: &str, default: T) -> T {
+    match args.iter().position(|a| a == name) {
+        None => default,
+        Some(i) => match args.get(i + 1).map(|v| v.parse()) {
+            Some(Ok(v)) => v,
+            _ => refuse(&format!("{name}: expected a number after it")),
+        },
+    }
+}
+
+/// The command line: the scenario file, then options; an unknown option,
+/// a value that does not parse, a height below 0 or a spread outside
+/// (0, 180] degrees is refused.
+fn arguments() -> (String, Vec<f64>, bool, usize, u64, f64) {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(file) = args.first().filter(|a| !a.starts_with("--")) else {
+        refuse("a scenario file first")
+    };
+    let mut i = 1;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--perturbed" => i += 1,
+            "--heights" | "--generations" | "--seed" | "--spread" => i += 2,
+            other => refuse(&format!("unknown argument `{other}`")),
+        }
+    }
+    if !args.iter().any(|a| a == "--heights") {
+        refuse("--heights is needed")
+    }
+    let heights: String = option(&args, "--heights", String::new());
+    let heights: Vec<f64> = heights
+        .split(',')
+        .map(|h| match h.parse::<f64>() {
+            Ok(h) if h.is_finite() && h >= 0.0 => h,
+            _ => refuse(&format!("--heights: `{h}` is not a height ≥ 0 (m)")),
+        })
+        .collect();
+    let spread: f64 = option(&args, "--spread", 8.0);
+    if !(spread.is_finite() && spread > 0.0 && spread <= 180.0) {
+        refuse(&format!(
+            "--spread: {spread} is not an angle in (0, 180] degrees"
+        ));
+    }
+    (
+        file.clone(),
+        heights,
+        args.iter().any(|a| a == "--perturbed"),
+        option(&args, "--generations", 25),
+        option(&args, "--seed", 1),
+        spread.to_radians(),
+    )
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().collect();
-    let (Some(file), Some(heights)) = (args.get(1), argument(&args, "--heights")) else {
-        eprintln!(
-            "usage: touchdown_search SCENARIO --heights H1,H2 [--perturbed] [--generations G] [--seed S] [--spread DEG]"
-        );
-        std::process::exit(2);
-    };
-    let number = |name: &str, default: f64| {
-        argument(&args, name).map_or(default, |v| v.parse().expect("a number"))
-    };
-    let generations = number("--generations", 25.0) as usize;
-    let seed = number("--seed", 1.0) as u64;
-    let spread = number("--spread", 8.0).to_radians();
-    let heights: Vec<f64> = heights
-        .split(',')
-        .map(|h| h.parse().expect("a height"))
-        .collect();
-    let scenario = Scenario::load(Path::new(file)).unwrap_or_else(|e| {
+    let (file, heights, perturbed, generations, seed, spread) = arguments();
+    // Refused before it is built: a `PreLanding` would run its search first.
+    let written = Scenario::read_spec(Path::new(&file)).unwrap_or_else(|e| {
+        eprintln!("{e}");
+        std::process::exit(1)
+    });
+    if !matches!(written.initial, InitialSpec::Drop { .. }) {
+        eprintln!("{file}: the search needs a `Drop` touchdown");
+        std::process::exit(1)
+    }
+    if matches!(written.ground, GroundSpec::None) {
+        eprintln!("{file}: the search needs a `ground` to land on");
+        std::process::exit(1)
+    }
+    let scenario = Scenario::load(Path::new(&file)).unwrap_or_else(|e| {
         eprintln!("{e}");
         std::process::exit(1)
     });
@@ -196,7 +265,7 @@ fn main() {
                 .map(|s| (i, s))
         })
         .collect();
-    let perturbations: &[(f64, f64, Option<f64>)] = if args.iter().any(|a| a == "--perturbed") {
+    let perturbations: &[(f64, f64, Option<f64>)] = if perturbed {
         &[
             (0.0, 0.0, None),
             (10.0, 0.0, None),
@@ -222,6 +291,8 @@ fn main() {
         .collect();
     let search = Search {
         spec: scenario.spec.clone(),
+        name: scenario.name.clone(),
+        base: scenario.base.clone(),
         joints,
         gravity: info.gravity,
         cases,

@@ -12,7 +12,7 @@ pub enum ProductError {
         #[source]
         source: std::io::Error,
     },
-    /// Drawing or encoding an image (plotters' and gif's errors, as text:
+    /// Drawing or encoding an image (plotters', png's and gif's errors, as text:
     /// plotters' are generic over its backends).
     #[error("{}: {message}", path.display())]
     Image { path: PathBuf, message: String },

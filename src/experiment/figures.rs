@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use crate::experiment::error::{ProductError, image};
+use crate::experiment::error::{ProductError, file, image};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
@@ -186,17 +186,22 @@ pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], Product
 /// default level: 0.63 MB, `land` 1.07× slower; README, *How long `land`
 /// takes*).
 fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(), ProductError> {
-    let file = std::fs::File::create(path).map_err(crate::experiment::error::file(path))?;
-    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    // Encoded in memory, then written at once: the I/O error, if any,
+    // comes with its path (png 0.17's stream writer drops the errors of
+    // what it writes when dropped).
+    let mut bytes = Vec::with_capacity(rgb.len() / 8);
+    let mut encoder = png::Encoder::new(&mut bytes, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     encoder.set_compression(png::Compression::Fast);
     encoder.set_filter(png::FilterType::NoFilter);
     encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
-    let writer = encoder.write_header().map_err(image(path))?;
-    let mut stream = writer.into_stream_writer().map_err(image(path))?;
+    let mut writer = encoder.write_header().map_err(image(path))?;
+    let mut stream = writer.stream_writer().map_err(image(path))?;
     std::io::Write::write_all(&mut stream, rgb).map_err(image(path))?;
-    stream.finish().map_err(image(path))
+    stream.finish().map_err(image(path))?;
+    writer.finish().map_err(image(path))?;
+    std::fs::write(path, &bytes).map_err(file(path))
 }
 
 /// One landing's samples, drawn as `kind`.

@@ -82,8 +82,8 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
         let (w, h, ink) = ink(&png);
         assert_eq!((w, h), figure_size(f.panels.len()));
         assert!(ink > 0.02 && ink < 0.6, "{}: ink {ink}", f.name);
-        // Compressed by zlib (plotters' own fast encoder left `land`'s
-        // figures at about a sixth of their raw size).
+        // Compressed by zlib (plotters' own encoder, fdeflate, left these
+        // figures at 2.0 MB of their 3.5 MB raw: this fails with it).
         let bytes = std::fs::metadata(&png).unwrap().len();
         let raw = 3 * u64::from(w) * u64::from(h);
         assert!(12 * bytes < raw, "{}: {bytes} bytes of {raw}", f.name);
