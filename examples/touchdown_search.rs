@@ -134,15 +134,24 @@ impl Search {
         }
     }
 
-    /// The touchdown's score, landings and outcomes, case by case.
-    fn score(&self, x: &[f64]) -> Score {
-        let spec = self.touchdown(x);
-        let runs: Vec<(f64, String)> = self.cases.par_iter().map(|&c| self.run(&spec, c)).collect();
-        Score {
-            total: runs.iter().map(|r| r.0).sum(),
-            landed: runs.iter().filter(|r| r.1 == LANDED).count(),
-            outcomes: runs.into_iter().map(|r| r.1).collect(),
-        }
+    /// Each touchdown's score, landings and outcomes, case by case: every
+    /// (touchdown, case) run in parallel.
+    fn scores(&self, xs: &[Vec<f64>]) -> Vec<Score> {
+        let specs: Vec<ScenarioSpec> = xs.iter().map(|x| self.touchdown(x)).collect();
+        let runs: Vec<(f64, String)> = (0..specs.len() * self.cases.len())
+            .into_par_iter()
+            .map(|k| {
+                let (i, c) = (k / self.cases.len(), k % self.cases.len());
+                self.run(&specs[i], self.cases[c])
+            })
+            .collect();
+        runs.chunks(self.cases.len())
+            .map(|runs| Score {
+                total: runs.iter().map(|r| r.0).sum(),
+                landed: runs.iter().filter(|r| r.1 == LANDED).count(),
+                outcomes: runs.iter().map(|r| r.1.clone()).collect(),
+            })
+            .collect()
     }
 }
 
@@ -313,7 +322,8 @@ fn main() {
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut step = vec![spread; mean.len()];
-    let mut best = (mean.clone(), search.score(&mean));
+    let first = search.scores(std::slice::from_ref(&mean)).remove(0);
+    let mut best = (mean.clone(), first);
     println!(
         "scenario's touchdown [{}]: {} of {} land, {:?}",
         degrees(&mean),
@@ -338,13 +348,8 @@ fn main() {
                 x
             })
             .collect();
-        let mut scored: Vec<(Vec<f64>, Score)> = drawn
-            .into_iter()
-            .map(|x| {
-                let s = search.score(&x);
-                (x, s)
-            })
-            .collect();
+        let scores = search.scores(&drawn);
+        let mut scored: Vec<(Vec<f64>, Score)> = drawn.into_iter().zip(scores).collect();
         scored.sort_by(|a, b| b.1.total.total_cmp(&a.1.total));
         let parents = &scored[..PARENTS];
         for i in 0..mean.len() {
