@@ -525,6 +525,15 @@ mod tests {
         }
     }
 
+    /// `p` has no one-pass solution with its breaking rows held, and the
+    /// level loop solves it to `x` (to 1e-6).
+    fn refused_at_once_then_solved_to(p: &Program, s: &Settings, x: &[f64]) {
+        assert!(at_once(p, s, &equalities(p, s)).is_none());
+        let o = solve(p, s).unwrap();
+        let near = o.x.iter().zip(x).all(|(a, b)| (a - b).abs() < 1e-6);
+        assert!(near && o.x.len() == x.len(), "{} against {x:?}", o.x);
+    }
+
     fn unit(n: usize, terms: &[(usize, f64)]) -> DVector<f64> {
         let mut a = DVector::zeros(n);
         for &(i, v) in terms {
@@ -724,13 +733,7 @@ mod tests {
             0.5,
             f64::INFINITY,
         ));
-        assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
-        let o = solve(&p, &s).unwrap();
-        assert!(
-            (o.x[0] - 0.5).abs() < 1e-6 && (o.x[1] - 1.0).abs() < 1e-6,
-            "{}",
-            o.x
-        );
+        refused_at_once_then_solved_to(&p, &s, &[0.5, 1.0]);
     }
 
     /// The held candidate must meet every row: level 0 wants a = b = 0,
@@ -762,13 +765,7 @@ mod tests {
             weights: DVector::from_element(n, 1.0),
         };
         let s = settings();
-        assert!(at_once(&p, &s, &equalities(&p, &s)).is_none());
-        let o = solve(&p, &s).unwrap();
-        assert!(
-            (o.x[0] - 0.2).abs() < 1e-6 && (o.x[1] - 0.8).abs() < 1e-6,
-            "{}",
-            o.x
-        );
+        refused_at_once_then_solved_to(&p, &s, &[0.2, 0.8]);
     }
 
     /// The span test: a row in the span of others, and one outside it.
