@@ -19,6 +19,7 @@ mod impact;
 mod in_joint;
 mod landing;
 mod layers;
+mod lower_falls;
 mod models;
 mod pendulum2;
 mod posture_scan;
