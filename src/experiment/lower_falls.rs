@@ -11,61 +11,170 @@ use crate::experiment::{Landing, land};
 use crate::scenario::Scenario;
 
 /// On deformable ground, the sinking a fall needs against what the landing
-/// posture allows, from the model's numbers (ours): the robot as one rigid
-/// mass on its feet's springs, the load shared equally, the servos not
-/// giving. With the springs alone a robot of weight m g falling from H
+/// posture allows, from the model's numbers (ours), the servos not giving:
+/// the robot as one rigid mass on its feet's springs, the load shared
+/// equally — with the springs alone a robot of weight m g falling from H
 /// sinks `d = (m g + √((m g)² + 2 k m g H)) / k` (k the feet's stiffness
-/// together); with the damper too, as [`SpringFall::sinking`] integrates
-/// it. A protected point that starts c above the feet reaches the surface
-/// once the sinking exceeds c: the highest fall the posture allows is
+/// together), with the damper too as [`SpringFall::sinking`] integrates
+/// it — and the foot under the lowest protected point carrying its share
+/// of the weight as the posture rests on its feet (the lever rule over the
+/// COM between two feet), on its own spring and damper. The protected
+/// point, c above the ground at contact, reaches the surface once its
+/// foot sinks further than c: the highest fall the posture allows is
 /// `H_max = k c² / (2 m g) − c` with the springs alone, and
 /// [`SpringFall::highest_fall`] with the damper.
-pub fn deformable_bound(l: &Landing) -> Option<String> {
-    let crate::scenario::GroundSpec::Deformable {
-        stiffness,
-        exponent,
-        damping,
-        damping_depth,
-        ..
-    } = l.scenario.spec.ground
-    else {
-        return None;
-    };
-    let height = fall_height(&l.scenario)?;
-    if exponent != 1.0 {
-        return None;
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeformableBound {
+    /// The fall, m.
+    pub height: f64,
+    /// The feet sharing the load, Ks and Cvs per foot.
+    pub feet: usize,
+    pub stiffness: f64,
+    pub damping: f64,
+    /// Sinking from `height`, the load shared equally: the springs alone,
+    /// and with the damper too, m.
+    pub springs_alone: f64,
+    pub with_damper: f64,
+    /// The lowest protected point at contact and its height above the
+    /// ground, m.
+    pub point: String,
+    pub clearance: f64,
+    /// The foot nearest the point (in x), its share of the weight as the
+    /// posture rests on the feet, and its sinking from `height` under that
+    /// share with the damper, m.
+    pub foot: String,
+    pub share: f64,
+    pub resting: f64,
+    /// The highest falls the clearance allows, m: with the springs alone
+    /// and with the damper (equal shares), and with the damper under the
+    /// resting share (`None` when the foot carries nothing).
+    pub highest_springs_alone: f64,
+    pub highest_with_damper: f64,
+    pub highest_resting: Option<f64>,
+}
+
+impl DeformableBound {
+    /// The bound of a scenario on deformable ground with a linear spring
+    /// (`ei = 1`) and a known fall height; `None` otherwise.
+    pub fn of(scenario: &Scenario) -> Option<Self> {
+        let crate::scenario::GroundSpec::Deformable {
+            stiffness,
+            exponent,
+            damping,
+            damping_depth,
+            ..
+        } = scenario.spec.ground
+        else {
+            return None;
+        };
+        let height = fall_height(scenario)?;
+        if exponent != 1.0 {
+            return None;
+        }
+        let model = scenario.model.as_ref();
+        let info = model.info();
+        let q = &scenario.q0;
+        let level = scenario.surface.as_ref().map_or(0.0, |s| s.level());
+        let (point, at) = info
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.role == catland_runtime::model::PointRole::Protected)
+            .map(|(i, p)| (p.name, model.point_position(i, q)))
+            .min_by(|a, b| a.1.y.total_cmp(&b.1.y))?;
+        let clearance = at.y - level;
+        // The outcome's feet index the run's tips.
+        let feet: Vec<(&str, f64)> = scenario
+            .config
+            .outcome
+            .feet
+            .iter()
+            .filter_map(|&f| {
+                let i = *scenario.config.tips.get(f)?;
+                Some((info.points[i].name, model.point_position(i, q).x))
+            })
+            .collect();
+        let shares = resting_shares(&feet, model.com_position(q).x);
+        let (foot, share) = feet
+            .iter()
+            .zip(&shares)
+            .min_by(|a, b| (a.0.1 - at.x).abs().total_cmp(&(b.0.1 - at.x).abs()))
+            .map(|(f, &s)| (f.0.to_string(), s))?;
+        let n = feet.len().max(1);
+        let mg = info.weight();
+        let k = stiffness * n as f64;
+        let fall = |share: f64, feet: usize| SpringFall {
+            mass: share * mg / info.gravity,
+            gravity: info.gravity,
+            feet: feet as f64,
+            stiffness,
+            exponent,
+            damping,
+            damping_depth,
+        };
+        let shared = fall(1.0, n);
+        let resting = fall(share, 1);
+        let carries = share > 1e-9;
+        Some(DeformableBound {
+            height,
+            feet: n,
+            stiffness,
+            damping,
+            springs_alone: (mg + (mg * mg + 2.0 * k * mg * height).sqrt()) / k,
+            with_damper: shared.sinking(height),
+            point: point.to_string(),
+            clearance,
+            foot,
+            share,
+            resting: if carries {
+                resting.sinking(height)
+            } else {
+                0.0
+            },
+            highest_springs_alone: (k * clearance * clearance / (2.0 * mg) - clearance).max(0.0),
+            highest_with_damper: shared.highest_fall(clearance),
+            highest_resting: carries.then(|| resting.highest_fall(clearance)),
+        })
     }
-    let info = l.scenario.model.info();
-    let feet = l.scenario.config.outcome.feet.len().max(1) as f64;
-    let k = stiffness * feet;
-    let mg = info.weight();
-    let d = (mg + (mg * mg + 2.0 * k * mg * height).sqrt()) / k;
-    let q = &l.scenario.q0;
-    let level = l.scenario.surface.as_ref().map_or(0.0, |s| s.level());
-    let (point, c) = info
-        .points
-        .iter()
-        .enumerate()
-        .filter(|(_, p)| p.role == catland_runtime::model::PointRole::Protected)
-        .map(|(i, p)| (p.name, l.scenario.model.point_position(i, q).y - level))
-        .min_by(|a, b| a.1.total_cmp(&b.1))?;
-    let h_max = k * c * c / (2.0 * mg) - c;
-    let fall = SpringFall {
-        mass: mg / info.gravity,
-        gravity: info.gravity,
-        feet,
-        stiffness,
-        exponent,
-        damping,
-        damping_depth,
-    };
-    Some(format!(
-        "a fall from {} m on this ground needs {d:.3} m of sinking with the springs alone and {:.3} m with the damper too ({feet} feet of {stiffness} N/m and {damping} N·s/m, the load shared equally, the servos not giving); `{point}` sits {c:.3} m above the ground at contact, so the posture allows falls up to {:.2} m with the springs alone, {:.2} m with the damper",
-        metres(height),
-        fall.sinking(height),
-        h_max.max(0.0),
-        fall.highest_fall(c),
-    ))
+}
+
+/// Each foot's share of the weight as a rigid body resting on them: with
+/// two, the lever rule over the COM's x `com` (clamped to [0, 1]); one
+/// carries it all; more than two, or two at the same x, share equally.
+pub fn resting_shares(feet: &[(&str, f64)], com: f64) -> Vec<f64> {
+    match feet {
+        [a, b] if a.1 != b.1 => {
+            let to_a = ((b.1 - com) / (b.1 - a.1)).clamp(0.0, 1.0);
+            vec![to_a, 1.0 - to_a]
+        }
+        _ => vec![1.0 / feet.len().max(1) as f64; feet.len()],
+    }
+}
+
+impl std::fmt::Display for DeformableBound {
+    fn fmt(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        write!(
+            f,
+            "a fall from {} m on this ground needs {:.3} m of sinking with the springs alone and {:.3} m with the damper too ({} feet of {} N/m and {} N·s/m, the load shared equally, the servos not giving), {:.3} m at `{}` with the load as the posture rests on its feet ({:.0} % there); `{}` sits {:.3} m above the ground at contact, so the posture allows falls up to {:.2} m with the springs alone, {:.2} m with the damper",
+            metres(self.height),
+            self.springs_alone,
+            self.with_damper,
+            self.feet,
+            self.stiffness,
+            self.damping,
+            self.resting,
+            self.foot,
+            100.0 * self.share,
+            self.point,
+            self.clearance,
+            self.highest_springs_alone,
+            self.highest_with_damper,
+        )?;
+        match self.highest_resting {
+            Some(h) => write!(f, ", {h:.2} m with the resting load"),
+            None => write!(f, " (its foot carries nothing at rest)"),
+        }
+    }
 }
 
 /// A rigid mass falling onto `feet` equal tips of the deformable ground
@@ -90,10 +199,14 @@ pub struct SpringFall {
     pub damping_depth: f64,
 }
 
-/// The 1-D fall's time step, s (RK4: the sinking to about 1e-9 m).
+/// The 1-D fall's longest time step, s (RK4: cat7's sinking to about
+/// 1e-9 m); a lighter or stiffer foot takes a fiftieth of its period and
+/// of its damping time.
 const FALL_STEP: f64 = 1e-5;
 /// No fall takes longer than this to turn, s.
 const FALL_LIMIT: f64 = 10.0;
+/// Nor more steps than these.
+const FALL_STEPS: usize = 10_000_000;
 
 impl SpringFall {
     /// The acceleration downward at sinking x and speed v (downward).
@@ -108,9 +221,12 @@ impl SpringFall {
     /// the first contact (speed √(2 g H)) to where it turns, by RK4.
     pub fn sinking(&self, height: f64) -> f64 {
         let (mut x, mut v) = (0.0, (2.0 * self.gravity * height.max(0.0)).sqrt());
-        let h = FALL_STEP;
+        let (k, c) = (self.feet * self.stiffness, self.feet * self.damping);
+        let h = FALL_STEP
+            .min(0.02 * (self.mass / k).sqrt())
+            .min(0.02 * self.mass / c);
         let f = |x: f64, v: f64| (v, self.acceleration(x, v));
-        for _ in 0..(FALL_LIMIT / h) as usize {
+        for _ in 0..((FALL_LIMIT / h) as usize).min(FALL_STEPS) {
             let k1 = f(x, v);
             let k2 = f(x + 0.5 * h * k1.0, v + 0.5 * h * k1.1);
             let k3 = f(x + 0.5 * h * k2.0, v + 0.5 * h * k2.1);
@@ -120,9 +236,9 @@ impl SpringFall {
                 v + h / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1),
             );
             if v1 <= 0.0 {
-                // Turned within the step: the deepest point is within
-                // a·h²/2 (below 1e-8 m) of its ends.
-                return x.max(x1);
+                // Turned within the step: under the step's mean
+                // deceleration (v − v1)/h the deepest point is v²/2a on.
+                return x + v * v * h / (2.0 * (v - v1));
             }
             (x, v) = (x1, v1);
         }

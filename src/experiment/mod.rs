@@ -22,7 +22,7 @@ use crate::experiment::error::{ProductError, file};
 use crate::experiment::figures::{
     Figure, Line, LineKind, Panel, Run, landing_figures, write_figure,
 };
-use crate::experiment::lower_falls::{deformable_bound, highest_landing};
+use crate::experiment::lower_falls::{DeformableBound, highest_landing};
 use crate::experiment::report_html::{Row, write_report};
 use crate::scenario::Scenario;
 use crate::scenario::output::RunFiles;
@@ -691,7 +691,7 @@ pub fn run_loading(scenarios: Vec<Load>, out: &Path) -> Result<Experiment, Produ
         );
         let limits = limits_text(l);
         text += &format!("  {limits}\n");
-        let bound = deformable_bound(l);
+        let bound = DeformableBound::of(&l.scenario).map(|b| b.to_string());
         if let Some(b) = &bound {
             text += &format!("  bound: {b}\n");
         }

@@ -274,8 +274,9 @@ fn on_the_springs_it_lands_below_the_bound_and_the_knee_hits_above() {
             "H = {h} m: {outcome:?}"
         );
     }
-    // 1 m: the springs need more sinking than the front knee is above
-    // the front foot; it reaches the surface during the first compression.
+    // 1 m: the front pair, which carries most of the weight, sinks
+    // further than the front knee is above the ground (the bound of
+    // `lower_falls::`); it reaches the surface during the first compression.
     match outcome(at_height("paper_deformable", 1.0)) {
         Outcome::Crashed { point, t, .. } => {
             assert_eq!(point, "front_knee");

@@ -88,3 +88,66 @@ fn a_clearance_below_the_sinking_from_rest_allows_no_fall() {
     assert!(rest > 0.0 && rest <= springs_alone(&paper_ground(0.0), 0.0) + 1e-9);
     assert_eq!(f.highest_fall(0.5 * rest), 0.0);
 }
+
+#[test]
+fn the_resting_shares_follow_the_lever_rule_over_the_com() {
+    use catland::experiment::lower_falls::resting_shares;
+    let two = [("rear", -1.0), ("front", 1.0)];
+    assert_eq!(resting_shares(&two, 0.0), vec![0.5, 0.5]);
+    assert_eq!(resting_shares(&two, 0.5), vec![0.25, 0.75]);
+    // A COM beyond a foot puts the whole weight on it.
+    assert_eq!(resting_shares(&two, 2.0), vec![0.0, 1.0]);
+    assert_eq!(resting_shares(&[("one", 0.3)], 5.0), vec![1.0]);
+    let three = resting_shares(&[("a", 0.0), ("b", 1.0), ("c", 2.0)], 0.0);
+    assert!(three.iter().all(|s| (s - 1.0 / 3.0).abs() < 1e-15));
+}
+
+/// The shipped deformable touchdown lands from 0.5 m and crashes the front
+/// knee from 0.6 m (`landing::on_the_springs_…`, README, "How the cat
+/// lands"): the bound under the resting load lies between, where the
+/// equal shares allow far more.
+#[test]
+fn the_resting_load_bound_lies_between_the_falls_that_land_and_crash() {
+    let s =
+        catland::scenario::Scenario::load(std::path::Path::new("scenarios/paper_deformable.ron"))
+            .unwrap();
+    let b = catland::experiment::lower_falls::DeformableBound::of(&s).unwrap();
+    assert!((b.height - 5.0).abs() < 1e-9, "{b:?}");
+    assert_eq!(
+        (b.point.as_str(), b.foot.as_str()),
+        ("front_knee", "front_tip")
+    );
+    assert!((0.7..0.85).contains(&b.share), "{b:?}");
+    let resting = b.highest_resting.unwrap();
+    assert!((0.5..0.6).contains(&resting), "{b:?}");
+    assert!(b.highest_springs_alone < b.highest_with_damper, "{b:?}");
+    assert!(resting < b.highest_with_damper - 0.3, "{b:?}");
+    // Each figure as SpringFall gives it.
+    let f = paper_ground(20.0);
+    assert!((b.with_damper - f.sinking(5.0)).abs() < 1e-12);
+    let text = b.to_string();
+    assert!(
+        text.starts_with("a fall from 5 m on this ground needs 0.272 m"),
+        "{text}"
+    );
+}
+
+/// A foot carrying a hundredth of a gram on the paper's spring and damper
+/// (a period of 0.44 ms, a damping time of 0.5 µs, which a 1e-5 s RK4 step
+/// would blow up on): the step follows, the closed form still holds.
+#[test]
+fn a_light_foot_is_integrated_at_its_own_time_scale() {
+    let light = SpringFall {
+        mass: 1e-5,
+        ..paper_ground(0.0)
+    };
+    let (k, mg) = (light.feet * light.stiffness, light.mass * light.gravity);
+    let exact = (mg + (mg * mg + 2.0 * k * mg * 0.5).sqrt()) / k;
+    assert!((light.sinking(0.5) - exact).abs() < 1e-9 + 1e-7 * exact);
+    let damped = SpringFall {
+        mass: 1e-5,
+        ..paper_ground(20.0)
+    };
+    let d = damped.sinking(0.5);
+    assert!(d.is_finite() && d > 0.0 && d < exact, "{d} against {exact}");
+}
