@@ -47,15 +47,20 @@ pub struct DeformableBound {
     pub resting: f64,
     /// The highest falls the clearance allows, m: with the springs alone
     /// and with the damper (equal shares), and with the damper under the
-    /// resting share (`None` when the foot carries nothing).
+    /// resting share (`None` when the foot carries less than [`CARRIES`]
+    /// of the weight).
     pub highest_springs_alone: f64,
     pub highest_with_damper: f64,
     pub highest_resting: Option<f64>,
 }
 
+/// The least share of the weight a foot carries for the resting bound.
+pub const CARRIES: f64 = 1e-3;
+
 impl DeformableBound {
     /// The bound of a scenario on deformable ground with a linear spring
-    /// (`ei = 1`) and a known fall height; `None` otherwise.
+    /// (`ei = 1`), a known fall height, a protected point and feet;
+    /// `None` otherwise.
     pub fn of(scenario: &Scenario) -> Option<Self> {
         let crate::scenario::GroundSpec::Deformable {
             stiffness,
@@ -103,10 +108,10 @@ impl DeformableBound {
         let n = feet.len().max(1);
         let mg = info.weight();
         let k = stiffness * n as f64;
-        let fall = |share: f64, feet: usize| SpringFall {
+        let fall = |share: f64, tips: usize| SpringFall {
             mass: share * mg / info.gravity,
             gravity: info.gravity,
-            feet: feet as f64,
+            feet: tips as f64,
             stiffness,
             exponent,
             damping,
@@ -114,7 +119,7 @@ impl DeformableBound {
         };
         let shared = fall(1.0, n);
         let resting = fall(share, 1);
-        let carries = share > 1e-9;
+        let carries = share >= CARRIES;
         Some(DeformableBound {
             height,
             feet: n,
@@ -172,7 +177,7 @@ impl std::fmt::Display for DeformableBound {
         )?;
         match self.highest_resting {
             Some(h) => write!(f, ", {h:.2} m with the resting load"),
-            None => write!(f, " (its foot carries nothing at rest)"),
+            None => write!(f, " (its foot carries almost nothing at rest)"),
         }
     }
 }
