@@ -4,6 +4,7 @@
 
 use std::path::Path;
 
+use catland_runtime::contact::deformable::cubic_step;
 use catland_runtime::sim::outcome::Outcome;
 
 use crate::experiment::error::{ProductError, file};
@@ -216,8 +217,7 @@ const FALL_STEPS: usize = 10_000_000;
 impl SpringFall {
     /// The acceleration downward at sinking x and speed v (downward).
     fn acceleration(&self, x: f64, v: f64) -> f64 {
-        let s = (x / self.damping_depth).clamp(0.0, 1.0);
-        let c = self.damping * s * s * (3.0 - 2.0 * s);
+        let c = self.damping * cubic_step(x, self.damping_depth);
         let push = self.stiffness * x.max(0.0).powf(self.exponent) + c * v;
         self.gravity - self.feet * push.max(0.0) / self.mass
     }
