@@ -107,46 +107,93 @@ pub fn write_gif(
         })
         .collect();
     use rayon::prelude::*;
-    // Frames in flight at once: enough for every core, few enough that
-    // their panels stay small.
-    let batch = 4 * rayon::current_num_threads().max(1);
-    let mut canvas = vec![0u8; 3 * size.0 as usize * size.1 as usize];
-    for start in (0..frames).step_by(batch) {
-        let range = start..frames.min(start + batch);
-        // The panels that change: every one in the first frame.
-        let jobs: Vec<(usize, usize)> = range
-            .clone()
-            .flat_map(|k| (0..clips.len()).map(move |c| (k, c)))
-            .filter(|&(k, c)| k == 0 || shown[k][c] != shown[k - 1][c])
-            .collect();
-        let drawn: Vec<Vec<u8>> = jobs
-            .par_iter()
-            .map(|&(k, c)| draw_panel(model, &clips[c], shown[k][c], force_scale, path))
-            .collect::<Result<_, ProductError>>()?;
-        let parts: Vec<_> = range
-            .map(|k| {
-                let panels = jobs.iter().zip(&drawn).filter(|((j, _), _)| *j == k);
-                let panels = panels.map(|(&(_, c), panel)| (c, &panel[..]));
-                let rect = put_panels(&mut canvas, panels, k == 0, size.0 as usize);
-                (rect, cut(&canvas, rect, size.0 as usize))
-            })
-            .collect();
-        let encoded: Vec<gif::Frame<'static>> = parts
-            .into_par_iter()
-            .map(|(rect, rgb)| {
-                let mut f = indexed_part(&rgb, rect);
-                f.delay = (frame_delay_ms / 10) as u16;
-                f.make_lzw_pre_encoded();
-                f
-            })
-            .collect();
-        for f in &encoded {
-            encoder
-                .write_lzw_pre_encoded_frame(f)
-                .map_err(|e| fail(&e))?;
-        }
+    // Each run of `BATCH` frames is one task: its frames depend on nothing
+    // drawn by another (a task draws the panels its first frame changes
+    // from), so the tasks run on every core without waiting for each other.
+    let batches: Vec<std::ops::Range<usize>> = (0..frames)
+        .step_by(BATCH)
+        .map(|start| start..frames.min(start + BATCH))
+        .collect();
+    let backgrounds: Vec<PanelBackground> = clips
+        .iter()
+        .map(|c| PanelBackground::of(c, path))
+        .collect::<Result<_, _>>()?;
+    let draw =
+        |c: usize, i: usize| draw_panel_on(&backgrounds[c], model, &clips[c], i, force_scale, path);
+    let encoded: Vec<Vec<gif::Frame<'static>>> = batches
+        .into_par_iter()
+        .map(|range| encode_batch(range, &shown, &draw, frame_delay_ms))
+        .collect::<Result<_, ProductError>>()?;
+    for f in encoded.iter().flatten() {
+        encoder
+            .write_lzw_pre_encoded_frame(f)
+            .map_err(|e| fail(&e))?;
     }
     Ok(frames)
+}
+
+/// Frames per task of [`write_gif`]: a task draws again the panels its
+/// first frame changes from (drawn by the task before), one per clip.
+const BATCH: usize = 4;
+
+/// The GIF frames `range` (each but the first frame of the animation only
+/// its rectangle that changed, over the frame before), compressed;
+/// `shown[k][c]`: the sample of clip `c` in frame `k`, `draw(c, i)` its
+/// panel. Each panel needed is drawn once.
+fn encode_batch(
+    range: std::ops::Range<usize>,
+    shown: &[Vec<usize>],
+    draw: &(dyn Fn(usize, usize) -> Result<Vec<u8>, ProductError> + Sync),
+    frame_delay_ms: u32,
+) -> Result<Vec<gif::Frame<'static>>, ProductError> {
+    use std::collections::HashMap;
+    let clips = shown.first().map_or(0, Vec::len);
+    let changed = |k: usize| (0..clips).filter(move |&c| k == 0 || shown[k][c] != shown[k - 1][c]);
+    let mut panels: HashMap<(usize, usize), Vec<u8>> = HashMap::new();
+    let need = |panels: &mut HashMap<(usize, usize), Vec<u8>>, c: usize, i: usize| {
+        if let std::collections::hash_map::Entry::Vacant(e) = panels.entry((c, i)) {
+            e.insert(draw(c, i)?);
+        }
+        Ok::<(), ProductError>(())
+    };
+    // The panels that change, and what they change from.
+    for k in range.clone() {
+        for c in changed(k) {
+            if k > 0 {
+                need(&mut panels, c, shown[k - 1][c])?;
+            }
+            need(&mut panels, c, shown[k][c])?;
+        }
+    }
+    let rects: Vec<_> = range
+        .clone()
+        .map(|k| {
+            changed_panels_rectangle(changed(k), k == 0, |c| {
+                (
+                    &panels[&(c, shown[k - 1][c])][..],
+                    &panels[&(c, shown[k][c])][..],
+                )
+            })
+        })
+        .collect();
+    // A rectangle spanning panels that did not change shows them too.
+    for (k, &(x0, _, x1, _)) in range.clone().zip(&rects) {
+        let spanned = x0 / PANEL.0..=(x1 - 1) / PANEL.0;
+        for (c, &i) in shown[k].iter().enumerate() {
+            if spanned.contains(&c) {
+                need(&mut panels, c, i)?;
+            }
+        }
+    }
+    Ok(range
+        .zip(rects)
+        .map(|(k, rect)| {
+            let mut f = indexed_part(rect, |c| &panels[&(c, shown[k][c])][..]);
+            f.delay = (frame_delay_ms / 10) as u16;
+            f.make_lzw_pre_encoded();
+            f
+        })
+        .collect())
 }
 
 /// The animation's size in pixels: 480 × 420 per clip, side by side.
@@ -187,19 +234,64 @@ pub fn draw_panel(
     force_scale: f64,
     path: &Path,
 ) -> Result<Vec<u8>, ProductError> {
+    let background = PanelBackground::of(clip, path)?;
+    draw_panel_on(&background, model, clip, i, force_scale, path)
+}
+
+/// What every panel of a clip starts from: white with the clip's title
+/// (drawn once: its glyphs are most of a panel's text), and the height the
+/// title takes from the chart below it.
+pub struct PanelBackground {
+    rgb: Vec<u8>,
+    title_height: i32,
+}
+
+/// The panel's margin around its chart, pixels.
+const PANEL_MARGIN: i32 = 6;
+
+impl PanelBackground {
+    /// The background of `clip`'s panels: its title centred at the top, as
+    /// plotters' `ChartBuilder::caption` places it inside the margin.
+    pub fn of(clip: &Clip, path: &Path) -> Result<Self, ProductError> {
+        let fail = |e: &dyn std::fmt::Display| image(path)(e);
+        let (width, height) = (PANEL.0 as u32, PANEL.1 as u32);
+        let mut rgb = vec![0u8; PANEL.0 * PANEL.1 * 3];
+        let title_height;
+        {
+            let area = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
+            area.fill(&WHITE).map_err(|e| fail(&e))?;
+            let inner = area.margin(PANEL_MARGIN, PANEL_MARGIN, PANEL_MARGIN, PANEL_MARGIN);
+            let below = inner
+                .titled(&clip.title, ("sans-serif", 18))
+                .map_err(|e| fail(&e))?;
+            title_height = below.get_base_pixel().1 - inner.get_base_pixel().1;
+            area.present().map_err(|e| fail(&e))?;
+        }
+        Ok(PanelBackground { rgb, title_height })
+    }
+}
+
+/// [`draw_panel`] over the clip's [`PanelBackground`].
+pub fn draw_panel_on(
+    background: &PanelBackground,
+    model: &dyn DynModel,
+    clip: &Clip,
+    i: usize,
+    force_scale: f64,
+    path: &Path,
+) -> Result<Vec<u8>, ProductError> {
     let fail = |e: &dyn std::fmt::Display| image(path)(e);
     let (width, height) = (PANEL.0 as u32, PANEL.1 as u32);
-    let mut rgb = vec![0u8; PANEL.0 * PANEL.1 * 3];
+    let mut rgb = background.rgb.clone();
     {
         let area = BitMapBackend::with_buffer(&mut rgb, (width, height)).into_drawing_area();
-        area.fill(&WHITE).map_err(|e| fail(&e))?;
+        let inner = area.margin(PANEL_MARGIN, PANEL_MARGIN, PANEL_MARGIN, PANEL_MARGIN);
+        let (_, below) = inner.split_vertically(background.title_height);
         let s = &clip.samples[i];
         let cx = s.com_position[0];
         let x_range = (cx - 0.35)..(cx + 0.35);
         let y_range = (clip.level - 0.05)..(clip.level + 0.55);
-        let mut chart = ChartBuilder::on(&area)
-            .caption(&clip.title, ("sans-serif", 18))
-            .margin(6)
+        let mut chart = ChartBuilder::on(&below)
             .build_cartesian_2d(x_range.clone(), y_range)
             .map_err(|e| fail(&e))?;
         let ground = [(x_range.start, clip.level), (x_range.end, clip.level)];
@@ -243,33 +335,32 @@ pub fn draw_panel(
     Ok(rgb)
 }
 
-/// Puts the new `panels` (place, pixels) of a frame into `canvas` (`width`
-/// pixels wide, holding the frame before) and returns the rectangle that
-/// changed: all of it for the `first` frame, a single pixel when nothing
-/// did.
-fn put_panels<'a>(
-    canvas: &mut [u8],
-    panels: impl Iterator<Item = (usize, &'a [u8])>,
+/// The rectangle of the frame (frame pixels, half-open) that changed from
+/// the frame before: all of it for the `first` frame, the union of the
+/// `changed` panels' changed rectangles otherwise (`images(c)`: the panel
+/// of place `c` before and now), a single pixel when nothing did.
+fn changed_panels_rectangle<'a>(
+    changed: impl Iterator<Item = usize>,
     first: bool,
-    width: usize,
+    images: impl Fn(usize) -> (&'a [u8], &'a [u8]),
 ) -> (usize, usize, usize, usize) {
-    let mut changed: Option<(usize, usize, usize, usize)> = None;
-    for (c, panel) in panels {
+    let mut union: Option<(usize, usize, usize, usize)> = None;
+    for c in changed {
         let rect = if first {
             Some((0, 0, PANEL.0, PANEL.1))
         } else {
-            changed_panel_rectangle(canvas, panel, c, width)
+            let (before, now) = images(c);
+            changed_rectangle(before, now, PANEL.0, PANEL.1)
         };
-        put_panel(canvas, panel, c, width);
         let Some((x0, y0, x1, y1)) = rect else {
             continue;
         };
         let (x0, x1) = (x0 + c * PANEL.0, x1 + c * PANEL.0);
-        changed = Some(changed.map_or((x0, y0, x1, y1), |(a, b, c, d)| {
+        union = Some(union.map_or((x0, y0, x1, y1), |(a, b, c, d)| {
             (a.min(x0), b.min(y0), c.max(x1), d.max(y1))
         }));
     }
-    changed.unwrap_or((0, 0, 1, 1))
+    union.unwrap_or((0, 0, 1, 1))
 }
 
 /// Copies a panel into its place `c` in a frame `width` pixels wide.
@@ -281,39 +372,26 @@ fn put_panel(frame: &mut [u8], panel: &[u8], c: usize, width: usize) {
     }
 }
 
-/// Where a new panel differs from what the frame holds at place `c`: the
-/// rectangle in panel pixels (`None` when nothing changed).
-fn changed_panel_rectangle(
-    frame: &[u8],
-    panel: &[u8],
-    c: usize,
-    width: usize,
-) -> Option<(usize, usize, usize, usize)> {
-    let row = 3 * PANEL.0;
-    let held = |y: usize| {
-        let at = 3 * (y * width + c * PANEL.0);
-        &frame[at..at + row]
-    };
-    changed_rows_rectangle(held, |y| &panel[y * row..(y + 1) * row], PANEL.0, PANEL.1)
-}
-
-/// The RGB pixels of the rectangle `(x0, y0, x1, y1)` of `rgb` (`width`
-/// pixels wide), row by row.
-fn cut(rgb: &[u8], (x0, y0, x1, y1): (usize, usize, usize, usize), width: usize) -> Vec<u8> {
-    let mut part = Vec::with_capacity(3 * (x1 - x0) * (y1 - y0));
-    for row in rgb.chunks_exact(3 * width).take(y1).skip(y0) {
-        part.extend_from_slice(&row[3 * x0..3 * x1]);
+/// The GIF frame of the rectangle `(x0, y0, x1, y1)` of the frame whose
+/// panel at place `c` is `panel(c)` (RGB), mapped to [`PALETTE`], not yet
+/// compressed.
+fn indexed_part<'a>(
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+    panel: impl Fn(usize) -> &'a [u8],
+) -> gif::Frame<'static> {
+    let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
+    for y in y0..y1 {
+        let mut x = x0;
+        while x < x1 {
+            // The run of the row inside one panel.
+            let c = x / PANEL.0;
+            let end = x1.min((c + 1) * PANEL.0);
+            let at = 3 * (y * PANEL.0 + x - c * PANEL.0);
+            let row = &panel(c)[at..at + 3 * (end - x)];
+            pixels.extend(row.chunks_exact(3).map(|p| palette_index(p[0], p[1], p[2])));
+            x = end;
+        }
     }
-    part
-}
-
-/// The GIF frame of the RGB pixels `rgb` of the rectangle
-/// `(x0, y0, x1, y1)`, mapped to [`PALETTE`], not yet compressed.
-fn indexed_part(rgb: &[u8], (x0, y0, x1, y1): (usize, usize, usize, usize)) -> gif::Frame<'static> {
-    let pixels: Vec<u8> = rgb
-        .chunks_exact(3)
-        .map(|c| palette_index(c[0], c[1], c[2]))
-        .collect();
     let mut f = gif::Frame::from_indexed_pixels((x1 - x0) as u16, (y1 - y0) as u16, pixels, None);
     (f.left, f.top) = (x0 as u16, y0 as u16);
     f.dispose = gif::DisposalMethod::Keep;

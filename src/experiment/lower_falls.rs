@@ -205,10 +205,11 @@ pub struct SpringFall {
     pub damping_depth: f64,
 }
 
-/// The 1-D fall's longest time step, s (RK4: cat7's sinking to about
-/// 1e-9 m); a lighter or stiffer foot takes a fiftieth of its period and
-/// of its damping time.
-const FALL_STEP: f64 = 1e-5;
+/// The 1-D fall's longest time step, s (RK4: cat7's sinking from 5 m to
+/// 1.4e-8 m of the same fall at 1e-5 s, its highest fall to 6e-8 m, in a
+/// tenth of the time); a lighter or stiffer foot takes a fiftieth of its
+/// period and of its damping time.
+const FALL_STEP: f64 = 1e-4;
 /// No fall takes longer than this to turn, s.
 const FALL_LIMIT: f64 = 10.0;
 /// Nor more steps than these.
@@ -218,7 +219,14 @@ impl SpringFall {
     /// The acceleration downward at sinking x and speed v (downward).
     fn acceleration(&self, x: f64, v: f64) -> f64 {
         let c = self.damping * cubic_step(x, self.damping_depth);
-        let push = self.stiffness * x.max(0.0).powf(self.exponent) + c * v;
+        let x = x.max(0.0);
+        // ei = 1 (the paper's ground) without a power.
+        let spring = if self.exponent == 1.0 {
+            x
+        } else {
+            x.powf(self.exponent)
+        };
+        let push = self.stiffness * spring + c * v;
         self.gravity - self.feet * push.max(0.0) / self.mass
     }
 
@@ -251,31 +259,59 @@ impl SpringFall {
     }
 
     /// The highest fall whose sinking stays within `clearance`, m (0 when
-    /// even a fall from rest sinks further), by bisection: the sinking
-    /// grows with the height.
+    /// even a fall from rest sinks further), within [`FALL_HEIGHT_TOLERANCE`]:
+    /// the sinking grows with the height, so the root of `sinking(H) −
+    /// clearance` is bracketed (doubling from 1 m) and closed by the
+    /// Illinois variant of regula falsi (the sinking is smooth and concave
+    /// in H: 6–9 integrations instead of bisection's 15 or more).
     pub fn highest_fall(&self, clearance: f64) -> f64 {
-        if self.sinking(0.0) >= clearance {
+        let excess = |h: f64| self.sinking(h) - clearance;
+        let (mut low, mut g_low) = (0.0, excess(0.0));
+        if g_low >= 0.0 {
             return 0.0;
         }
-        let mut high = 1.0;
-        while self.sinking(high) < clearance {
+        let (mut high, mut g_high) = (1.0, excess(1.0));
+        while g_high < 0.0 {
+            (low, g_low) = (high, g_high);
             high *= 2.0;
             if high > 1e4 {
                 return high;
             }
+            g_high = excess(high);
         }
-        let mut low = 0.0;
-        while high - low > 1e-4 {
-            let mid = 0.5 * (low + high);
-            if self.sinking(mid) < clearance {
-                low = mid;
+        // The side kept twice in a row has its value halved (Illinois).
+        let mut kept = 0i8;
+        while high - low > FALL_HEIGHT_TOLERANCE {
+            let secant = high - g_high * (high - low) / (g_high - g_low);
+            // Never closer to an end than a tenth of the tolerance.
+            let margin = 0.1 * FALL_HEIGHT_TOLERANCE;
+            let mid = secant.clamp(low + margin, high - margin);
+            let g = excess(mid);
+            if g < 0.0 {
+                (low, g_low) = (mid, g);
+                if kept == -1 {
+                    g_high *= 0.5;
+                }
+                kept = -1;
             } else {
-                high = mid;
+                (high, g_high) = (mid, g);
+                if kept == 1 {
+                    g_low *= 0.5;
+                }
+                kept = 1;
+            }
+            // A sinking within 1e-6 of the clearance: H is found to far
+            // better than the tolerance (dx/dH ≈ 0.1 for cat7).
+            if g.abs() < 1e-6 * clearance {
+                return mid;
             }
         }
         low
     }
 }
+
+/// How closely [`SpringFall::highest_fall`] finds the height, m.
+pub const FALL_HEIGHT_TOLERANCE: f64 = 1e-4;
 
 /// The scenario again from each of its `highest_landing` heights, highest
 /// first, until one lands: that landing (in `out/<name>_<H>m/`) and what
