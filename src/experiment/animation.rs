@@ -68,8 +68,9 @@ const PANEL: (usize, usize) = (480, 420);
 /// sample is the one of the frame before (its run has ended) is not drawn
 /// again, and each frame after the first stores only the rectangle that
 /// changed (drawn over the one before: disposal `Keep`), so a panel that is
-/// still costs nothing to draw or compress. Panels are drawn and frames
-/// compressed in parallel, a few frames at a time.
+/// still costs nothing to draw or compress. Frames are drawn and
+/// compressed in parallel, four to a task (`encode_batch`), and
+/// written in order; each clip's title is drawn once ([`PanelBackground`]).
 pub fn write_gif(
     path: &Path,
     model: &dyn DynModel,
