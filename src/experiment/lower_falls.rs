@@ -263,7 +263,8 @@ impl SpringFall {
     /// the sinking grows with the height, so the root of `sinking(H) −
     /// clearance` is bracketed (doubling from 1 m) and closed by the
     /// Illinois variant of regula falsi (the sinking is smooth and concave
-    /// in H: 6–9 integrations instead of bisection's 15 or more).
+    /// in H: cat7's three bounds take 7 falls each, the bracket's
+    /// included, where bisection took 16–17).
     pub fn highest_fall(&self, clearance: f64) -> f64 {
         let excess = |h: f64| self.sinking(h) - clearance;
         let (mut low, mut g_low) = (0.0, excess(0.0));
@@ -279,8 +280,9 @@ impl SpringFall {
             }
             g_high = excess(high);
         }
-        // The side kept twice in a row has its value halved (Illinois).
-        let mut kept = 0i8;
+        // The end kept twice in a row has its value halved (Illinois):
+        // `replaced` is the end the last trial replaced (−1 low, 1 high).
+        let mut replaced = 0i8;
         while high - low > FALL_HEIGHT_TOLERANCE {
             let secant = high - g_high * (high - low) / (g_high - g_low);
             // Never closer to an end than a tenth of the tolerance.
@@ -289,16 +291,16 @@ impl SpringFall {
             let g = excess(mid);
             if g < 0.0 {
                 (low, g_low) = (mid, g);
-                if kept == -1 {
+                if replaced == -1 {
                     g_high *= 0.5;
                 }
-                kept = -1;
+                replaced = -1;
             } else {
                 (high, g_high) = (mid, g);
-                if kept == 1 {
+                if replaced == 1 {
                     g_low *= 0.5;
                 }
-                kept = 1;
+                replaced = 1;
             }
             // A sinking within 1e-6 of the clearance: H is found to far
             // better than the tolerance (dx/dH ≈ 0.1 for cat7).
