@@ -78,27 +78,39 @@ fn the_cat_lands_on_rigid_ground_from_every_height() {
     }
 }
 
+/// Issue 10's robustness to what the paper does not fix, on rigid ground
+/// from every height of the sweep up to 1 m: μ = 0.5 instead of 0.8, and
+/// 0.5 m/s forward at contact (each searched for as the scenario says; at
+/// 0.05 and 0.1 m with μ = 0.5 the robustness stage takes the 47th and
+/// 57th cheapest draws, README).
 #[test]
 fn it_still_lands_with_less_friction_and_a_horizontal_velocity() {
-    let mu = |t: String| {
-        replaced(
-            &height(1.0)(t),
-            "friction: Coulomb(0.8), // ours: rubber on a hard floor",
-            "friction: Coulomb(0.5),",
-        )
-    };
-    assert!(matches!(run(mu, "paper_rigid"), Outcome::Landed { .. }));
-    let sideways = |t: String| {
-        replaced(
-            &height(1.0)(t),
-            "height: 1,",
-            "height: 1, horizontal_speed: 0.5,",
-        )
-    };
-    assert!(matches!(
-        run(sideways, "paper_rigid"),
-        Outcome::Landed { .. }
-    ));
+    for h in [0.05, 0.1, 0.25, 0.5, 1.0] {
+        let mu = |t: String| {
+            replaced(
+                &height(h)(t),
+                "friction: Coulomb(0.8), // ours: rubber on a hard floor",
+                "friction: Coulomb(0.5),",
+            )
+        };
+        let outcome = run(mu, "paper_rigid");
+        assert!(
+            matches!(outcome, Outcome::Landed { .. }),
+            "μ = 0.5, H = {h} m: {outcome:?}"
+        );
+        let sideways = |t: String| {
+            replaced(
+                &height(h)(t),
+                &format!("height: {h},"),
+                &format!("height: {h}, horizontal_speed: 0.5,"),
+            )
+        };
+        let outcome = run(sideways, "paper_rigid");
+        assert!(
+            matches!(outcome, Outcome::Landed { .. }),
+            "0.5 m/s forward, H = {h} m: {outcome:?}"
+        );
+    }
 }
 
 #[test]
