@@ -4,7 +4,7 @@
 use catland::models::cat7;
 use catland_runtime::Model as _;
 use catland_runtime::dynamics::constrained::{
-    ConstrainedFactor, ConstraintRows, SolveError, solve,
+    ConstrainedFactor, ConstraintRows, SolveError, solve, solve_free,
 };
 use nalgebra::{SVector, Vector2};
 
@@ -39,6 +39,27 @@ fn free_flight_without_constraints_is_m_inverse_d() {
     // The COM falls at g.
     let a = m.com_jacobian(&q) * sol.qdd + m.com_jdot_qd(&q, &qd);
     assert!((a - Vector2::new(0.0, -9.81)).amax() < 1e-10, "{a}");
+}
+
+#[test]
+fn the_free_solve_is_the_solve_without_rows_to_the_bit() {
+    // The flow takes `solve_free` when no row is closed: it must be that
+    // solve, not another rounding of it.
+    let m = cat7::Model;
+    for k in 0..5 {
+        let (q, qd) = state(k);
+        let (mm, d) = m.mass_matrix_and_d_eom(&q, &qd);
+        let free = solve_free(&mm, &d).unwrap();
+        let rows = solve(&mm, &d, &ConstraintRows::empty()).unwrap();
+        assert_eq!(free.qdd, rows.qdd);
+        assert_eq!((free.lambda, free.rows), (rows.lambda, rows.rows));
+    }
+    let mut singular = cat7::Model.mass_matrix(&state(0).0);
+    singular[(3, 3)] = -1.0;
+    assert!(matches!(
+        solve_free(&singular, &V8::zeros()),
+        Err(SolveError::MassMatrix)
+    ));
 }
 
 #[test]

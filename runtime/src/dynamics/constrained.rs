@@ -99,6 +99,30 @@ pub struct ConstrainedAcceleration<const N: usize> {
     pub rows: usize,
 }
 
+/// [`solve`] without rows: `M̄ q̈ = forces` (no [`ConstraintRows`] to
+/// build, clear or read).
+pub fn solve_free<const N: usize>(
+    mass_matrix: &SMatrix<f64, N, N>,
+    forces: &SVector<f64, N>,
+) -> Result<ConstrainedAcceleration<N>, SolveError> {
+    let mut chol = Cholesky::zeroed();
+    if !chol.refactor(mass_matrix) {
+        return Err(SolveError::MassMatrix);
+    }
+    Ok(free_solution(&chol, forces))
+}
+
+fn free_solution<const N: usize>(
+    chol: &Cholesky<N>,
+    forces: &SVector<f64, N>,
+) -> ConstrainedAcceleration<N> {
+    ConstrainedAcceleration {
+        qdd: chol.solve(forces),
+        lambda: SVector::zeros(),
+        rows: 0,
+    }
+}
+
 /// Solves paper Eq. (1) for q̈ and λ: `M̄ q̈ = forces + Fᵀ λ`, `T q̈ = rhs`.
 /// `forces` is d_EOM + Q_nc.
 ///
@@ -112,14 +136,13 @@ pub fn solve<const N: usize>(
     forces: &SVector<f64, N>,
     constraints: &ConstraintRows<N>,
 ) -> Result<ConstrainedAcceleration<N>, SolveError> {
-    let chol = Cholesky::new(mass_matrix).ok_or(SolveError::MassMatrix)?;
+    let mut chol = Cholesky::zeroed();
+    if !chol.refactor(mass_matrix) {
+        return Err(SolveError::MassMatrix);
+    }
     let k = constraints.len();
     if k == 0 {
-        return Ok(ConstrainedAcceleration {
-            qdd: chol.solve(forces),
-            lambda: SVector::zeros(),
-            rows: 0,
-        });
+        return Ok(free_solution(&chol, forces));
     }
     if k > N {
         return Err(SolveError::DependentConstraints(k));
@@ -273,7 +296,12 @@ impl<const N: usize> ConstrainedFactor<N> {
 
     /// `G force`: the response with the rows held (`T x = 0`).
     pub fn response(&self, force: &SVector<f64, N>) -> SVector<f64, N> {
-        self.inverse * force
+        // By reference: G is not copied for each product (by value the
+        // step's stages each copied its 512 bytes; clippy's op_ref would
+        // have the copy back).
+        #[allow(clippy::op_ref)]
+        let g = &self.inverse * force;
+        g
     }
 }
 

@@ -12,7 +12,8 @@ use nalgebra::SMatrix;
 /// (U's is one).
 #[derive(Clone, Copy, Debug)]
 pub struct Cholesky<const N: usize> {
-    /// Row-major strict lower triangle of U; on and above the diagonal unused.
+    /// Row-major strict lower triangle of U; the diagonal unused, the strict
+    /// upper triangle scratch of [`Cholesky::refactor`] (read by nothing else).
     u: [[f64; N]; N],
     /// D, the pivots.
     pivots: [f64; N],
@@ -24,36 +25,51 @@ impl<const N: usize> Cholesky<N> {
     /// Factors the lower triangle of `a`; `None` unless every pivot is
     /// positive (a NaN pivot is not).
     pub fn new(a: &SMatrix<f64, N, N>) -> Option<Self> {
-        let mut u = [[0.0; N]; N];
-        // c[i][k] = U[i][k] d_k, the unscaled entries (column k done).
-        let mut c = [[0.0; N]; N];
-        let mut pivots = [0.0; N];
-        let mut inverse_pivots = [0.0; N];
+        let mut f = Self::zeroed();
+        f.refactor(a).then_some(f)
+    }
+
+    /// A factor of nothing yet, to [`Cholesky::refactor`] in place.
+    pub fn zeroed() -> Self {
+        Cholesky {
+            u: [[0.0; N]; N],
+            pivots: [0.0; N],
+            inverse_pivots: [0.0; N],
+        }
+    }
+
+    /// [`Cholesky::new`] in place (a step factors several times; each copy
+    /// of a returned factor showed in its profile): whether every pivot is
+    /// positive; the factor is meaningless when not.
+    // The loops index both triangles of the one array (clippy would have
+    // each loop iterate over one of them).
+    #[allow(clippy::needless_range_loop)]
+    pub fn refactor(&mut self, a: &SMatrix<f64, N, N>) -> bool {
+        // U in the strict lower triangle, and c[i][k] = U[i][k] d_k, the
+        // unscaled entries (column k done), transposed into the strict
+        // upper one, where the factor keeps nothing: no scratch array.
+        let u = &mut self.u;
         for j in 0..N {
             let mut d = a[(j, j)];
             for k in 0..j {
-                d -= c[j][k] * u[j][k];
+                d -= u[k][j] * u[j][k];
             }
             if d.is_nan() || d <= 0.0 {
-                return None;
+                return false;
             }
-            pivots[j] = d;
+            self.pivots[j] = d;
             let inv = 1.0 / d;
-            inverse_pivots[j] = inv;
+            self.inverse_pivots[j] = inv;
             for i in j + 1..N {
                 let mut s = a[(i, j)];
                 for k in 0..j {
-                    s -= c[i][k] * u[j][k];
+                    s -= u[k][i] * u[j][k];
                 }
-                c[i][j] = s;
+                u[j][i] = s;
                 u[i][j] = s * inv;
             }
         }
-        Some(Cholesky {
-            u,
-            pivots,
-            inverse_pivots,
-        })
+        true
     }
 
     /// d_i, the i-th pivot (`L[(i, i)]²` of the square-root form).
@@ -151,6 +167,27 @@ mod tests {
             let l = theirs.l()[(i, i)];
             assert!((ours.pivot(i) - l * l).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn a_factor_refactored_in_place_is_a_fresh_one_to_the_bit() {
+        // `refactor` keeps its scratch in the upper triangle: what a
+        // factor of another matrix left there must not leak into the next.
+        let a = spd();
+        let b = a.map(|v| v * 0.7) + SMatrix::<f64, 5, 5>::identity() * 2.0;
+        let mut reused = Cholesky::new(&a).unwrap();
+        assert!(reused.refactor(&b));
+        let fresh = Cholesky::new(&b).unwrap();
+        let rhs = SMatrix::<f64, 5, 2>::from_fn(|i, j| (i as f64 - 1.5) * (j as f64 + 0.5));
+        assert_eq!(reused.solve(&rhs), fresh.solve(&rhs));
+        for i in 0..5 {
+            assert_eq!(reused.pivot(i).to_bits(), fresh.pivot(i).to_bits());
+        }
+        // And it reports an indefinite matrix as `new` does.
+        let mut c = b;
+        c[(4, 4)] = -3.0;
+        assert!(!reused.refactor(&c));
+        assert!(Cholesky::new(&c).is_none());
     }
 
     #[test]

@@ -44,7 +44,9 @@ pub fn of(range: &[DVector<f64>], dim: usize) -> DMatrix<f64> {
             for _ in 0..2 {
                 for v in &basis {
                     let d = v.dot(c);
-                    *c -= v * d;
+                    // c − d v in place (the same rounding as `*c -= v * d`,
+                    // without a temporary vector per term).
+                    c.axpy(-d, v, 1.0);
                 }
             }
         }

@@ -11,7 +11,7 @@ use nalgebra::{SMatrix, SVector, Vector2};
 
 use crate::contact::{Friction, Surface};
 use crate::dynamics::complementarity::NO_SLIP_FALLBACK;
-use crate::dynamics::constrained::{ConstraintRows, SolveError, solve};
+use crate::dynamics::constrained::{ConstraintRows, SolveError, solve, solve_free};
 use crate::model::{Model, ModelInfo};
 use crate::sim::servo::{CommandSchedule, Servo};
 
@@ -149,6 +149,15 @@ pub struct Modes {
     pub servos: Vec<ServoMode>,
 }
 
+impl Modes {
+    /// Whether any constraint is closed: a rigid contact held (pivot or
+    /// slide) or a joint held (at a stop or its speed limit).
+    pub fn any_closed(&self) -> bool {
+        self.contacts.iter().any(ContactMode::is_closed_rigid)
+            || self.joints.iter().any(|j| *j != JointMode::Free)
+    }
+}
+
 /// Baumgarte stabilisation of the closed constraints:
 /// `T q̈ = −J̇ q̇ − kv (T q̇ − v*) − kp (c(q) − c*)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -214,6 +223,22 @@ pub struct Flow<const N: usize> {
     pub stored_energy: f64,
 }
 
+impl<const N: usize> Flow<N> {
+    /// All zero: what an evaluation starts from (it sets the friction
+    /// margin of each tip it has a mode for).
+    pub fn empty() -> Self {
+        Flow {
+            qdd: SVector::zeros(),
+            work_rate: Work::default(),
+            demanded: SVector::zeros(),
+            applied: SVector::zeros(),
+            tips: [TipFlow::default(); MAX_TIPS],
+            joint_lambda: SVector::zeros(),
+            stored_energy: 0.0,
+        }
+    }
+}
+
 /// The applied (non-constraint) part of one evaluation.
 pub struct Applied<const N: usize> {
     pub mass: SMatrix<f64, N, N>,
@@ -259,17 +284,27 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         modes: &Modes,
         schedule: &CommandSchedule,
     ) -> Applied<N> {
+        let mut flow = Flow::empty();
+        let (mass, mut forces) = self.model.mass_matrix_and_d_eom(&x.q, &x.qd);
+        self.add_applied(t, x, modes, schedule, &mut forces, &mut flow);
+        Applied { mass, forces, flow }
+    }
+
+    /// Stage 1 in place: the servo torques and the deformable ground's
+    /// forces added to `forces` (d_EOM), the rest of the stage written
+    /// into `flow` (every field set again). A step evaluates the flow at
+    /// each stage: nothing of the size of M̄ or a [`Flow`] is copied here.
+    pub fn add_applied(
+        &self,
+        t: f64,
+        x: &Continuous<N>,
+        modes: &Modes,
+        schedule: &CommandSchedule,
+        forces: &mut SVector<f64, N>,
+        flow: &mut Flow<N>,
+    ) {
         let (q, qd) = (&x.q, &x.qd);
-        let (mass, mut forces) = self.model.mass_matrix_and_d_eom(q, qd);
-        let mut flow = Flow {
-            qdd: SVector::zeros(),
-            work_rate: Work::default(),
-            demanded: SVector::zeros(),
-            applied: SVector::zeros(),
-            tips: [TipFlow::default(); MAX_TIPS],
-            joint_lambda: SVector::zeros(),
-            stored_energy: 0.0,
-        };
+        *flow = Flow::empty();
         if self.powered {
             for (j, joint) in self.info.joints.iter().enumerate() {
                 let c = joint.coordinate;
@@ -299,8 +334,9 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 continue;
             };
             let p = self.tips[i];
-            let jac = self.model.point_jacobian(p, q);
-            tip.position = self.model.point_position(p, q);
+            // One call, one set of sines and cosines (J̇ q̇ unused).
+            let (position, jac, _) = self.model.point_kinematics(p, q, qd);
+            tip.position = position;
             tip.velocity = jac * qd;
             let surface = self.surface.expect("anchored tips need a surface");
             let f = surface.anchored_force(anchor, tip.position, tip.velocity);
@@ -323,10 +359,9 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                     Vector2::new(fx, normal)
                 }
             };
-            forces += jac.transpose() * force;
+            *forces += jac.transpose() * force;
             tip.force = force;
         }
-        Applied { mass, forces, flow }
     }
 
     /// Stage 2: the rows of every closed constraint, with their Baumgarte
@@ -338,13 +373,26 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         modes: &Modes,
         flow: &mut Flow<N>,
     ) -> ConstraintRows<N> {
+        let mut rows = ConstraintRows::empty();
+        self.closed_rows_into(x, modes, flow, &mut rows);
+        rows
+    }
+
+    /// [`System::closed_rows`] pushed onto `rows` (given empty), built in
+    /// place rather than returned.
+    pub fn closed_rows_into(
+        &self,
+        x: &Continuous<N>,
+        modes: &Modes,
+        flow: &mut Flow<N>,
+        rows: &mut ConstraintRows<N>,
+    ) {
         let (q, qd) = (&x.q, &x.qd);
         let Stabilization {
             velocity_gain: kv,
             position_gain: kp,
         } = self.stabilization;
         let mu = self.sliding_friction();
-        let mut rows = ConstraintRows::empty();
         for (i, mode) in modes.contacts.iter().enumerate() {
             if !mode.is_closed_rigid() {
                 continue;
@@ -395,7 +443,6 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             row[c] = 1.0;
             rows.push_row(&row, b);
         }
-        rows
     }
 
     /// The closed rows at `q` with zero right-hand sides (what an implicit
@@ -442,13 +489,33 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         modes: &Modes,
         schedule: &CommandSchedule,
     ) -> Result<Flow<N>, SolveError> {
-        let Applied {
-            mass,
-            forces,
-            mut flow,
-        } = self.applied(t, x, modes, schedule);
-        let rows = self.closed_rows(x, modes, &mut flow);
-        let solution = solve(&mass, &forces, &rows)?;
+        let mut flow = Flow::empty();
+        self.flow_into(t, x, modes, schedule, &mut flow)?;
+        Ok(flow)
+    }
+
+    /// [`System::flow`] into `flow` (every field set again; on an error
+    /// its contents are unspecified).
+    pub fn flow_into(
+        &self,
+        t: f64,
+        x: &Continuous<N>,
+        modes: &Modes,
+        schedule: &CommandSchedule,
+        flow: &mut Flow<N>,
+    ) -> Result<(), SolveError> {
+        // M̄ and d_EOM used where the model returns them (no binding
+        // moves them).
+        let mut dynamics = self.model.mass_matrix_and_d_eom(&x.q, &x.qd);
+        self.add_applied(t, x, modes, schedule, &mut dynamics.1, flow);
+        let solution = if modes.any_closed() {
+            let mut rows = ConstraintRows::empty();
+            self.closed_rows_into(x, modes, flow, &mut rows);
+            solve(&dynamics.0, &dynamics.1, &rows)?
+        } else {
+            // Free flight, anchored tips, free joints: no rows to build.
+            solve_free(&dynamics.0, &dynamics.1)?
+        };
         flow.qdd = solution.qdd;
         let lambda = &solution.lambda;
         let qd = &x.qd;
@@ -488,7 +555,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             flow.joint_lambda[j] = lambda[k];
             k += 1;
         }
-        Ok(flow)
+        Ok(())
     }
 }
 

@@ -394,8 +394,8 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
                 continue;
             };
             let p = self.tips[i];
-            let jac = self.model.point_jacobian(p, &x.q);
-            let position = self.model.point_position(p, &x.q);
+            // One call, one set of sines and cosines (J̇ q̇ unused).
+            let (position, jac, _) = self.model.point_kinematics(p, &x.q, &x.qd);
             let f = surface.anchored_force(anchor, position, jac * x.qd).force;
             if f.y <= 0.0 {
                 // Not pushing: the force is clamped to zero (no pulling).
@@ -433,7 +433,12 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
             s[c] += split.kd[c] * (split.velocity[c] - qd[c]);
         }
         if let Some(g) = &split.ground {
-            s += g.force - g.stiffness * (q - g.q) - g.damping * (qd - g.qd);
+            // By reference: K and C are not copied for each product (by
+            // value they were, twice a stage; clippy's op_ref would have
+            // the copies back).
+            #[allow(clippy::op_ref)]
+            let linearised = g.force - &g.stiffness * (q - g.q) - &g.damping * (qd - g.qd);
+            s += linearised;
         }
         s
     }
@@ -528,6 +533,8 @@ pub fn ark_step<M: Model<N>, const N: usize>(
     } else {
         None
     };
+    // One buffer for every stage's flow (each sets it all again).
+    let mut f = Flow::empty();
     for i in 1..s {
         let mut q_base = x.q;
         let mut v_base = x.qd;
@@ -552,7 +559,7 @@ pub fn ark_step<M: Model<N>, const N: usize>(
             qd: v[i],
             work: x.work,
         };
-        let f = system.flow(ti, &stage, modes, schedule)?;
+        system.flow_into(ti, &stage, modes, schedule, &mut f)?;
         flows += 1;
         beyond_bounds |= system.beyond_bounds(&f, &stage, modes);
         a[i] = f.qdd;

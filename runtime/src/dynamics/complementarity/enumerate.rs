@@ -2,6 +2,8 @@
 //! order of their distance from the guess, each a square linear system,
 //! the first consistent one taken (module doc of [`super`]).
 
+use std::borrow::Cow;
+
 use nalgebra::{DMatrix, DVector};
 
 use super::*;
@@ -88,11 +90,12 @@ struct Inverted {
 }
 
 /// A closed row of one assignment: the row, its offset, and the force
-/// column M̄⁻¹ Fᵀ it brings.
+/// column M̄⁻¹ Fᵀ it brings (borrowed from [`Inverted`] unless a sliding
+/// contact's mixes two: an assignment tried allocates only what it adds).
 struct Closed<'a> {
     row: &'a DVector<f64>,
     offset: f64,
-    force: DVector<f64>,
+    force: Cow<'a, DVector<f64>>,
 }
 
 /// The outcome of one assignment before the check.
@@ -255,19 +258,19 @@ impl Problem {
                     closed.push(Closed {
                         row: &c.normal,
                         offset: c.normal_offset,
-                        force: inv.normal[i].clone(),
+                        force: Cow::Borrowed(&inv.normal[i]),
                     });
                     closed.push(Closed {
                         row: &c.tangent,
                         offset: c.tangent_offset,
-                        force: inv.tangent[i].clone(),
+                        force: Cow::Borrowed(&inv.tangent[i]),
                     });
                 }
                 ContactStatus::Slide(s) => {
                     let force = if mu == 0.0 {
-                        inv.normal[i].clone()
+                        Cow::Borrowed(&inv.normal[i])
                     } else {
-                        &inv.normal[i] - &inv.tangent[i] * (mu * s)
+                        Cow::Owned(&inv.normal[i] - &inv.tangent[i] * (mu * s))
                     };
                     closed.push(Closed {
                         row: &c.normal,
@@ -282,7 +285,7 @@ impl Problem {
                 closed.push(Closed {
                     row: &l.row,
                     offset: l.offset,
-                    force: inv.limit[k].clone(),
+                    force: Cow::Borrowed(&inv.limit[k]),
                 });
             }
         }
@@ -290,7 +293,7 @@ impl Problem {
             closed.push(Closed {
                 row: &l.row,
                 offset: l.offset,
-                force: force.clone(),
+                force: Cow::Borrowed(force),
             });
         }
         let k = closed.len();
@@ -300,7 +303,7 @@ impl Problem {
             if k > self.free.len() {
                 return None;
             }
-            let g = DMatrix::from_fn(k, k, |r, c| closed[r].row.dot(&closed[c].force));
+            let g = DMatrix::from_fn(k, k, |r, c| closed[r].row.dot(&*closed[c].force));
             let rhs = DVector::from_fn(k, |r, _| {
                 -(closed[r].row.dot(&self.free) + closed[r].offset)
             });
@@ -313,7 +316,7 @@ impl Problem {
             }
             lambda = lu.solve(&rhs)?;
             for (c, l) in closed.iter().zip(lambda.iter()) {
-                y.axpy(*l, &c.force, 1.0);
+                y.axpy(*l, &*c.force, 1.0);
             }
         }
         Some(self.check(y, &lambda, statuses, active, scales, release))
