@@ -295,13 +295,12 @@ impl<const N: usize> ConstrainedFactor<N> {
     }
 
     /// `G force`: the response with the rows held (`T x = 0`).
+    // By reference: G is not copied for each product (by value the step's
+    // stages each copied its 512 bytes; clippy's op_ref would have the
+    // copy back).
+    #[allow(clippy::op_ref)]
     pub fn response(&self, force: &SVector<f64, N>) -> SVector<f64, N> {
-        // By reference: G is not copied for each product (by value the
-        // step's stages each copied its 512 bytes; clippy's op_ref would
-        // have the copy back).
-        #[allow(clippy::op_ref)]
-        let g = &self.inverse * force;
-        g
+        &self.inverse * force
     }
 }
 

@@ -365,22 +365,11 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
     }
 
     /// Stage 2: the rows of every closed constraint, with their Baumgarte
-    /// terms; a sliding contact's force acts along n − μ s t. Fills the
-    /// touching tips' kinematics into `flow`.
+    /// terms, pushed onto `rows` (given empty; built in place, not
+    /// returned: a step's stages each build them); a sliding contact's
+    /// force acts along n − μ s t. Fills the touching tips' kinematics
+    /// into `flow`.
     pub fn closed_rows(
-        &self,
-        x: &Continuous<N>,
-        modes: &Modes,
-        flow: &mut Flow<N>,
-    ) -> ConstraintRows<N> {
-        let mut rows = ConstraintRows::empty();
-        self.closed_rows_into(x, modes, flow, &mut rows);
-        rows
-    }
-
-    /// [`System::closed_rows`] pushed onto `rows` (given empty), built in
-    /// place rather than returned.
-    pub fn closed_rows_into(
         &self,
         x: &Continuous<N>,
         modes: &Modes,
@@ -510,7 +499,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         self.add_applied(t, x, modes, schedule, &mut dynamics.1, flow);
         let solution = if modes.any_closed() {
             let mut rows = ConstraintRows::empty();
-            self.closed_rows_into(x, modes, flow, &mut rows);
+            self.closed_rows(x, modes, flow, &mut rows);
             solve(&dynamics.0, &dynamics.1, &rows)?
         } else {
             // Free flight, anchored tips, free joints: no rows to build.
