@@ -157,6 +157,34 @@ pub trait Model<const N: usize>: Send + Sync {
         q: &SVector<f64, N>,
         qd: &SVector<f64, N>,
     ) -> (SMatrix<f64, N, N>, SVector<f64, N>);
+    /// The sines and cosines of the absolute angles the `_with` functions
+    /// take (the generated `trig(q)`), computed once per state.
+    type Trig: Copy + Send + Sync;
+    fn trig(&self, q: &SVector<f64, N>) -> Self::Trig;
+    /// [`Model::mass_matrix_and_d_eom`] reading `trig` (= `self.trig(q)`),
+    /// the same bits: a flow evaluation's M̄, d_EOM and tip kinematics
+    /// share one set of sines and cosines.
+    fn mass_matrix_and_d_eom_with(
+        &self,
+        trig: &Self::Trig,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> (SMatrix<f64, N, N>, SVector<f64, N>);
+    /// [`Model::point_position`] reading `trig`, the same bits.
+    fn point_position_with(
+        &self,
+        trig: &Self::Trig,
+        point: usize,
+        q: &SVector<f64, N>,
+    ) -> Vector2<f64>;
+    /// [`Model::point_kinematics`] reading `trig`, the same bits.
+    fn point_kinematics_with(
+        &self,
+        trig: &Self::Trig,
+        point: usize,
+        q: &SVector<f64, N>,
+        qd: &SVector<f64, N>,
+    ) -> (Vector2<f64>, SMatrix<f64, 2, N>, Vector2<f64>);
     /// T(q): per body [x, y, φ] of the centre of mass; `out` has one entry per body.
     fn body_poses(&self, q: &SVector<f64, N>, out: &mut [Vector3<f64>]);
     /// T̄(q) = ∂T/∂q per body.

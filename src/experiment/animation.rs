@@ -69,7 +69,7 @@ const PANEL: (usize, usize) = (480, 420);
 /// again, and each frame after the first stores only the rectangle that
 /// changed (drawn over the one before: disposal `Keep`), so a panel that is
 /// still costs nothing to draw or compress. Frames are drawn and
-/// compressed in parallel, four to a task (`encode_batch`), and
+/// compressed in parallel ([`crate::experiment::lzw`]), four to a task (`encode_batch`), and
 /// written in order; each clip's title is drawn once ([`PanelBackground`]).
 pub fn write_gif(
     path: &Path,
@@ -191,7 +191,7 @@ fn encode_batch(
         .map(|(k, rect)| {
             let mut f = indexed_part(rect, |c| &panels[&(c, shown[k][c])][..]);
             f.delay = (frame_delay_ms / 10) as u16;
-            f.make_lzw_pre_encoded();
+            f.buffer = std::borrow::Cow::Owned(crate::experiment::lzw::frame_data(&f.buffer));
             f
         })
         .collect())
@@ -381,6 +381,9 @@ fn indexed_part<'a>(
     panel: impl Fn(usize) -> &'a [u8],
 ) -> gif::Frame<'static> {
     let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
+    // Most pixels repeat the one before (the white around the figure):
+    // the last colour's index is kept.
+    let mut last = ([255u8; 3], palette_index(255, 255, 255));
     for y in y0..y1 {
         let mut x = x0;
         while x < x1 {
@@ -389,7 +392,12 @@ fn indexed_part<'a>(
             let end = x1.min((c + 1) * PANEL.0);
             let at = 3 * (y * PANEL.0 + x - c * PANEL.0);
             let row = &panel(c)[at..at + 3 * (end - x)];
-            pixels.extend(row.chunks_exact(3).map(|p| palette_index(p[0], p[1], p[2])));
+            pixels.extend(row.chunks_exact(3).map(|p| {
+                if p != last.0 {
+                    last = ([p[0], p[1], p[2]], palette_index(p[0], p[1], p[2]));
+                }
+                last.1
+            }));
             x = end;
         }
     }

@@ -7,6 +7,7 @@ pub mod drops;
 pub mod error;
 pub mod figures;
 pub mod lower_falls;
+pub mod lzw;
 pub mod posture_scan;
 pub mod report_html;
 pub mod sweep;
@@ -592,10 +593,16 @@ pub fn robustness_text(l: &Landing) -> Option<String> {
             r.optimum_cost,
             r.optimum_failure
         ),
-        (false, _) => format!(
-            "not robust to inclination errors of {errors}: the optimum fails ({}) and no touchdown among the {} cheapest of {} postures drawn around it lands from each; the optimum kept",
-            r.optimum_failure, r.checked, r.drawn
-        ),
+        (false, _) => match r.draws_skipped_above {
+            Some(limit) => format!(
+                "not robust to inclination errors of {errors}: the optimum fails ({}); no postures drawn around it, the fall being above {limit} m (`draw_up_to`); the optimum kept",
+                r.optimum_failure
+            ),
+            None => format!(
+                "not robust to inclination errors of {errors}: the optimum fails ({}) and no touchdown among the {} cheapest of {} postures drawn around it lands from each; the optimum kept",
+                r.optimum_failure, r.checked, r.drawn
+            ),
+        },
     })
 }
 

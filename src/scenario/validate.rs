@@ -131,6 +131,9 @@ pub(super) fn validate(
             if let Some(window) = r.settled_for {
                 positive(path("settled_for"), window)?;
             }
+            if let Some(height) = r.draw_up_to {
+                positive(path("draw_up_to"), height)?;
+            }
             let spread = positive(path("spread"), r.spread.radians())?;
             if spread > std::f64::consts::PI {
                 return Err((

@@ -1062,14 +1062,8 @@ fn generated_and_interpreted_agree_to_the_bit() {
         catland_codegen::Interpreter::new(catland_codegen::Model::parse(src, "cat7").unwrap())
             .with_trig(catland::cli::interpreted::RUNTIME_TRIG);
     let model = catland::models::cat7::Model;
-    // A fixed linear congruential sequence: deterministic states in [-2, 2].
-    let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
-    let mut next = move || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 4.0 - 2.0
-    };
+    // Deterministic states in [-2, 2].
+    let mut next = uniform(0x2545_f491_4f6c_dd1d, 2.0);
     for _ in 0..200 {
         let q: [f64; 8] = std::array::from_fn(|_| next());
         let qd: [f64; 8] = std::array::from_fn(|_| 3.0 * next());
@@ -1234,4 +1228,65 @@ fn armature_adds_exactly_diag_armature_to_the_generated_mass_matrix() {
         );
         Ok(())
     });
+}
+
+// ---------------------------------------------------------------------------
+// Shared trigonometry: the `_with` functions against their plain twins
+// ---------------------------------------------------------------------------
+
+/// A fixed linear congruential sequence from `seed`, uniform in
+/// [−half_width, half_width].
+fn uniform(mut seed: u64, half_width: f64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 * half_width - half_width
+    }
+}
+
+/// `model.trig(q)` read by the `_with` functions gives the plain
+/// functions' bits: M̄ with d_EOM, each point's position and kinematics,
+/// at deterministic states in [-3, 3] (speeds in [-9, 9]).
+fn shared_trigonometry_gives_the_same_bits<M: Model<N>, const N: usize>(model: &M) {
+    let mut next = uniform(0x9e37_79b9_7f4a_7c15, 3.0);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    for _ in 0..200 {
+        let q = SVector::<f64, N>::from_fn(|_, _| next());
+        let qd = SVector::<f64, N>::from_fn(|_, _| 3.0 * next());
+        let trig = model.trig(&q);
+        let (m, d) = model.mass_matrix_and_d_eom(&q, &qd);
+        let (mw, dw) = model.mass_matrix_and_d_eom_with(&trig, &q, &qd);
+        assert_eq!(bits(m.as_slice()), bits(mw.as_slice()), "M̄ at {q}");
+        assert_eq!(bits(d.as_slice()), bits(dw.as_slice()), "d_EOM at {q} {qd}");
+        for p in 0..model.info().points.len() {
+            let r = model.point_position(p, &q);
+            assert_eq!(
+                bits(r.as_slice()),
+                bits(model.point_position_with(&trig, p, &q).as_slice())
+            );
+            let (r, j, jd) = model.point_kinematics(p, &q, &qd);
+            let (rw, jw, jdw) = model.point_kinematics_with(&trig, p, &q, &qd);
+            assert_eq!(bits(r.as_slice()), bits(rw.as_slice()));
+            assert_eq!(bits(j.as_slice()), bits(jw.as_slice()));
+            assert_eq!(
+                bits(jd.as_slice()),
+                bits(jdw.as_slice()),
+                "point {p} at {q} {qd}"
+            );
+        }
+    }
+}
+
+#[test]
+fn shared_trigonometry_gives_every_model_the_same_bits() {
+    shared_trigonometry_gives_the_same_bits(&models::cat7::Model);
+    shared_trigonometry_gives_the_same_bits(&models::hopper3::Model);
+    shared_trigonometry_gives_the_same_bits(&models::pendulum2::Model);
+    shared_trigonometry_gives_the_same_bits(&models::block2::Model);
+    assert_eq!(
+        models::cat7::trig(&SVector::zeros()).len(),
+        6,
+        "cat7's six absolute angles"
+    );
 }

@@ -136,6 +136,13 @@ fn bad_scenarios_say_where_and_what() {
         (
             GOOD.replace(
                 "initial: Drop(clearance: 0.05, posture: {\"qw\": Deg(0.0), \"qft\": Deg(0.0), \"qfs\": Deg(0.0), \"qbt\": Deg(0.0), \"qbs\": Deg(0.0)})",
+                "initial: PreLanding((posture: {}, height: 1.0, inclination_range: (Deg(-40.0), Deg(40.0)), search: Posture((robustness: Some((inclination_errors: [Deg(10.0)], draw_up_to: Some(-1.0)))))))",
+            ),
+            "`initial.search.robustness.draw_up_to`: expected a positive number, found -1",
+        ),
+        (
+            GOOD.replace(
+                "initial: Drop(clearance: 0.05, posture: {\"qw\": Deg(0.0), \"qft\": Deg(0.0), \"qfs\": Deg(0.0), \"qbt\": Deg(0.0), \"qbs\": Deg(0.0)})",
                 "initial: PreLanding((posture: {}, height: 1.0, inclination_range: (Deg(-40.0), Deg(40.0)), search: Posture((robustness: Some((inclination_errors: []))))))",
             ),
             "`initial.search.robustness.inclination_errors`: expected at least one inclination error",

@@ -230,18 +230,26 @@ fn shipped(h: f64) -> catland::scenario::Scenario {
         .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
 }
 
-/// `spec` with its posture search's robustness stage removed.
-fn without_robustness(spec: &catland::scenario::ScenarioSpec) -> catland::scenario::Scenario {
+/// `spec` with its posture search's robustness stage set by `change`.
+fn with_robustness(
+    spec: &catland::scenario::ScenarioSpec,
+    change: impl FnOnce(&mut Option<catland_runtime::plan::search::Robustness>),
+) -> catland::scenario::Scenario {
     let mut spec = spec.clone();
     if let catland::scenario::InitialSpec::PreLanding(p) = &mut spec.initial
         && let Search::Posture(search) = &mut p.search
     {
-        search.robustness = None;
+        change(&mut search.robustness);
     } else {
         panic!("a posture search");
     }
     catland::scenario::Scenario::from_spec(spec, "x", std::path::Path::new("scenarios"))
         .unwrap_or_else(|(f, m)| panic!("{f}: {m}"))
+}
+
+/// `spec` with its posture search's robustness stage removed.
+fn without_robustness(spec: &catland::scenario::ScenarioSpec) -> catland::scenario::Scenario {
+    with_robustness(spec, |r| *r = None)
 }
 
 /// From 1 m the searched optimum does not land when turned 10° nose down;
@@ -321,11 +329,13 @@ fn the_robust_touchdown_does_not_depend_on_the_thread_count() {
 }
 
 /// From 5 m no drawn touchdown survives (the impact leaves the joints too
-/// fast); the stage keeps the optimum, the same as without the stage, and
-/// says why.
+/// fast); the stage, drawing at every height (`draw_up_to: None`), keeps
+/// the optimum, the same as without the stage, and says why.
 #[test]
 fn without_a_robust_touchdown_the_optimum_stays() {
-    let with = shipped(5.0);
+    let with = with_robustness(&shipped(5.0).spec, |r| {
+        r.as_mut().expect("the shipped stage").draw_up_to = None
+    });
     let r = with.prelanding.as_ref().unwrap().search.as_ref().unwrap();
     let robustness = r.robustness.as_ref().expect("the stage ran");
     assert!(!robustness.robust && robustness.chosen_rank.is_none());
@@ -343,4 +353,36 @@ fn without_a_robust_touchdown_the_optimum_stays() {
             .robustness
             .is_none()
     );
+}
+
+/// The shipped stage draws postures only up to `draw_up_to` (1.5 m): from
+/// 5 m it checks the optimum alone, keeps it (the touchdown the stage
+/// would have kept after spending every check, above) and says why; from
+/// 1.5 m it still draws and finds a robust touchdown.
+#[test]
+fn above_draw_up_to_no_posture_is_drawn() {
+    let high = shipped(5.0);
+    let r = high.prelanding.as_ref().unwrap().search.as_ref().unwrap();
+    let robustness = r.robustness.as_ref().expect("the stage ran");
+    assert_eq!(robustness.draws_skipped_above, Some(1.5));
+    assert!(!robustness.robust && robustness.chosen_rank.is_none());
+    assert_eq!((robustness.drawn, robustness.checked), (0, 0));
+    assert!(
+        robustness.optimum_failure.starts_with("turned"),
+        "the optimum was checked: {}",
+        robustness.optimum_failure
+    );
+    let without = without_robustness(&high.spec);
+    assert_eq!((&high.q0, &high.qd0), (&without.q0, &without.qd0));
+    let at_limit = shipped(1.5);
+    let r = at_limit
+        .prelanding
+        .as_ref()
+        .unwrap()
+        .search
+        .as_ref()
+        .unwrap();
+    let robustness = r.robustness.as_ref().expect("the stage ran");
+    assert_eq!(robustness.draws_skipped_above, None);
+    assert!(robustness.robust && robustness.chosen_rank.is_some() && robustness.drawn > 1000);
 }

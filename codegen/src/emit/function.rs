@@ -5,9 +5,9 @@ use quote::{format_ident, quote};
 
 use super::constants::Consts;
 use super::format::section_stmt;
-use super::straight_line::straight_line;
+use super::straight_line::{GivenTrig, straight_line};
 use super::syntax::{array, call, int, parse};
-use crate::expr::OperationCount;
+use crate::expr::{Id, OperationCount};
 use crate::tmt::{Function, Inputs, Shape, Tmt};
 
 fn return_type(shape: Shape) -> TokenStream {
@@ -104,35 +104,116 @@ fn build_value(shape: Shape, out: Vec<syn::Expr>) -> syn::Expr {
     }
 }
 
+/// The function `f`; with `given`, its `_with` twin, which reads the
+/// sines and cosines of those angles from `trig` (what [`trig_function`]
+/// returns) instead of computing them.
 pub(super) fn function(
     tmt: &Tmt,
     inputs: &[Ident],
     consts: &mut Consts,
     f: &Function,
     ops: OperationCount,
+    given: Option<&GivenTrig>,
 ) -> syn::Item {
     let n = int(tmt.dof);
-    let name = format_ident!("{}", f.name);
-    let doc = format!(" {}", f.doc);
+    let (name, doc) = match given {
+        None => (format_ident!("{}", f.name), format!(" {}", f.doc)),
+        Some(_) => (
+            format_ident!("{}_with", f.name),
+            format!(
+                " `{}` with the sines and cosines read from `trig` (= `trig(q)`), the same bits: {}",
+                f.name, f.doc
+            ),
+        ),
+    };
     let ops_doc = format!(
         " Operations: {} add, {} mul, {} neg, {} trig.",
         ops.adds, ops.muls, ops.negs, ops.trig
     );
     let ret = return_type(f.shape);
-    let args = match f.inputs {
+    let mut args = match f.inputs {
         Inputs::Q => quote!(q: &SVector<f64, #n>),
         Inputs::QAndQd => quote!(q: &SVector<f64, #n>, qd: &SVector<f64, #n>),
     };
+    if let Some(given) = given {
+        let k = int(given.len());
+        args.extend(quote!(, trig: &[(f64, f64); #k]));
+    }
     let mut item: syn::ItemFn = parse(quote! {
         #[doc = #doc]
         #[doc = ""]
         #[doc = #ops_doc]
         pub fn #name(#args) -> #ret {}
     });
-    let body = straight_line(&tmt.graph, inputs, consts, &f.outputs);
+    let none = GivenTrig::new();
+    let body = straight_line(
+        &tmt.graph,
+        inputs,
+        consts,
+        &f.outputs,
+        given.unwrap_or(&none),
+    );
     let value = build_value(f.shape, body.outputs);
     item.block.stmts = body.lets;
     item.block.stmts.push(section_stmt("The result"));
     item.block.stmts.push(syn::Stmt::Expr(value, None));
     syn::Item::Fn(item)
+}
+
+/// `trig(q)`: the sine and cosine of each of `angles`, one `sin_cos` each,
+/// for the `_with` functions (the angles computed as every function
+/// computes them, so each pair has the bits the function's own call gives).
+pub(super) fn trig_function(
+    tmt: &Tmt,
+    inputs: &[Ident],
+    consts: &mut Consts,
+    angles: &[Id],
+) -> syn::Item {
+    let n = int(tmt.dof);
+    let k = int(angles.len());
+    let body = straight_line(&tmt.graph, inputs, consts, angles, &GivenTrig::new());
+    let pairs: Vec<syn::Expr> = body
+        .outputs
+        .into_iter()
+        .map(|angle| parse(quote!(sin_cos(#angle))))
+        .collect();
+    let mut item: syn::ItemFn = parse(quote! {
+        /// The sine and cosine of each absolute angle the `_with` functions
+        /// take: computed once per state and shared by them.
+        pub fn trig(q: &SVector<f64, #n>) -> [(f64, f64); #k] {}
+    });
+    item.block.stmts = body.lets;
+    item.block.stmts.push(section_stmt("The result"));
+    item.block.stmts.push(syn::Stmt::Expr(array(pairs), None));
+    syn::Item::Fn(item)
+}
+
+/// `f` as a call of its `_with` twin on `trig(q)`: for a function whose
+/// sines and cosines are exactly those `trig` computes (M̄ with d_EOM),
+/// the same operations and bits without a second copy of its body.
+pub(super) fn through_trig(tmt: &Tmt, f: &Function, ops: OperationCount) -> syn::Item {
+    let n = int(tmt.dof);
+    let name = format_ident!("{}", f.name);
+    let with = format_ident!("{}_with", f.name);
+    let doc = format!(" {}", f.doc);
+    let ops_doc = format!(
+        " Operations: {} add, {} mul, {} neg, {} trig (`{}_with` on `trig(q)`).",
+        ops.adds, ops.muls, ops.negs, ops.trig, f.name
+    );
+    let ret = return_type(f.shape);
+    let (args, call_args) = match f.inputs {
+        Inputs::Q => (quote!(q: &SVector<f64, #n>), quote!(q)),
+        Inputs::QAndQd => (
+            quote!(q: &SVector<f64, #n>, qd: &SVector<f64, #n>),
+            quote!(q, qd),
+        ),
+    };
+    parse(quote! {
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = #ops_doc]
+        pub fn #name(#args) -> #ret {
+            #with(#call_args, &trig(q))
+        }
+    })
 }

@@ -92,7 +92,9 @@ pub(super) fn info(model: &Model, tmt: &Tmt, counts: &[OperationCount]) -> Token
     }
 }
 
-pub(super) fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
+/// The runtime's model trait for the generated functions; `angles`: the
+/// length of `trig(q)`.
+pub(super) fn trait_impl(model: &Model, tmt: &Tmt, angles: usize) -> TokenStream {
     let n = int(tmt.dof);
     let v = quote!(SVector<f64, #n>);
     let dispatch = |suffix: &str, args: TokenStream| {
@@ -113,6 +115,9 @@ pub(super) fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
     let jac = dispatch("jacobian", quote!(q));
     let jdot = dispatch("jdot_qd", quote!(q, qd));
     let kinematics = dispatch("kinematics", quote!(q, qd));
+    let pos_with = dispatch("position_with", quote!(q, trig));
+    let kinematics_with = dispatch("kinematics_with", quote!(q, qd, trig));
+    let k = int(angles);
     quote! {
         /// The generated model, implementing the runtime's model trait.
         #[derive(Clone, Copy, Debug, Default)]
@@ -123,6 +128,11 @@ pub(super) fn trait_impl(model: &Model, tmt: &Tmt) -> TokenStream {
             fn mass_matrix(&self, q: &#v) -> SMatrix<f64, #n, #n> { mass_matrix(q) }
             fn d_eom(&self, q: &#v, qd: &#v) -> #v { d_eom(q, qd) }
             fn mass_matrix_and_d_eom(&self, q: &#v, qd: &#v) -> (SMatrix<f64, #n, #n>, #v) { mass_matrix_and_d_eom(q, qd) }
+            type Trig = [(f64, f64); #k];
+            fn trig(&self, q: &#v) -> Self::Trig { trig(q) }
+            fn mass_matrix_and_d_eom_with(&self, trig: &Self::Trig, q: &#v, qd: &#v) -> (SMatrix<f64, #n, #n>, #v) { mass_matrix_and_d_eom_with(q, qd, trig) }
+            fn point_position_with(&self, trig: &Self::Trig, point: usize, q: &#v) -> Vector2<f64> { #pos_with }
+            fn point_kinematics_with(&self, trig: &Self::Trig, point: usize, q: &#v, qd: &#v) -> (Vector2<f64>, SMatrix<f64, 2, #n>, Vector2<f64>) { #kinematics_with }
             fn body_poses(&self, q: &#v, out: &mut [Vector3<f64>]) { out.copy_from_slice(&body_poses(q)) }
             fn body_jacobians(&self, q: &#v, out: &mut [SMatrix<f64, 3, #n>]) { out.copy_from_slice(&body_jacobians(q)) }
             fn body_convective(&self, q: &#v, qd: &#v, out: &mut [Vector3<f64>]) { out.copy_from_slice(&body_convective(q, qd)) }

@@ -29,7 +29,7 @@ mod syntax;
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
-use crate::expr::OperationCount;
+use crate::expr::{Id, Node, OperationCount};
 use crate::model::Model;
 use crate::tmt::Tmt;
 
@@ -38,9 +38,10 @@ pub use format::{HEADER, format};
 pub use syntax::float;
 
 use format::section_item;
-use function::function;
+use function::{function, through_trig, trig_function};
 use info::{info, trait_impl};
 use names::input_names;
+use straight_line::GivenTrig;
 use syntax::{int, parse};
 
 /// Options of the emitted code, like prost-build's `Config`.
@@ -116,7 +117,20 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
         .map(|f| tmt.operation_count(f))
         .collect();
     let info = info(model, tmt, &counts);
-    let imp = trait_impl(model, tmt);
+    // The functions a flow evaluation calls at one state, sharing one
+    // `trig(q)`: their angles, each once.
+    let shared: Vec<&crate::tmt::Function> = tmt
+        .functions
+        .iter()
+        .filter(|f| shares_trig(model, &f.name))
+        .collect();
+    let roots: Vec<Id> = shared
+        .iter()
+        .flat_map(|f| f.outputs.iter().copied())
+        .collect();
+    let angles = tmt.graph.trig_angles(&roots);
+    let given: GivenTrig = angles.iter().enumerate().map(|(i, &a)| (a, i)).collect();
+    let imp = trait_impl(model, tmt, angles.len());
     let trig = config.trig();
     let head: syn::File = parse(quote! {
         use #rt::model as rt;
@@ -143,7 +157,20 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
             functions.push(section_item(&g));
             group = g;
         }
-        functions.push(function(tmt, &inputs, &mut consts, f, ops));
+        if shares_trig(model, &f.name) && tmt.graph.trig_angles(&f.outputs) == angles {
+            functions.push(through_trig(tmt, f, ops));
+        } else {
+            functions.push(function(tmt, &inputs, &mut consts, f, ops, None));
+        }
+    }
+    functions.push(section_item(
+        "Shared trigonometry: `trig(q)` once per state, and the functions a step evaluates at that state reading it",
+    ));
+    functions.push(trig_function(tmt, &inputs, &mut consts, &angles));
+    for f in shared {
+        let is_given = |id: Id| matches!(tmt.graph.node(id), Node::Sin(a) | Node::Cos(a) if given.contains_key(&a));
+        let ops = tmt.graph.operation_count_until(&f.outputs, is_given);
+        functions.push(function(tmt, &inputs, &mut consts, f, ops, Some(&given)));
     }
     let declared = consts.items();
     if !declared.is_empty() {
@@ -160,6 +187,16 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
     }
     items.extend(functions);
     items
+}
+
+/// Whether the function `name` has a `_with` twin reading `trig(q)`:
+/// M̄ with d_EOM, and each point's position and kinematics.
+fn shares_trig(model: &Model, name: &str) -> bool {
+    name == "mass_matrix_and_d_eom"
+        || model.points.iter().any(|p| {
+            name.strip_prefix(p.name.as_str())
+                .is_some_and(|rest| rest == "_position" || rest == "_kinematics")
+        })
 }
 
 /// The file section a generated function belongs to.

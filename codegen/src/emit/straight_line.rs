@@ -8,8 +8,12 @@ use proc_macro2::{Ident, Span};
 use super::constants::Consts;
 use super::format::section_stmt;
 use super::names::node_name;
-use super::syntax::{Code, Prec, binary, call_named, let_stmt, pat, path, unary_neg};
+use super::syntax::{Code, Prec, binary, call_named, int, let_stmt, parse, pat, path, unary_neg};
 use crate::expr::{Graph, Id, Node};
+
+/// Angles whose sine and cosine a function reads from its `trig` argument
+/// (`trig[i] = (sin, cos)`) instead of computing them: angle node → i.
+pub(super) type GivenTrig = HashMap<Id, usize>;
 
 /// The body of one function: `let` bindings and the output expressions.
 pub(super) struct Body {
@@ -60,13 +64,14 @@ fn sin_cos_pairs(graph: &Graph, order: &[Id]) -> HashMap<Id, (Id, Id)> {
 /// `order` rearranged so that every sin/cos (and the angle it takes) comes
 /// first: the calls then run back to back, before the arithmetic, and no
 /// intermediate value has to survive a call in a spilled register.
-fn trig_first(graph: &Graph, order: Vec<Id>) -> (Vec<Id>, usize) {
+fn trig_first(graph: &Graph, order: Vec<Id>, given: impl Fn(Id) -> bool) -> (Vec<Id>, usize) {
     let trig: Vec<Id> = order
         .iter()
         .copied()
         .filter(|&id| matches!(graph.node(id), Node::Sin(_) | Node::Cos(_)))
         .collect();
-    let first: std::collections::HashSet<Id> = graph.reachable(&trig).into_iter().collect();
+    let first: std::collections::HashSet<Id> =
+        graph.reachable_until(&trig, given).into_iter().collect();
     let (mut head, tail): (Vec<Id>, Vec<Id>) = order.into_iter().partition(|id| first.contains(id));
     let n = head.len();
     head.extend(tail);
@@ -75,17 +80,21 @@ fn trig_first(graph: &Graph, order: Vec<Id>) -> (Vec<Id>, usize) {
 
 /// Straight-line code for `roots`: one `let` per node used twice (and per
 /// sin/cos), single-use nodes inlined into their user.
-/// `inputs` names q[i] and q̇[i] (2 × dof names).
+/// `inputs` names q[i] and q̇[i] (2 × dof names); the sines and cosines of
+/// the `given` angles are read from `trig` (their angles not computed).
 pub(super) fn straight_line(
     graph: &Graph,
     inputs: &[Ident],
     consts: &mut Consts,
     roots: &[Id],
+    given: &GivenTrig,
 ) -> Body {
-    let reachable = graph.reachable(roots);
+    let is_given =
+        |id: Id| matches!(graph.node(id), Node::Sin(a) | Node::Cos(a) if given.contains_key(&a));
+    let reachable = graph.reachable_until(roots, is_given);
     let uses = use_counts(graph, &reachable, roots);
     let pairs = sin_cos_pairs(graph, &reachable);
-    let (order, head) = trig_first(graph, reachable);
+    let (order, head) = trig_first(graph, reachable, is_given);
     // The section a let opens, and the last one opened.
     let section = |k: usize| {
         if k < head {
@@ -138,16 +147,38 @@ pub(super) fn straight_line(
             }
             Node::Neg(a) => unary_neg(take(&mut pending, &bound, a)),
             Node::Sin(a) | Node::Cos(a) => {
+                if let Some(&i) = given.get(&a) {
+                    let i = int(i);
+                    let is_sin = matches!(graph.node(id), Node::Sin(_));
+                    match pairs.get(&a) {
+                        // One `let (s, c) = trig[i];` for the pair.
+                        Some(&(s, c)) if id == s.min(c) => {
+                            let (sn, cn) = (node_name(graph, s), node_name(graph, c));
+                            let names = pair_pattern(&sn, &cn);
+                            lets.push(let_stmt(names, parse(quote::quote!(trig[#i]))));
+                            bound.insert(s, sn);
+                            bound.insert(c, cn);
+                        }
+                        Some(_) => {}
+                        None => {
+                            let name = node_name(graph, id);
+                            let value = if is_sin {
+                                quote::quote!(trig[#i].0)
+                            } else {
+                                quote::quote!(trig[#i].1)
+                            };
+                            lets.push(let_stmt(pat(name.clone()), parse(value)));
+                            bound.insert(id, name);
+                        }
+                    }
+                    continue;
+                }
                 if let Some(&(s, c)) = pairs.get(&a) {
                     // The first of the pair emits one sin_cos() for both.
                     if id == s.min(c) {
                         let x = call_named("sin_cos", take(&mut pending, &bound, a));
                         let (sn, cn) = (node_name(graph, s), node_name(graph, c));
-                        let names = syn::Pat::Tuple(syn::PatTuple {
-                            attrs: vec![],
-                            paren_token: Default::default(),
-                            elems: [pat(sn.clone()), pat(cn.clone())].into_iter().collect(),
-                        });
+                        let names = pair_pattern(&sn, &cn);
                         lets.push(let_stmt(names, x.expr));
                         bound.insert(s, sn);
                         bound.insert(c, cn);
@@ -185,6 +216,15 @@ pub(super) fn straight_line(
         lets: prelude,
         outputs,
     }
+}
+
+/// The pattern `(s, c)` a sine and cosine are bound to.
+fn pair_pattern(s: &Ident, c: &Ident) -> syn::Pat {
+    syn::Pat::Tuple(syn::PatTuple {
+        attrs: vec![],
+        paren_token: Default::default(),
+        elems: [pat(s.clone()), pat(c.clone())].into_iter().collect(),
+    })
 }
 
 /// `lets` with a comment before the first let of each section; `sections`
@@ -252,7 +292,13 @@ mod tests {
             .iter()
             .map(|n| format_ident!("{}", n))
             .collect();
-        let body = straight_line(&g, &names, &mut Consts::default(), &[root]);
+        let body = straight_line(
+            &g,
+            &names,
+            &mut Consts::default(),
+            &[root],
+            &GivenTrig::new(),
+        );
         body.outputs[0].to_token_stream().to_string()
     }
 

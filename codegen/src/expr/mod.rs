@@ -183,10 +183,17 @@ impl Graph {
 
     /// The nodes reachable from `roots`, in topological (ascending) order.
     pub fn reachable(&self, roots: &[Id]) -> Vec<Id> {
+        self.reachable_until(roots, |_| false)
+    }
+
+    /// [`Graph::reachable`] not looking past the nodes for which `leaf` is
+    /// true (they are included, what they take is not, unless reached
+    /// otherwise).
+    pub fn reachable_until(&self, roots: &[Id], leaf: impl Fn(Id) -> bool) -> Vec<Id> {
         let mut seen = vec![false; self.nodes.len()];
         let mut stack: Vec<Id> = roots.to_vec();
         while let Some(id) = stack.pop() {
-            if std::mem::replace(&mut seen[id.index()], true) {
+            if std::mem::replace(&mut seen[id.index()], true) || leaf(id) {
                 continue;
             }
             match self.node(id) {
@@ -206,8 +213,21 @@ impl Graph {
 
     /// Operation counts of the straight-line code for `roots`.
     pub fn operation_count(&self, roots: &[Id]) -> OperationCount {
+        self.operation_count_until(roots, |_| false)
+    }
+
+    /// [`Graph::operation_count`] with the nodes for which `given` is true
+    /// read, not computed (they and what only they take count nothing).
+    pub fn operation_count_until(
+        &self,
+        roots: &[Id],
+        given: impl Fn(Id) -> bool,
+    ) -> OperationCount {
         let mut count = OperationCount::default();
-        for id in self.reachable(roots) {
+        for id in self.reachable_until(roots, &given) {
+            if given(id) {
+                continue;
+            }
             match self.node(id) {
                 Node::Add(..) | Node::Sub(..) => count.adds += 1,
                 Node::Mul(..) => count.muls += 1,
@@ -217,6 +237,22 @@ impl Graph {
             }
         }
         count
+    }
+
+    /// The angles of the sines and cosines reachable from `roots`, each
+    /// once, in node order.
+    pub fn trig_angles(&self, roots: &[Id]) -> Vec<Id> {
+        let mut angles: Vec<Id> = self
+            .reachable(roots)
+            .into_iter()
+            .filter_map(|id| match self.node(id) {
+                Node::Sin(a) | Node::Cos(a) => Some(a),
+                _ => None,
+            })
+            .collect();
+        angles.sort_unstable();
+        angles.dedup();
+        angles
     }
 }
 

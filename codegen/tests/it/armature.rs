@@ -268,7 +268,7 @@ fn armature_reaches_the_emitted_code_and_info() {
         let added = |f: &str| f.contains(&format!("+ {name}")) || f.contains(&format!("+ {a}"));
         let mm = function_text(&text, "mass_matrix");
         assert!(added(mm), "mass_matrix lacks + {name}");
-        let both = function_text(&text, "mass_matrix_and_d_eom");
+        let both = function_text(&text, "mass_matrix_and_d_eom_with");
         assert!(added(both), "mass_matrix_and_d_eom lacks + {name}");
         // A ½ a equal to another joint's armature is one node with it, and
         // is then written as the literal, not under a misleading name.

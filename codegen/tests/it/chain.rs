@@ -94,8 +94,9 @@ fn emitted_code_for_30_links_is_bounded() {
     // M̄ and d_EOM appear twice (alone and in `mass_matrix_and_d_eom`):
     // about 4.9 MB at 30 links; a bound, not an exact figure.
     assert!(text.len() < 6_000_000, "{} bytes", text.len());
-    // Still one fn per function.
-    assert_eq!(text.matches("\npub fn ").count(), b.tmt.functions.len());
+    // Still one fn per function, and `trig` with the `_with` twins of M̄
+    // with d_EOM and of the tip's position and kinematics.
+    assert_eq!(text.matches("\npub fn ").count(), b.tmt.functions.len() + 4);
 }
 
 // ---------------------------------------------------------------------------

@@ -132,11 +132,27 @@ fn cat7_file_parses_with_one_fn_per_function() {
     let names: Vec<String> = fns.iter().map(|f| f.sig.ident.to_string()).collect();
     let unique: HashSet<&String> = names.iter().collect();
     assert_eq!(unique.len(), names.len(), "duplicate functions: {names:?}");
-    let want: Vec<String> = tmt.functions.iter().map(|f| f.name.clone()).collect();
-    assert_eq!(names, want, "one fn per entry of tmt.functions, in order");
-    assert_eq!(fns.len(), tmt.functions.len());
-    // 11 body-level quantities, 4 per point (7) and 3 for the COM.
-    assert_eq!(fns.len(), 11 + 4 * 7 + 3);
+    let mut want: Vec<String> = tmt.functions.iter().map(|f| f.name.clone()).collect();
+    // Then `trig` and the `_with` twins of M̄ with d_EOM and of each
+    // point's position and kinematics, in the same order.
+    let shared: Vec<String> = want
+        .iter()
+        .filter(|n| {
+            *n == "mass_matrix_and_d_eom"
+                || (n.ends_with("_position") || n.ends_with("_kinematics"))
+                    && !n.starts_with("com_")
+        })
+        .map(|n| format!("{n}_with"))
+        .collect();
+    want.push("trig".into());
+    want.extend(shared);
+    assert_eq!(
+        names, want,
+        "one fn per entry of tmt.functions, in order, then the shared trigonometry's"
+    );
+    // 11 body-level quantities, 4 per point (7) and 3 for the COM; `trig`,
+    // M̄ with d_EOM and 2 per point again.
+    assert_eq!(fns.len(), 11 + 4 * 7 + 3 + 1 + 1 + 2 * 7);
     // Each function has its doc and operation count.
     for (f, spec) in fns.iter().zip(&tmt.functions) {
         let docs: Vec<String> = f
@@ -196,6 +212,16 @@ fn cat7_sin_cos_once_per_angle_and_function() {
     let file = syn::parse_file(&text).unwrap();
     for (f, spec) in functions(&file).into_iter().zip(&tmt.functions) {
         let name = &spec.name;
+        if f.block.stmts.len() == 1 {
+            // A function whose sines and cosines are all of `trig(q)`'s
+            // (M̄ with d_EOM) calls its `_with` twin on it.
+            let body = f.block.to_token_stream().to_string();
+            assert!(
+                body.contains(&format!("{name}_with")) && body.contains("trig (q)"),
+                "{name}: {body}"
+            );
+            continue;
+        }
         let lets = trig_lets(f);
         // No trig call hides inside another expression.
         let mut words = Vec::new();
@@ -244,7 +270,9 @@ fn model_module_wraps_items() {
         .iter()
         .filter(|i| matches!(i, syn::Item::Fn(f) if matches!(f.vis, syn::Visibility::Public(_))))
         .count();
-    assert_eq!(fns, tmt.functions.len());
+    // Each function, `trig`, and the `_with` twins of M̄ with d_EOM and of
+    // the 7 points' positions and kinematics.
+    assert_eq!(fns, tmt.functions.len() + 1 + 1 + 2 * 7);
 }
 
 #[test]

@@ -263,17 +263,20 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
         let level = surface.level();
         let limited = system.friction().is_finite();
         let jam = system.jam_force();
+        // One set of sines and cosines for every point's height.
+        let mut trig = None;
+        let mut height = |p: usize| {
+            let trig = trig.get_or_insert_with(|| system.model.trig(&x.q));
+            system.model.point_position_with(trig, p, &x.q).y - level
+        };
         for (i, mode) in modes.contacts.iter().enumerate() {
             let tip = &flow.tips[i];
             match *mode {
-                ContactMode::Open => {
-                    let height = system.model.point_position(system.tips[i], &x.q).y - level;
-                    push(
-                        EventKind::Touchdown(i),
-                        height,
-                        Crossing::Entering(m.position),
-                    )
-                }
+                ContactMode::Open => push(
+                    EventKind::Touchdown(i),
+                    height(system.tips[i]),
+                    Crossing::Entering(m.position),
+                ),
                 ContactMode::Pivot { .. } => {
                     push(
                         EventKind::Liftoff(i),
@@ -330,8 +333,11 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
             }
         }
         for &p in &system.protected {
-            let height = system.model.point_position(p, &x.q).y - level;
-            push(EventKind::Crash(p), height, Crossing::Entering(m.position));
+            push(
+                EventKind::Crash(p),
+                height(p),
+                Crossing::Entering(m.position),
+            );
         }
     }
     for (j, mode) in modes.joints.iter().enumerate() {

@@ -285,8 +285,9 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
         schedule: &CommandSchedule,
     ) -> Applied<N> {
         let mut flow = Flow::empty();
-        let (mass, mut forces) = self.model.mass_matrix_and_d_eom(&x.q, &x.qd);
-        self.add_applied(t, x, modes, schedule, &mut forces, &mut flow);
+        let trig = self.model.trig(&x.q);
+        let (mass, mut forces) = self.model.mass_matrix_and_d_eom_with(&trig, &x.q, &x.qd);
+        self.add_applied(t, x, &trig, modes, schedule, &mut forces, &mut flow);
         Applied { mass, forces, flow }
     }
 
@@ -294,10 +295,13 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
     /// forces added to `forces` (d_EOM), the rest of the stage written
     /// into `flow` (every field set again). A step evaluates the flow at
     /// each stage: nothing of the size of M̄ or a [`Flow`] is copied here.
+    /// `trig`: `model.trig(&x.q)`, shared with the caller's M̄.
+    #[allow(clippy::too_many_arguments)]
     pub fn add_applied(
         &self,
         t: f64,
         x: &Continuous<N>,
+        trig: &M::Trig,
         modes: &Modes,
         schedule: &CommandSchedule,
         forces: &mut SVector<f64, N>,
@@ -334,8 +338,8 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
                 continue;
             };
             let p = self.tips[i];
-            // One call, one set of sines and cosines (J̇ q̇ unused).
-            let (position, jac, _) = self.model.point_kinematics(p, q, qd);
+            // The flow's sines and cosines (J̇ q̇ unused).
+            let (position, jac, _) = self.model.point_kinematics_with(trig, p, q, qd);
             tip.position = position;
             tip.velocity = jac * qd;
             let surface = self.surface.expect("anchored tips need a surface");
@@ -368,10 +372,11 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
     /// terms, pushed onto `rows` (given empty; built in place, not
     /// returned: a step's stages each build them); a sliding contact's
     /// force acts along n − μ s t. Fills the touching tips' kinematics
-    /// into `flow`.
+    /// into `flow`. `trig`: `model.trig(&x.q)`.
     pub fn closed_rows(
         &self,
         x: &Continuous<N>,
+        trig: &M::Trig,
         modes: &Modes,
         flow: &mut Flow<N>,
         rows: &mut ConstraintRows<N>,
@@ -386,7 +391,7 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
             if !mode.is_closed_rigid() {
                 continue;
             }
-            let (position, jac, jdot) = self.model.point_kinematics(self.tips[i], q, qd);
+            let (position, jac, jdot) = self.model.point_kinematics_with(trig, self.tips[i], q, qd);
             let velocity = jac * qd;
             flow.tips[i].position = position;
             flow.tips[i].velocity = velocity;
@@ -495,11 +500,13 @@ impl<'a, M: Model<N>, const N: usize> System<'a, M, N> {
     ) -> Result<(), SolveError> {
         // M̄ and d_EOM used where the model returns them (no binding
         // moves them).
-        let mut dynamics = self.model.mass_matrix_and_d_eom(&x.q, &x.qd);
-        self.add_applied(t, x, modes, schedule, &mut dynamics.1, flow);
+        // One set of sines and cosines for M̄, d_EOM and every tip.
+        let trig = self.model.trig(&x.q);
+        let mut dynamics = self.model.mass_matrix_and_d_eom_with(&trig, &x.q, &x.qd);
+        self.add_applied(t, x, &trig, modes, schedule, &mut dynamics.1, flow);
         let solution = if modes.any_closed() {
             let mut rows = ConstraintRows::empty();
-            self.closed_rows(x, modes, flow, &mut rows);
+            self.closed_rows(x, &trig, modes, flow, &mut rows);
             solve(&dynamics.0, &dynamics.1, &rows)?
         } else {
             // Free flight, anchored tips, free joints: no rows to build.

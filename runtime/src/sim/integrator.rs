@@ -389,13 +389,15 @@ impl<M: Model<N>, const N: usize> System<'_, M, N> {
             qd: x.qd,
         };
         let mut any = false;
+        // One set of sines and cosines for every anchored tip.
+        let mut trig = None;
         for (i, mode) in modes.contacts.iter().enumerate() {
             let ContactMode::Anchored { anchor, sliding } = *mode else {
                 continue;
             };
             let p = self.tips[i];
-            // One call, one set of sines and cosines (J̇ q̇ unused).
-            let (position, jac, _) = self.model.point_kinematics(p, &x.q, &x.qd);
+            let trig = trig.get_or_insert_with(|| self.model.trig(&x.q));
+            let (position, jac, _) = self.model.point_kinematics_with(trig, p, &x.q, &x.qd);
             let f = surface.anchored_force(anchor, position, jac * x.qd).force;
             if f.y <= 0.0 {
                 // Not pushing: the force is clamped to zero (no pulling).

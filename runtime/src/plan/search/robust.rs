@@ -92,6 +92,15 @@ pub struct Robustness {
     /// The draws' seed (ChaCha8): the same seed draws the same postures.
     #[serde(default)]
     pub seed: u64,
+    /// The highest fall, m, for which postures are drawn: above it (the
+    /// fall's height from the COM's vertical speed at contact, v² / 2g)
+    /// an optimum that is not robust is kept without drawing, and the
+    /// report says so. `None`: draws at every height. (cat7 on rigid
+    /// ground: robust draws found from 0.05–1 m; from 2, 3 and 5 m none of
+    /// the 100 cheapest lands from every error, and checking them was a
+    /// quarter of `land`'s time; README.)
+    #[serde(default)]
+    pub draw_up_to: Option<f64>,
 }
 
 fn default_horizon() -> f64 {
@@ -135,6 +144,9 @@ pub struct RobustnessReport {
     /// The cost of the search's optimum, and of the chosen touchdown.
     pub optimum_cost: f64,
     pub chosen_cost: f64,
+    /// `Some(limit)` when the optimum is not robust and no posture was
+    /// drawn, the fall being higher than [`Robustness::draw_up_to`].
+    pub draws_skipped_above: Option<f64>,
 }
 
 /// Why a check stopped: a cheaper draw is already robust.
@@ -164,8 +176,15 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
             chosen_rank: None,
             optimum_cost: best.1.cost,
             chosen_cost: best.1.cost,
+            draws_skipped_above: None,
         };
         if report.robust {
+            return (best, report);
+        }
+        if let Some(limit) = robustness.draw_up_to
+            && self.fall_height() > limit * (1.0 + 1e-9)
+        {
+            report.draws_skipped_above = Some(limit);
             return (best, report);
         }
         let mut drawn: Vec<(Point, Candidate)> = self
@@ -255,6 +274,13 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
     /// for `screen` s, cheap: most failing draws crash there early), then
     /// tried with the controller, in the errors' order. Once `abandoned`
     /// says so, no further run starts (and the touchdown counts as failed).
+    /// The height of the fall, m, from the COM's vertical speed at
+    /// contact: v² / 2g.
+    fn fall_height(&self) -> f64 {
+        let v = self.fall.com_velocity[1];
+        v * v / (2.0 * self.model.info().gravity)
+    }
+
     fn survival(
         &mut self,
         x: &Point,
