@@ -29,7 +29,7 @@ mod syntax;
 use proc_macro2::{Ident, Span, TokenStream};
 use quote::quote;
 
-use crate::expr::{Id, Node, OperationCount};
+use crate::expr::{Id, OperationCount};
 use crate::model::Model;
 use crate::tmt::Tmt;
 
@@ -41,7 +41,7 @@ use format::section_item;
 use function::{function, through_trig, trig_function};
 use info::{info, trait_impl};
 use names::input_names;
-use straight_line::GivenTrig;
+use straight_line::{GivenTrig, is_given};
 use syntax::{int, parse};
 
 /// Options of the emitted code, like prost-build's `Config`.
@@ -168,8 +168,9 @@ pub fn model_items(model: &Model, tmt: &Tmt, config: &Config) -> Vec<syn::Item> 
     ));
     functions.push(trig_function(tmt, &inputs, &mut consts, &angles));
     for f in shared {
-        let is_given = |id: Id| matches!(tmt.graph.node(id), Node::Sin(a) | Node::Cos(a) if given.contains_key(&a));
-        let ops = tmt.graph.operation_count_until(&f.outputs, is_given);
+        let ops = tmt
+            .graph
+            .operation_count_until(&f.outputs, is_given(&tmt.graph, &given));
         functions.push(function(tmt, &inputs, &mut consts, f, ops, Some(&given)));
     }
     let declared = consts.items();

@@ -15,6 +15,12 @@ use crate::expr::{Graph, Id, Node};
 /// (`trig[i] = (sin, cos)`) instead of computing them: angle node → i.
 pub(super) type GivenTrig = HashMap<Id, usize>;
 
+/// Whether a node is a sine or cosine of a `given` angle (read, not
+/// computed).
+pub(super) fn is_given<'a>(graph: &'a Graph, given: &'a GivenTrig) -> impl Fn(Id) -> bool + 'a {
+    move |id| matches!(graph.node(id), Node::Sin(a) | Node::Cos(a) if given.contains_key(&a))
+}
+
 /// The body of one function: `let` bindings and the output expressions.
 pub(super) struct Body {
     pub(super) lets: Vec<syn::Stmt>,
@@ -89,12 +95,10 @@ pub(super) fn straight_line(
     roots: &[Id],
     given: &GivenTrig,
 ) -> Body {
-    let is_given =
-        |id: Id| matches!(graph.node(id), Node::Sin(a) | Node::Cos(a) if given.contains_key(&a));
-    let reachable = graph.reachable_until(roots, is_given);
+    let reachable = graph.reachable_until(roots, is_given(graph, given));
     let uses = use_counts(graph, &reachable, roots);
     let pairs = sin_cos_pairs(graph, &reachable);
-    let (order, head) = trig_first(graph, reachable, is_given);
+    let (order, head) = trig_first(graph, reachable, is_given(graph, given));
     // The section a let opens, and the last one opened.
     let section = |k: usize| {
         if k < head {

@@ -96,9 +96,9 @@ pub struct Robustness {
     /// fall's height from the COM's vertical speed at contact, v² / 2g)
     /// an optimum that is not robust is kept without drawing, and the
     /// report says so. `None`: draws at every height. (cat7 on rigid
-    /// ground: robust draws found from 0.05–1 m; from 2, 3 and 5 m none of
-    /// the 100 cheapest lands from every error, and checking them was a
-    /// quarter of `land`'s time; README.)
+    /// ground: robust draws found from 0.05–1.5 m; from 1.75, 2, 3 and 5 m
+    /// none of the 100 cheapest lands from every error, and checking them
+    /// was a quarter of `land`'s time; README.)
     #[serde(default)]
     pub draw_up_to: Option<f64>,
 }
@@ -268,12 +268,6 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         checks.into_inner().expect("no check panics")
     }
 
-    /// Whether the touchdown at `x` lands from every turned touchdown of
-    /// `robustness`, or why the first that fails does. With the landing's
-    /// controller every turned touchdown is screened first (servos holding
-    /// for `screen` s, cheap: most failing draws crash there early), then
-    /// tried with the controller, in the errors' order. Once `abandoned`
-    /// says so, no further run starts (and the touchdown counts as failed).
     /// The height of the fall, m, from the COM's vertical speed at
     /// contact: v² / 2g.
     fn fall_height(&self) -> f64 {
@@ -281,6 +275,12 @@ impl<M: Model<N>, const N: usize> Searcher<'_, M, N> {
         v * v / (2.0 * self.model.info().gravity)
     }
 
+    /// Whether the touchdown at `x` lands from every turned touchdown of
+    /// `robustness`, or why the first that fails does. With the landing's
+    /// controller every turned touchdown is screened first (servos holding
+    /// for `screen` s, cheap: most failing draws crash there early), then
+    /// tried with the controller, in the errors' order. Once `abandoned`
+    /// says so, no further run starts (and the touchdown counts as failed).
     fn survival(
         &mut self,
         x: &Point,
