@@ -9,7 +9,7 @@ use catland_runtime::DynModel;
 use catland_runtime::dynamic::in_joint_impulses_dyn;
 use catland_runtime::dynamics::complementarity::{Friction, Inconsistent};
 use catland_runtime::dynamics::constrained::solve_dyn;
-use catland_runtime::dynamics::impact::{ImpactConstraint, solve_impact_dyn};
+use catland_runtime::dynamics::impact::{ConstraintId, ImpactConstraint, solve_impact_dyn};
 use catland_runtime::dynamics::in_joint::AxisComponents;
 use catland_runtime::model::{ModelInfo, PointRole};
 use nalgebra::{DMatrix, DVector, Vector2};
@@ -431,6 +431,7 @@ pub fn impact_report(
                 e_t,
             )
             .with_friction(friction)
+            .at_point(p)
         })
         .collect();
     for &j in stops {
@@ -451,19 +452,23 @@ pub fn impact_report(
     let mut on_stops = Vec::new();
     let mut normal_impulses = BTreeMap::new();
     let mut tangential_impulses = BTreeMap::new();
+    // By id, not by name: a point and a joint may share a name (a tip
+    // called `qbs` beside the joint `qbs` once read a stop's one impulse
+    // as a contact's two).
     for c in &r.impulses {
         let (name, rho) = (&c.name, &c.impulse);
-        if let Some(p) = info.point_index(name) {
-            contact_impulses.insert(name.clone(), [rho[0], rho[1]]);
-            normal_impulses.insert(name.clone(), rho[1]);
-            tangential_impulses.insert(name.clone(), rho[0]);
-            on_points.push((p, Vector2::new(rho[0], rho[1])));
-        } else {
-            let j = info
-                .joint_index(name)
-                .expect("a stop is named by its joint");
-            stop_impulses.insert(name.clone(), rho[0]);
-            on_stops.push((info.joints[j].coordinate, rho[0]));
+        match c.id {
+            Some(ConstraintId::Point(p)) => {
+                contact_impulses.insert(name.clone(), [rho[0], rho[1]]);
+                normal_impulses.insert(name.clone(), rho[1]);
+                tangential_impulses.insert(name.clone(), rho[0]);
+                on_points.push((p, Vector2::new(rho[0], rho[1])));
+            }
+            Some(ConstraintId::Stop(coordinate)) => {
+                stop_impulses.insert(name.clone(), rho[0]);
+                on_stops.push((coordinate, rho[0]));
+            }
+            None => unreachable!("every constraint of this impact has an id"),
         }
     }
     let delta: Vec<f64> = (&r.qd_plus - &qd_minus).iter().copied().collect();

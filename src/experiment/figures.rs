@@ -178,28 +178,51 @@ pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], Product
 }
 
 /// Writes 8-bit RGB pixels as a PNG: rows unfiltered, compressed by zlib
-/// at level 1 (the png crate's stream writer at `Compression::Fast`; its
-/// whole-image writer takes `Fast` to mean fdeflate). plotters' own
-/// `present` (fdeflate, adaptive filters) made 4.4 MB of `land`'s eight
-/// figures, and 6.4 MB of report.html, which embeds them; this makes 1.4
-/// and 2.3 MB of the same pixels, and `land` takes the same time (zlib's
-/// default level: 0.63 MB, `land` 1.07× slower; README, *How long `land`
-/// takes*).
+/// at level 1 (flate2's `Compression::fast()`, the level the png crate's
+/// stream writer takes for `Compression::Fast`; its whole-image writer
+/// takes `Fast` to mean fdeflate). plotters' own `present` (fdeflate,
+/// adaptive filters) made 4.4 MB of `land`'s eight figures, and 6.4 MB of
+/// report.html, which embeds them; this makes 1.4 and 2.3 MB of the same
+/// pixels, and `land` takes the same time (zlib's default level: 0.63 MB,
+/// `land` 1.07× slower; README, *How long `land` takes*). The rows go to
+/// zlib in one write and the stream in one IDAT chunk: through png's
+/// stream writer each row was two writes, and flate2's miniz_oxide
+/// backend zeroes its 32 KiB output buffer on every write — 0.53 G of
+/// `land`'s 5.9 G instructions (callgrind), for 16 000 writes.
 fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(), ProductError> {
+    let row = 3 * width as usize;
+    if rgb.len() != row * height as usize {
+        return Err(ProductError::Image {
+            path: path.to_path_buf(),
+            message: format!(
+                "{} bytes of pixels for {width} × {height} RGB (expected {})",
+                rgb.len(),
+                row * height as usize
+            ),
+        });
+    }
+    // Each row behind its filter byte (0: none).
+    let mut filtered = Vec::with_capacity(rgb.len() + height as usize);
+    for line in rgb.chunks_exact(row.max(1)) {
+        filtered.push(0);
+        filtered.extend_from_slice(line);
+    }
+    let mut zlib = flate2::write::ZlibEncoder::new(
+        Vec::with_capacity(rgb.len() / 8),
+        flate2::Compression::fast(),
+    );
+    std::io::Write::write_all(&mut zlib, &filtered).map_err(image(path))?;
+    let idat = zlib.finish().map_err(image(path))?;
     // Encoded in memory, then written at once: the I/O error, if any,
-    // comes with its path (png 0.17's stream writer drops the errors of
-    // what it writes when dropped).
-    let mut bytes = Vec::with_capacity(rgb.len() / 8);
+    // comes with its path.
+    let mut bytes = Vec::with_capacity(idat.len() + 64);
     let mut encoder = png::Encoder::new(&mut bytes, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::Fast);
-    encoder.set_filter(png::FilterType::NoFilter);
-    encoder.set_adaptive_filter(png::AdaptiveFilterType::NonAdaptive);
     let mut writer = encoder.write_header().map_err(image(path))?;
-    let mut stream = writer.stream_writer().map_err(image(path))?;
-    std::io::Write::write_all(&mut stream, rgb).map_err(image(path))?;
-    stream.finish().map_err(image(path))?;
+    writer
+        .write_chunk(png::chunk::IDAT, &idat)
+        .map_err(image(path))?;
     writer.finish().map_err(image(path))?;
     std::fs::write(path, &bytes).map_err(file(path))
 }

@@ -346,6 +346,70 @@ fn impact_with_a_stop_and_a_released_contact() {
 }
 
 #[test]
+fn impact_tells_a_stop_from_a_tip_of_the_same_name() {
+    // Points and joints are named apart (a model may call a tip `qbs`
+    // beside the joint `qbs`): the stop's one impulse was once read as a
+    // contact's two, and `land impact` panicked.
+    let dir = std::env::temp_dir().join(format!("catland-clash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = std::fs::read_to_string("models/cat7.ron")
+        .unwrap()
+        .replace("name: \"rear_tip\"", "name: \"qbs\"")
+        .replace("name: \"cat7\"", "name: \"clash\"");
+    let file = dir.join("clash.ron");
+    std::fs::write(&file, model).unwrap();
+    let mut q = Q;
+    q[7] = 10f64.to_radians();
+    let mut qd = QD;
+    qd[7] = 2.5;
+    let v = json(&[
+        "impact",
+        "--interpreted",
+        &format!("--file={}", file.display()),
+        &format!("--q={}", csv(&q)),
+        &format!("--qd-minus={}", csv(&qd)),
+        "--stops=qbs",
+    ]);
+    assert_eq!(v["contact_impulses"], serde_json::json!({}));
+    let stop = v["stop_impulses"]["qbs"].as_f64().unwrap();
+    assert!(stop < 0.0, "the upper stop pushes down: {stop}");
+    assert!(vector(&v["qd_plus"])[7].abs() < 1e-12);
+    // And the tip called `qbs` is a contact when asked for as one.
+    let v = json(&[
+        "impact",
+        "--interpreted",
+        &format!("--file={}", file.display()),
+        &format!("--q={}", csv(&Q)),
+        &format!("--qd-minus={}", csv(&QD)),
+        "--contacts=qbs",
+    ]);
+    assert_eq!(v["stop_impulses"], serde_json::json!({}));
+    assert!(
+        v["contact_impulses"]["qbs"].is_array(),
+        "{}",
+        v["contact_impulses"]
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn an_impact_with_no_finite_solution_is_an_error() {
+    // Speeds of 1e308 overflow every product: once every value came back
+    // null with exit status 0.
+    let mut qd = [0.0; 8];
+    qd[0] = 1e308;
+    qd[1] = -1e308;
+    qd[2] = 1e308;
+    fails(&[
+        "impact",
+        &format!("--q={}", csv(&Q)),
+        &format!("--qd-minus={}", csv(&qd)),
+        "--contacts=rear_tip,front_tip",
+        "--stops=qbs",
+    ]);
+}
+
+#[test]
 fn impact_on_a_fixed_base_reports_the_world_reaction() {
     let v = json(&[
         "impact",

@@ -161,6 +161,78 @@ fn deformable_ground_at_rest_carries_the_weight() {
     assert!(summary.energy_balance_residual.abs() < 1e-6 * summary.energy_start.abs().max(1.0));
 }
 
+#[test]
+fn on_the_deformable_ground_friction_only_dissipates() {
+    // drop_deformable's tips slip on the springs several times, some
+    // while moving toward their anchor: friction must oppose each slide
+    // (its work never grows) and a slide must end by sticking or leaving
+    // (it once took its direction from the spring's force: the front tip
+    // slid 16 ms gaining 1.7 mJ, and never stuck).
+    let mut s = shipped("drop_deformable");
+    let (summary, error, rec) = run(&mut s);
+    assert!(error.is_none(), "{error:?}");
+    let slips = rec.events.iter().filter(|e| e.kind == "slip").count();
+    assert!(slips >= 3, "the drop slips ({slips})");
+    for w in rec.samples.windows(2) {
+        assert!(
+            w[1].work.friction <= w[0].work.friction + 1e-12,
+            "friction work grows at t = {}: {} -> {}",
+            w[1].t,
+            w[0].work.friction,
+            w[1].work.friction
+        );
+    }
+    for (i, e) in rec.events.iter().enumerate() {
+        if e.kind != "slip" || e.values["tangential_speed"].abs() < 1e-6 {
+            continue;
+        }
+        let ended = rec.events[i + 1..]
+            .iter()
+            .find(|n| n.subject == e.subject && ["stick", "leave"].contains(&n.kind));
+        let ended =
+            ended.unwrap_or_else(|| panic!("the slide of {} at {} never ends", e.subject, e.t));
+        if ended.kind == "stick" {
+            // Sliding decelerated it to rest: its speed had the sign the
+            // friction opposed.
+            assert!(ended.t > e.t, "{}", e.subject);
+        }
+    }
+    assert!(summary.energy_balance_residual.abs() < 1e-6 * summary.energy_start);
+}
+
+/// A passive cat spinning at 20 rad/s, legs folded along the spine, over
+/// a ground at `level`; its rear knee's first low point is 0.27597 m.
+fn spinning_over(level: f64) -> Scenario {
+    scenario(&format!(
+        "Scenario(model: \"cat7\",
+         initial: State(q: [0.0, 0.5, 0.0, 0.0, 1.5707963267948966, 0.0, -1.5707963267948966, 0.0],
+                        qd: [0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+         ground: Deformable(level: {level}, stiffness: 2e3, exponent: 1.0, damping: 20.0,
+                            damping_depth: 0.01),
+         contacts: [], controller: Passive, duration: 0.1,
+         integrator: (event_tolerance: 1e-12, tolerance: 1e-5), output: (interval: 0.1))"
+    ))
+}
+
+#[test]
+fn a_dip_below_the_ground_within_one_step_is_a_crash() {
+    // The knee grazes the ground by 0.1 mm for 2.2 ms, inside one step at
+    // this tolerance: both ends of the step above the ground, once no
+    // crash (`sim::dip`).
+    let (_, error, _) = run(&mut spinning_over(0.27596946777273296));
+    match error {
+        Some(SimError::Crash { t, point, .. }) => {
+            assert_eq!(point, "rear_knee");
+            assert!((0.0605..0.0612).contains(&t), "crash at {t}");
+        }
+        other => panic!("expected the rear knee's crash, got {other:?}"),
+    }
+    // 0.1 mm lower the knee clears it: no crash is made up.
+    let (summary, error, _) = run(&mut spinning_over(0.27596946777273296 - 2e-4));
+    assert!(error.is_none(), "{error:?}");
+    assert!(!summary.crashed);
+}
+
 fn pendulum_swing(step: f64) -> Vec<f64> {
     let mut s = scenario(&format!(
         "Scenario(model: \"pendulum2\", initial: State(q: [1.0, 0.5], qd: [0.0, 2.0]),

@@ -201,7 +201,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         let (anchor, sliding) = if slip {
             let f = surface.anchored_force(anchor, tip.position, tip.velocity);
             self.released_elastic += f.tangential_energy;
-            (anchor, Some(-f.force.x.signum()))
+            (anchor, Some(slide_direction(tip.velocity.x, f.force.x)))
         } else {
             (Vector2::new(tip.position.x, anchor.y), None)
         };
@@ -633,5 +633,21 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             }
         }
         Ok(())
+    }
+}
+
+/// The sign an anchored tip slides with once its tangential force reaches
+/// μ F_n: its tangential velocity's, so that friction, `−μ F_n sign(v_t)`,
+/// opposes the slide and the stick event (`sign · v_t` falling through
+/// zero) can follow; at rest (|v_t| ≤ 1e-9 m/s, the events' speed margin)
+/// the way the ground's tangential spring was holding it, −sign(F_t).
+/// (Taken from the spring's force alone, a tip slipping while it moved
+/// toward its anchor was pushed along its motion: `drop_deformable`'s
+/// front tip gained 1.7 mJ of friction work in 16 ms, and never stuck.)
+fn slide_direction(tangential_speed: f64, tangential_force: f64) -> f64 {
+    if tangential_speed.abs() > 1e-9 {
+        tangential_speed.signum()
+    } else {
+        -tangential_force.signum()
     }
 }

@@ -83,7 +83,7 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         Ok(())
     }
 
-    fn values_into(&self, x: &Continuous<N>, flow: &Flow<N>, out: &mut EventValues) {
+    pub(super) fn values_into(&self, x: &Continuous<N>, flow: &Flow<N>, out: &mut EventValues) {
         event_values_into(&self.system, x, &self.modes, flow, self.switches, out);
     }
 
@@ -118,17 +118,31 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
             g1.only_jams_since(g0);
             debug_assert!(g0.any_crossed(&g1), "a jam-only step crosses its jam");
         }
-        if !g0.any_crossed(&g1) {
+        // The bracket of the earliest event: the step's end when something
+        // has crossed there, else an instant inside it where a dip has
+        // (`sim::dip`), else none.
+        let (hi, g_hi, f_hi) = if g0.any_crossed(&g1) {
+            (t1 - t0, g1, f1)
+        } else {
+            let dip = if jam_only {
+                None
+            } else {
+                let x0 = self.x;
+                self.dip_inside(&dense, (&x0, &x1), g0, &g1)
+            };
             self.scratch[1] = g1;
-            self.samples_until(&dense, t1)?;
-            self.t = t1;
-            self.x = x1;
-            self.flow = f1;
-            self.after_step();
-            return self.time_events();
-        }
+            let Some(dip) = dip else {
+                self.samples_until(&dense, t1)?;
+                self.t = t1;
+                self.x = x1;
+                self.flow = f1;
+                self.after_step();
+                return self.time_events();
+            };
+            dip
+        };
         let clock = Instant::now();
-        let (tau, x, flow) = self.locate_dense(&dense, g0, g1, f1, jam_only)?;
+        let (tau, x, flow) = self.locate_dense(&dense, g0, g_hi, f_hi, hi, jam_only)?;
         self.summary.time_split.event_location += clock.elapsed().as_secs_f64();
         let check = self.energy_check(tau, &x, &flow);
         // The step ends at the event, not at t1: its share of the drift too.
@@ -367,12 +381,13 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
         dense: &Dense<N>,
         g0: &EventValues,
         mut g_hi: EventValues,
-        f1: Flow<N>,
+        f_hi: Flow<N>,
+        hi: f64,
         jam_only: bool,
     ) -> Result<(f64, Continuous<N>, Flow<N>), SimError> {
         let tolerance = self.config.event_tolerance;
-        let (mut lo, mut hi) = (0.0, dense.h);
-        let (mut x_hi, mut f_hi) = (dense.at(hi), f1);
+        let (mut lo, mut hi) = (0.0, hi);
+        let (mut x_hi, mut f_hi) = (dense.at(hi), f_hi);
         let mut g_lo = std::mem::take(&mut self.scratch[2]);
         g_lo.copy_from(g0);
         let mut g = std::mem::take(&mut self.scratch[3]);

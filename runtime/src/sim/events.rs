@@ -176,6 +176,23 @@ impl EventValues {
         );
     }
 
+    /// The `Entering` functions (heights, stop distances) above their
+    /// threshold both in `self` (a step's start) and in `after` (its end):
+    /// kind, the two values and the margin ([`crate::sim::dip`] checks
+    /// them for a dip inside the step).
+    pub fn entering_pairs<'a>(
+        &'a self,
+        after: &'a EventValues,
+    ) -> impl Iterator<Item = (EventKind, f64, f64, f64)> + 'a {
+        self.values
+            .iter()
+            .zip(&after.values)
+            .filter_map(|((kind, b, c), (_, a, _))| match *c {
+                Crossing::Entering(m) if *b > -m && *a > -m => Some((*kind, *b, *a, m)),
+                _ => None,
+            })
+    }
+
     /// Whether any event lies between `self` (start of a step) and `after`.
     pub fn any_crossed(&self, after: &EventValues) -> bool {
         self.values

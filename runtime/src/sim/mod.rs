@@ -6,6 +6,7 @@ mod active_set;
 mod adaptive;
 pub mod config;
 pub mod dense;
+pub mod dip;
 pub mod events;
 pub mod flow;
 mod impact;

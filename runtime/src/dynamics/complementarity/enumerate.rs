@@ -428,6 +428,12 @@ impl Problem {
             });
         }
         let bilateral = (0..self.bilateral.len()).map(|_| take()).collect();
+        // A non-finite solution is no solution (`f64::max` passes a NaN
+        // violation as none: `land impact` at 1e308 m/s once reported
+        // every value as null and exited 0).
+        if !y.iter().chain(lambda.iter()).all(|v| v.is_finite()) {
+            worst.0 = f64::INFINITY;
+        }
         Trial {
             solution: Solution {
                 y,
