@@ -382,8 +382,11 @@ fn indexed_part<'a>(
 ) -> gif::Frame<'static> {
     let mut pixels = Vec::with_capacity((x1 - x0) * (y1 - y0));
     // Most pixels repeat the one before (the white around the figure):
-    // the last colour's index is kept.
-    let mut last = ([255u8; 3], palette_index(255, 255, 255));
+    // the last colour's index is kept, the colour as one word (compared as
+    // a 3-byte slice, this mapping took 0.30 G of `land`'s instructions; as
+    // a word 0.24 G).
+    let word = |p: &[u8]| u32::from(p[0]) | u32::from(p[1]) << 8 | u32::from(p[2]) << 16;
+    let mut last = (word(&[255; 3]), palette_index(255, 255, 255));
     for y in y0..y1 {
         let mut x = x0;
         while x < x1 {
@@ -393,8 +396,9 @@ fn indexed_part<'a>(
             let at = 3 * (y * PANEL.0 + x - c * PANEL.0);
             let row = &panel(c)[at..at + 3 * (end - x)];
             pixels.extend(row.chunks_exact(3).map(|p| {
-                if p != last.0 {
-                    last = ([p[0], p[1], p[2]], palette_index(p[0], p[1], p[2]));
+                let colour = word(p);
+                if colour != last.0 {
+                    last = (colour, palette_index(p[0], p[1], p[2]));
                 }
                 last.1
             }));

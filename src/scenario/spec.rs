@@ -128,7 +128,11 @@ pub enum GroundSpec {
         level: f64,
         /// Normal restitution e_n (paper: 0.05).
         restitution: f64,
-        /// Tangential restitution e_t; default e_n (E = e·I never gains energy).
+        /// Tangential restitution e_t; default e_n (E = e·I on the contacts
+        /// alone never gains energy; an impact that also stops a joint, a
+        /// plastic row, can at e near 1: [`RigidGround`]'s doc).
+        ///
+        /// [`RigidGround`]: catland_runtime::contact::rigid::RigidGround
         #[serde(default)]
         tangential_restitution: Option<f64>,
         /// Arrival speed below which an impact is plastic, m/s.

@@ -29,7 +29,12 @@ pub struct RigidGround {
     /// Restitution of the normal row e_n (paper: 0.05).
     pub normal_restitution: f64,
     /// Restitution of the tangential row e_t. With e_t ≠ e_n Newton's law
-    /// can gain kinetic energy (Kane's paradox); e_t = e_n never does.
+    /// can gain kinetic energy (Kane's paradox); e_t = e_n does not on the
+    /// contacts alone. An impact that also stops a joint (a plastic row, e
+    /// = 0, beside contacts at e) is no longer one restitution e·I, and can
+    /// gain at e near 1: 25.24 → 26.32 J at e = 1 with the front knee's
+    /// stop (`land impact`, found by a review; none seen at the
+    /// paper's e = 0.05 in ~400 random impacts).
     pub tangential_restitution: f64,
     /// Normal arrival speed below which the impact is plastic, m/s.
     pub bounce_threshold: f64,
