@@ -191,19 +191,10 @@ pub fn write_figure(figure: &Figure, dir: &Path) -> Result<[PathBuf; 2], Product
 /// `land`'s 5.9 G instructions (callgrind), for 16 000 writes.
 fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(), ProductError> {
     let row = 3 * width as usize;
-    if rgb.len() != row * height as usize {
-        return Err(ProductError::Image {
-            path: path.to_path_buf(),
-            message: format!(
-                "{} bytes of pixels for {width} × {height} RGB (expected {})",
-                rgb.len(),
-                row * height as usize
-            ),
-        });
-    }
+    debug_assert_eq!(rgb.len(), row * height as usize, "RGB rows of the image");
     // Each row behind its filter byte (0: none).
     let mut filtered = Vec::with_capacity(rgb.len() + height as usize);
-    for line in rgb.chunks_exact(row.max(1)) {
+    for line in rgb.chunks_exact(row) {
         filtered.push(0);
         filtered.extend_from_slice(line);
     }

@@ -358,31 +358,27 @@ fn impact_tells_a_stop_from_a_tip_of_the_same_name() {
         .replace("name: \"cat7\"", "name: \"clash\"");
     let file = dir.join("clash.ron");
     std::fs::write(&file, model).unwrap();
+    let impact = |q: &[f64], qd: &[f64], closing: &str| {
+        json(&[
+            "impact",
+            "--interpreted",
+            &format!("--file={}", file.display()),
+            &format!("--q={}", csv(q)),
+            &format!("--qd-minus={}", csv(qd)),
+            closing,
+        ])
+    };
     let mut q = Q;
     q[7] = 10f64.to_radians();
     let mut qd = QD;
     qd[7] = 2.5;
-    let v = json(&[
-        "impact",
-        "--interpreted",
-        &format!("--file={}", file.display()),
-        &format!("--q={}", csv(&q)),
-        &format!("--qd-minus={}", csv(&qd)),
-        "--stops=qbs",
-    ]);
+    let v = impact(&q, &qd, "--stops=qbs");
     assert_eq!(v["contact_impulses"], serde_json::json!({}));
     let stop = v["stop_impulses"]["qbs"].as_f64().unwrap();
     assert!(stop < 0.0, "the upper stop pushes down: {stop}");
     assert!(vector(&v["qd_plus"])[7].abs() < 1e-12);
     // And the tip called `qbs` is a contact when asked for as one.
-    let v = json(&[
-        "impact",
-        "--interpreted",
-        &format!("--file={}", file.display()),
-        &format!("--q={}", csv(&Q)),
-        &format!("--qd-minus={}", csv(&QD)),
-        "--contacts=qbs",
-    ]);
+    let v = impact(&Q, &QD, "--contacts=qbs");
     assert_eq!(v["stop_impulses"], serde_json::json!({}));
     assert!(
         v["contact_impulses"]["qbs"].is_array(),

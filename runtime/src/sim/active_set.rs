@@ -34,7 +34,7 @@ use crate::dynamics::complementarity::{
     ContactRows, ContactStatus, Guess, Inconsistent, LimitRow, Problem, Row, Solution, Tangential,
 };
 use crate::model::Model;
-use crate::sim::events::EventKind;
+use crate::sim::events::{EventKind, SPEED_MARGIN};
 use crate::sim::flow::{ContactMode, JointMode, Modes, Stabilization};
 use crate::sim::simulate::{POSITION_TOLERANCE, SimError, TANGENTIAL_REST, VELOCITY_TOLERANCE};
 
@@ -639,13 +639,13 @@ impl<M: Model<N>, const N: usize> Sim<'_, M, N> {
 /// The sign an anchored tip slides with once its tangential force reaches
 /// μ F_n: its tangential velocity's, so that friction, `−μ F_n sign(v_t)`,
 /// opposes the slide and the stick event (`sign · v_t` falling through
-/// zero) can follow; at rest (|v_t| ≤ 1e-9 m/s, the events' speed margin)
-/// the way the ground's tangential spring was holding it, −sign(F_t).
+/// zero) can follow; at rest (|v_t| ≤ the events' [`SPEED_MARGIN`]) the
+/// way the ground's tangential spring was holding it, −sign(F_t).
 /// (Taken from the spring's force alone, a tip slipping while it moved
 /// toward its anchor was pushed along its motion: `drop_deformable`'s
 /// front tip gained 1.7 mJ of friction work in 16 ms, and never stuck.)
 fn slide_direction(tangential_speed: f64, tangential_force: f64) -> f64 {
-    if tangential_speed.abs() > 1e-9 {
+    if tangential_speed.abs() > SPEED_MARGIN {
         tangential_speed.signum()
     } else {
         -tangential_force.signum()

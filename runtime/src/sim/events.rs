@@ -90,6 +90,9 @@ fn triggered(crossing: Crossing, before: f64, after: f64) -> bool {
     }
 }
 
+/// Margin of the speed events (tangential and joint speeds), m/s or rad/s.
+pub const SPEED_MARGIN: f64 = 1e-9;
+
 /// Margin of the (dimensionless) jam function.
 const JAM_MARGIN: f64 = 1e-9;
 
@@ -273,7 +276,7 @@ pub fn event_values_into<M: Model<N>, const N: usize>(
     let mut push = |k, g, c| values.push((k, g, c));
     let m = Margins {
         position: 1e-9,
-        speed: 1e-9,
+        speed: SPEED_MARGIN,
         force: 1e-7 * system.info.weight().max(1.0),
     };
     if let Some(surface) = system.surface {
