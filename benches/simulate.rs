@@ -27,9 +27,10 @@ const SCENARIOS: [&str; 5] = [
     "paper_deformable_0.5m",
 ];
 
-/// The paths compared: the old RK4 at 5e-5 s, the default, and the
-/// default with the speeds' errors weighed by inertia
-/// (`integrator.error_norm: Inertia`).
+/// The paths compared: the old RK4 at 5e-5 s, the adaptive `Ark436` with
+/// every speed's error alike (`Uniform`, the default until this stop) and
+/// with the speeds' errors weighed by inertia (`Inertia`, the default),
+/// each at its norm's default tolerance (1e-7, 1e-8).
 fn methods() -> [(&'static str, Method, f64, ErrorNorm); 3] {
     let ark = (Method::Ark436, Method::Ark436.default_step());
     [
@@ -54,6 +55,7 @@ fn load(name: &str, method: Method, step: f64, norm: ErrorNorm) -> Scenario {
     s.config.method = method;
     s.config.step = step;
     s.config.error_norm = norm;
+    s.config.tolerance = norm.default_tolerance();
     s
 }
 

@@ -253,11 +253,12 @@ pub struct IntegratorSpec {
     #[serde(default)]
     pub step: Option<f64>,
     /// Local error tolerance of the adaptive methods (m, rad, m/s, rad/s,
-    /// relative to 1 + |y|).
-    #[serde(default = "default_tolerance")]
-    pub tolerance: f64,
-    /// How the speeds' error estimates are weighed: `Uniform` (default)
-    /// or `Inertia` (ours; README, *Integrator and step study*).
+    /// relative to 1 + |y|); default: the error norm's, 1e-8 under
+    /// `Inertia`, 1e-7 under `Uniform` (`ErrorNorm::default_tolerance`).
+    #[serde(default)]
+    pub tolerance: Option<f64>,
+    /// How the speeds' error estimates are weighed: `Inertia` (default,
+    /// ours) or `Uniform` (README, *Integrator and step study*).
     #[serde(default = "default_error_norm")]
     pub error_norm: ErrorNorm,
     /// Event location bracket, s.
@@ -277,10 +278,6 @@ pub struct IntegratorSpec {
 
 fn default_method() -> Method {
     SimConfig::default().method
-}
-
-fn default_tolerance() -> f64 {
-    SimConfig::default().tolerance
 }
 
 fn default_error_norm() -> ErrorNorm {
@@ -304,7 +301,7 @@ impl Default for IntegratorSpec {
         IntegratorSpec {
             method: default_method(),
             step: None,
-            tolerance: default_tolerance(),
+            tolerance: None,
             error_norm: default_error_norm(),
             energy_tolerance: default_energy_tolerance(),
             event_tolerance: default_event_tolerance(),

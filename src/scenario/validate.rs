@@ -465,7 +465,13 @@ fn sim_config(
         sub("integrator", "step"),
         spec.integrator.step.unwrap_or(method.default_step()),
     )?;
-    let tolerance = positive(sub("integrator", "tolerance"), spec.integrator.tolerance)?;
+    let norm = spec.integrator.error_norm;
+    let tolerance = positive(
+        sub("integrator", "tolerance"),
+        spec.integrator
+            .tolerance
+            .unwrap_or(norm.default_tolerance()),
+    )?;
     let event_tolerance = positive(
         sub("integrator", "event_tolerance"),
         spec.integrator.event_tolerance,
@@ -496,7 +502,7 @@ fn sim_config(
         method,
         step,
         tolerance,
-        error_norm: spec.integrator.error_norm,
+        error_norm: norm,
         event_tolerance,
         output_interval: positive(sub("output", "interval"), spec.output.interval)?,
         control_period: period,

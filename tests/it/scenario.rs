@@ -37,6 +37,39 @@ fn shipped_scenarios_load() {
     Scenario::parse(GOOD, "good.ron", "good", Path::new(".")).unwrap();
 }
 
+/// The integrator's tolerance defaults to its error norm's (1e-8 under
+/// the default `Inertia`, 1e-7 under `Uniform`); a given one is kept, and
+/// a bad one is still an error.
+#[test]
+fn the_tolerance_defaults_to_the_error_norms() {
+    use catland_runtime::sim::simulate::ErrorNorm;
+    let with = |integrator: &str| {
+        let text = GOOD.replace(
+            "duration: 0.5,",
+            &format!("duration: 0.5, integrator: {integrator},"),
+        );
+        let s = Scenario::parse(&text, "good.ron", "good", Path::new(".")).unwrap();
+        (s.config.error_norm, s.config.tolerance)
+    };
+    let plain = Scenario::parse(GOOD, "good.ron", "good", Path::new(".")).unwrap();
+    assert_eq!(
+        (plain.config.error_norm, plain.config.tolerance),
+        (ErrorNorm::Inertia, 1e-8)
+    );
+    assert_eq!(with("(error_norm: Uniform)"), (ErrorNorm::Uniform, 1e-7));
+    assert_eq!(with("(error_norm: Inertia)"), (ErrorNorm::Inertia, 1e-8));
+    assert_eq!(
+        with("(error_norm: Uniform, tolerance: 3e-8)"),
+        (ErrorNorm::Uniform, 3e-8)
+    );
+    assert_eq!(with("(tolerance: 1e-6)"), (ErrorNorm::Inertia, 1e-6));
+    let bad = error(&GOOD.replace(
+        "duration: 0.5,",
+        "duration: 0.5, integrator: (tolerance: -1.0),",
+    ));
+    assert!(bad.contains("integrator.tolerance"), "{bad}");
+}
+
 #[test]
 fn bad_scenarios_say_where_and_what() {
     let cases = [

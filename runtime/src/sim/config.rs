@@ -23,7 +23,8 @@ pub enum SpeedLimit {
 
 /// How the adaptive methods weigh a step's error estimate on the speeds
 /// (scenario `integrator.error_norm`; under both the coordinates q are held
-/// to `tolerance · (1 + |q_k|)` unweighted).
+/// to `tolerance · (1 + |q_k|)` unweighted). Each has its own default
+/// tolerance ([`ErrorNorm::default_tolerance`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum ErrorNorm {
     /// Every speed's error within `tolerance · (1 + |q̇_k|)` (m/s, rad/s
@@ -37,9 +38,25 @@ pub enum ErrorNorm {
     /// form); a floating base's translations keep weight 1. A light
     /// shank's fast servo mode is then held to the accuracy its energy
     /// needs, not to that of the body's translation; the positions are not
-    /// weighted. Ill-conditioned events (a stop's multiplier crossing zero)
-    /// may move by a few µs (README, *Integrator and step study*).
+    /// weighted. The default (README, *Integrator and step study*): at its
+    /// tolerance of 1e-8 the shipped drops and landings take 1.9–2.2×
+    /// fewer steps than `Uniform` at 1e-7, with every event of them within
+    /// 1e-6 s of the reference.
     Inertia,
+}
+
+impl ErrorNorm {
+    /// The adaptive methods' tolerance when the scenario gives none: 1e-7
+    /// under `Uniform`, 1e-8 under `Inertia` (its weights loosen the light
+    /// joints' speeds ~100×; at 1e-7 a stop's release on the shipped drops
+    /// moved by 1.1–1.4e-6 s, at 1e-8 by at most 3.1e-7 s; README,
+    /// *Integrator and step study*).
+    pub fn default_tolerance(self) -> f64 {
+        match self {
+            ErrorNorm::Uniform => 1e-7,
+            ErrorNorm::Inertia => 1e-8,
+        }
+    }
 }
 
 /// The numbers of a run that are not in the model.
@@ -117,8 +134,8 @@ impl Default for SimConfig {
             duration: 1.0,
             method: Method::Ark436,
             step: Method::Ark436.default_step(),
-            tolerance: 1e-7,
-            error_norm: ErrorNorm::Uniform,
+            tolerance: ErrorNorm::Inertia.default_tolerance(),
+            error_norm: ErrorNorm::Inertia,
             energy_tolerance: 1e-6,
             event_tolerance: 1e-12,
             output_interval: 1e-3,
