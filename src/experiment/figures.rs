@@ -32,6 +32,9 @@ pub enum LineKind {
     Rigid,
     /// Blue, dotted.
     Deformable,
+    /// Light blue, dash-dotted: a deformable-ground run that does not land
+    /// (the 5 m fall, beside the highest fall that lands).
+    DeformableNotLanded,
     /// Orange, dash-dotted: the rigid-ground landing in the paper's
     /// touchdown order (rear pair first), beside ours.
     RigidRearFirst,
@@ -137,6 +140,18 @@ where
                     .legend(|(x, y)| {
                         PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2))
                     }),
+                LineKind::DeformableNotLanded => chart
+                    .draw_series(DashedLineSeries::new(
+                        points,
+                        6,
+                        2,
+                        LIGHT_BLUE.stroke_width(1),
+                    ))
+                    .map_err(|e| e.to_string())?
+                    .label(&line.label)
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], LIGHT_BLUE.stroke_width(2))
+                    }),
                 LineKind::RigidRearFirst => {
                     let orange = RGBColor(230, 120, 0);
                     chart
@@ -218,18 +233,17 @@ fn write_png(path: &Path, rgb: &[u8], (width, height): (u32, u32)) -> Result<(),
     std::fs::write(path, &bytes).map_err(file(path))
 }
 
-/// One landing's samples, drawn as `kind`.
+/// The colour of [`LineKind::DeformableNotLanded`] (in the figures and the
+/// animation's panel).
+pub const LIGHT_BLUE: RGBColor = RGBColor(100, 170, 255);
+
+/// One landing's samples, drawn as `kind`, named `label` in the legends
+/// (`land`: the scenario and its outcome, so that two runs on one surface
+/// are told apart).
 pub struct Run<'a> {
     pub kind: LineKind,
+    pub label: String,
     pub samples: &'a [catland_runtime::sim::record::Sample],
-}
-
-fn label(kind: LineKind) -> &'static str {
-    match kind {
-        LineKind::Rigid => "rigid",
-        LineKind::Deformable => "deformable",
-        LineKind::RigidRearFirst => "rigid, rear first (paper)",
-    }
 }
 
 /// A panel of `value(sample)` for every run.
@@ -245,7 +259,7 @@ fn panel(
         lines: runs
             .iter()
             .map(|r| Line {
-                label: label(r.kind).to_string(),
+                label: r.label.clone(),
                 kind: r.kind,
                 points: r.samples.iter().map(|s| (s.t, value(s))).collect(),
             })

@@ -364,8 +364,10 @@ pub fn table_text(rows: &[Row]) -> String {
     s
 }
 
-/// How a landing is drawn: rigid red, deformable blue, the rigid run in the
-/// paper's touchdown order (its pre-landing touches with one foot) orange.
+/// How a landing is drawn: rigid red, deformable blue (light blue when it
+/// does not land: the 5 m fall beside the highest that lands), the rigid
+/// run in the paper's touchdown order (its pre-landing touches with one
+/// foot) orange.
 pub fn line_kind(l: &Landing) -> LineKind {
     let rear_first = l
         .scenario
@@ -375,7 +377,8 @@ pub fn line_kind(l: &Landing) -> LineKind {
     match (l.surface() == "rigid", rear_first) {
         (true, true) => LineKind::RigidRearFirst,
         (true, false) => LineKind::Rigid,
-        _ => LineKind::Deformable,
+        _ if l.summary.outcome.is_landed() => LineKind::Deformable,
+        _ => LineKind::DeformableNotLanded,
     }
 }
 
@@ -396,6 +399,7 @@ pub fn write_products(
         .iter()
         .map(|l| Run {
             kind: kind(l),
+            label: format!("{}: {}", l.scenario.name, l.summary.outcome.name()),
             samples: &l.samples,
         })
         .collect();
@@ -511,6 +515,7 @@ fn clips<'a>(landings: &[&'a Landing]) -> Vec<Clip<'a>> {
             color: match line_kind(l) {
                 LineKind::Rigid => plotters::style::RED,
                 LineKind::Deformable => plotters::style::BLUE,
+                LineKind::DeformableNotLanded => crate::experiment::figures::LIGHT_BLUE,
                 LineKind::RigidRearFirst => plotters::style::RGBColor(230, 120, 0),
             },
         })

@@ -135,6 +135,22 @@ fn land_runs_the_experiment_and_writes_every_file() {
             );
         }
     }
+    // The legends tell the runs apart by scenario and outcome, the
+    // deformable 5 m crash beside the lower fall that lands (they were
+    // both "deformable", in one style).
+    let forces =
+        std::fs::read_to_string(results.join("figures").join("contact_forces.svg")).unwrap();
+    for label in [
+        "paper_rigid: landed",
+        "paper_deformable: crashed",
+        "paper_deformable_0.5m: landed",
+    ] {
+        assert!(forces.contains(label), "no legend entry `{label}`");
+    }
+    assert!(
+        forces.contains("stroke=\"#64AAFF\""),
+        "the deformable run that does not land is drawn light blue"
+    );
     let gif = std::fs::read(results.join("landing.gif")).unwrap();
     assert_eq!(&gif[..6], b"GIF89a");
     // The animation runs to the settle: until 0.3 s after the last landing

@@ -53,10 +53,12 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
     let runs = [
         Run {
             kind: LineKind::Rigid,
+            label: "drop_rigid: landed".into(),
             samples: &rigid,
         },
         Run {
             kind: LineKind::Deformable,
+            label: "drop_deformable: landed".into(),
             samples: &deformable,
         },
     ];
@@ -94,6 +96,12 @@ fn landing_figures_have_both_surfaces_on_every_panel() {
         assert!(red >= f.panels.len(), "{}: {red} red elements", f.name);
         assert!(blue >= f.panels.len(), "{}: {blue} blue elements", f.name);
         assert!(text.contains(&f.panels[0].title));
+        // Each run is named in the legends by its label.
+        assert!(
+            text.contains("drop_rigid: landed") && text.contains("drop_deformable: landed"),
+            "{}: a run's label is missing",
+            f.name
+        );
     }
     let gif = dir.join("landing.gif");
     let clips = clips(&rigid, &deformable);
