@@ -803,3 +803,59 @@ fn a_run_told_to_stop_when_settled_ends_its_window_after_settling() {
         assert_eq!(whole.steps, full.steps, "{name}");
     }
 }
+
+/// Issue 11's accuracy criterion as a test, on the four scenarios of
+/// `cargo bench --bench simulate`: under the default integrator (`Ark436`,
+/// the inertia norm at its tolerance of 1e-8) each run has the reference's
+/// outcome, every event within 1e-6 s of the reference's and none
+/// unmatched, and its energy balance within 1e-6 of E₀. The reference is
+/// RK4 at 5e-6 s, a tenth of the old path's step. At 1e-7 under the same
+/// norm, drop_rigid's and drop_deformable's stop releases miss it by
+/// 1.1–1.4e-6 s (README, *Integrator and step study*).
+#[test]
+fn the_default_integrator_puts_every_event_within_a_microsecond_of_the_reference() {
+    use catland_runtime::sim::record::event_difference;
+    use catland_runtime::sim::simulate::{ErrorNorm, Method};
+    let load = |name: &str| match name.strip_suffix("_0.5m") {
+        // As `land` runs its lower falls (`highest_landing`).
+        Some(base) => {
+            let s = shipped(base);
+            let gravity = s.model.info().gravity;
+            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
+            Scenario::from_spec(spec, name, &s.base).unwrap()
+        }
+        None => shipped(name),
+    };
+    for name in [
+        "drop_rigid",
+        "drop_deformable",
+        "paper_rigid",
+        "paper_deformable_0.5m",
+    ] {
+        let mut run_default = load(name);
+        assert_eq!(
+            (
+                run_default.config.method,
+                run_default.config.error_norm,
+                run_default.config.tolerance
+            ),
+            (Method::Ark436, ErrorNorm::Inertia, 1e-8),
+            "{name}: the shipped scenario runs the default integrator"
+        );
+        let (summary, error, rec) = run(&mut run_default);
+        assert!(error.is_none(), "{name}: {error:?}");
+        let mut reference = load(name);
+        reference.config.method = Method::Rk4;
+        reference.config.step = 5e-6;
+        let (ref_summary, ref_error, ref_rec) = run(&mut reference);
+        assert!(ref_error.is_none(), "{name} (reference): {ref_error:?}");
+        assert_eq!(summary.outcome.name(), ref_summary.outcome.name(), "{name}");
+        let (dt, unmatched, missing) = event_difference(&rec.events, &ref_rec.events);
+        assert!(
+            dt <= 1e-6 && unmatched == 0 && missing == 0,
+            "{name}: events {dt:e} s from the reference's ({unmatched}/{missing} unmatched)"
+        );
+        let relative = summary.energy_balance_residual.abs() / summary.energy_start.abs();
+        assert!(relative <= 1e-6, "{name}: balance {relative:e} of E₀");
+    }
+}
