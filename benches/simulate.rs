@@ -11,6 +11,7 @@
 use std::path::Path;
 use std::time::Instant;
 
+use catland::experiment::lower_falls::load_named;
 use catland::scenario::Scenario;
 use catland_runtime::sim::record::{Discard, Recorder, event_difference};
 use catland_runtime::sim::simulate::{ErrorNorm, Method};
@@ -41,17 +42,8 @@ fn methods() -> [(&'static str, Method, f64, ErrorNorm); 3] {
 }
 
 fn load(name: &str, method: Method, step: f64, norm: ErrorNorm) -> Scenario {
-    let shipped = |name: &str| Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap();
-    let mut s = match name.strip_suffix("_0.5m") {
-        // As `land` runs its lower falls (`highest_landing`).
-        Some(base) => {
-            let s = shipped(base);
-            let gravity = s.model.info().gravity;
-            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
-            Scenario::from_spec(spec, name, &s.base).unwrap()
-        }
-        None => shipped(name),
-    };
+    // `NAME_0.5m`: NAME from 0.5 m, as `land` runs its lower falls.
+    let mut s = load_named(Path::new("scenarios"), name).unwrap();
     s.config.method = method;
     s.config.step = step;
     s.config.error_norm = norm;

@@ -20,6 +20,7 @@
 use std::path::Path;
 use std::time::Instant;
 
+use catland::experiment::lower_falls::load_named;
 use catland::scenario::Scenario;
 use catland_runtime::sim::record::{Discard, Recorder, event_difference, farthest_event};
 use catland_runtime::sim::simulate::{ErrorNorm, Method};
@@ -50,16 +51,8 @@ struct Setting {
 }
 
 fn load(name: &str, setting: Setting) -> Scenario {
-    let mut s = match name.strip_suffix("_0.5m") {
-        // As `land` runs its lower falls (`highest_landing`).
-        Some(base) => {
-            let s = Scenario::load(Path::new(&format!("scenarios/{base}.ron"))).unwrap();
-            let gravity = s.model.info().gravity;
-            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
-            Scenario::from_spec(spec, name, &s.base).unwrap()
-        }
-        None => Scenario::load(Path::new(&format!("scenarios/{name}.ron"))).unwrap(),
-    };
+    // `NAME_0.5m`: NAME from 0.5 m, as `land` runs its lower falls.
+    let mut s = load_named(Path::new("scenarios"), name).unwrap();
     s.config.method = setting.method;
     s.config.step = setting.step;
     s.config.implicit_ground = setting.implicit_ground;

@@ -332,16 +332,14 @@ pub fn highest_landing(
         crate::scenario::run::outcome_text(outcome)
     )];
     for &h in &scenario.spec.highest_landing {
-        let name = format!("{}_{}m", scenario.name, metres(h));
-        let spec = crate::experiment::sweep::at_height(&scenario.spec, h, gravity);
-        let attempt =
-            Scenario::from_spec(spec, &name, &scenario.base).map_err(|(field, message)| {
-                ProductError::Scenario {
-                    name: name.clone(),
-                    field,
-                    message,
-                }
-            })?;
+        let name = lower_name(&scenario.name, h);
+        let attempt = from_height(scenario, h, gravity).map_err(|(field, message)| {
+            ProductError::Scenario {
+                name: name.clone(),
+                field,
+                message,
+            }
+        })?;
         let dir = out.join(&name);
         let landing = land(attempt, &dir).map_err(file(&dir))?;
         if landing.summary.outcome.is_landed() {
@@ -371,6 +369,40 @@ fn fall_height(scenario: &Scenario) -> Option<f64> {
 }
 
 /// A height in metres as a user writes it: `0.75`, `5`.
+/// `scenario` from `height` m, named `<name>_<H>m` as [`highest_landing`]
+/// names its runs; the error is the scenario's (field, message).
+pub fn from_height(
+    scenario: &Scenario,
+    height: f64,
+    gravity: f64,
+) -> Result<Scenario, (String, String)> {
+    let spec = crate::experiment::sweep::at_height(&scenario.spec, height, gravity);
+    Scenario::from_spec(spec, &lower_name(&scenario.name, height), &scenario.base)
+}
+
+/// The scenario file `dir/<name>.ron`, or, for a name `<base>_<H>m` (a run
+/// of [`highest_landing`], e.g. `paper_deformable_0.5m`), `dir/<base>.ron`
+/// from H m: what the step study, the simulate benchmark and the tests
+/// run by name.
+pub fn load_named(dir: &Path, name: &str) -> Result<Scenario, String> {
+    let lower = name
+        .rsplit_once('_')
+        .and_then(|(base, h)| Some((base, h.strip_suffix('m')?.parse::<f64>().ok()?)));
+    match lower {
+        Some((base, h)) if !dir.join(format!("{name}.ron")).exists() => {
+            let s = Scenario::load(&dir.join(format!("{base}.ron"))).map_err(|e| e.to_string())?;
+            let gravity = s.model.info().gravity;
+            from_height(&s, h, gravity)
+                .map_err(|(field, message)| format!("{name}: {field}: {message}"))
+        }
+        _ => Scenario::load(&dir.join(format!("{name}.ron"))).map_err(|e| e.to_string()),
+    }
+}
+
+fn lower_name(name: &str, h: f64) -> String {
+    format!("{name}_{}m", metres(h))
+}
+
 fn metres(h: f64) -> String {
     let s = format!("{h:.3}");
     s.trim_end_matches('0').trim_end_matches('.').to_string()

@@ -151,3 +151,30 @@ fn a_light_foot_is_integrated_at_its_own_time_scale() {
     let d = damped.sinking(0.5);
     assert!(d.is_finite() && d > 0.0 && d < exact, "{d} against {exact}");
 }
+
+/// A lower fall loads by the name `land` gives it (`<scenario>_<H>m`):
+/// the shipped scenario from H m, so named; a shipped name loads as it is;
+/// a name that is neither is an error that names the file.
+#[test]
+fn a_lower_fall_loads_by_its_name() {
+    use catland::experiment::lower_falls::load_named;
+    use catland::scenario::InitialSpec;
+    let dir = std::path::Path::new("scenarios");
+    let lower = load_named(dir, "paper_deformable_0.5m").unwrap();
+    assert_eq!(lower.name, "paper_deformable_0.5m");
+    let gravity = lower.model.info().gravity;
+    match &lower.spec.initial {
+        InitialSpec::Drop { velocity, .. } => {
+            assert!(
+                (velocity.1 + (2.0 * gravity * 0.5).sqrt()).abs() < 1e-12,
+                "{velocity:?}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(load_named(dir, "drop_rigid").unwrap().name, "drop_rigid");
+    let Err(missing) = load_named(dir, "no_such_scenario_0.5m") else {
+        panic!("loaded a scenario that is not there")
+    };
+    assert!(missing.contains("no_such_scenario"), "{missing}");
+}

@@ -816,15 +816,9 @@ fn a_run_told_to_stop_when_settled_ends_its_window_after_settling() {
 fn the_default_integrator_puts_every_event_within_a_microsecond_of_the_reference() {
     use catland_runtime::sim::record::event_difference;
     use catland_runtime::sim::simulate::{ErrorNorm, Method};
-    let load = |name: &str| match name.strip_suffix("_0.5m") {
-        // As `land` runs its lower falls (`highest_landing`).
-        Some(base) => {
-            let s = shipped(base);
-            let gravity = s.model.info().gravity;
-            let spec = catland::experiment::sweep::at_height(&s.spec, 0.5, gravity);
-            Scenario::from_spec(spec, name, &s.base).unwrap()
-        }
-        None => shipped(name),
+    // `NAME_0.5m`: NAME from 0.5 m, as `land` runs its lower falls.
+    let load = |name: &str| {
+        catland::experiment::lower_falls::load_named(Path::new("scenarios"), name).unwrap()
     };
     for name in [
         "drop_rigid",
