@@ -323,7 +323,6 @@ pub fn highest_landing(
     outcome: &Outcome,
     out: &Path,
 ) -> Result<Option<(Landing, String)>, ProductError> {
-    let gravity = scenario.model.info().gravity;
     remove_earlier_attempts(&scenario.name, out)?;
     let own =
         fall_height(scenario).map_or("its own fall".to_string(), |h| format!("{} m", metres(h)));
@@ -333,13 +332,12 @@ pub fn highest_landing(
     )];
     for &h in &scenario.spec.highest_landing {
         let name = lower_name(&scenario.name, h);
-        let attempt = from_height(scenario, h, gravity).map_err(|(field, message)| {
-            ProductError::Scenario {
+        let attempt =
+            from_height(scenario, h).map_err(|(field, message)| ProductError::Scenario {
                 name: name.clone(),
                 field,
                 message,
-            }
-        })?;
+            })?;
         let dir = out.join(&name);
         let landing = land(attempt, &dir).map_err(file(&dir))?;
         if landing.summary.outcome.is_landed() {
@@ -368,14 +366,10 @@ fn fall_height(scenario: &Scenario) -> Option<f64> {
     }
 }
 
-/// A height in metres as a user writes it: `0.75`, `5`.
 /// `scenario` from `height` m, named `<name>_<H>m` as [`highest_landing`]
 /// names its runs; the error is the scenario's (field, message).
-pub fn from_height(
-    scenario: &Scenario,
-    height: f64,
-    gravity: f64,
-) -> Result<Scenario, (String, String)> {
+pub fn from_height(scenario: &Scenario, height: f64) -> Result<Scenario, (String, String)> {
+    let gravity = scenario.model.info().gravity;
     let spec = crate::experiment::sweep::at_height(&scenario.spec, height, gravity);
     Scenario::from_spec(spec, &lower_name(&scenario.name, height), &scenario.base)
 }
@@ -391,9 +385,7 @@ pub fn load_named(dir: &Path, name: &str) -> Result<Scenario, String> {
     match lower {
         Some((base, h)) if !dir.join(format!("{name}.ron")).exists() => {
             let s = Scenario::load(&dir.join(format!("{base}.ron"))).map_err(|e| e.to_string())?;
-            let gravity = s.model.info().gravity;
-            from_height(&s, h, gravity)
-                .map_err(|(field, message)| format!("{name}: {field}: {message}"))
+            from_height(&s, h).map_err(|(field, message)| format!("{name}: {field}: {message}"))
         }
         _ => Scenario::load(&dir.join(format!("{name}.ron"))).map_err(|e| e.to_string()),
     }
@@ -403,6 +395,7 @@ fn lower_name(name: &str, h: f64) -> String {
     format!("{name}_{}m", metres(h))
 }
 
+/// A height in metres as a user writes it: `0.75`, `5`.
 fn metres(h: f64) -> String {
     let s = format!("{h:.3}");
     s.trim_end_matches('0').trim_end_matches('.').to_string()
